@@ -1,0 +1,34 @@
+"""The one error type bad input raises: it names the file and the line or field."""
+
+from __future__ import annotations
+
+import os
+
+
+class InputError(ValueError):
+    """Bad input: ``str()`` is one line ``FILE:LINE: message`` (or ``FILE: field F: message``).
+
+    The CLI prints it and exits with code 2; nothing else escapes a reader.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str] | None,
+        message: str,
+        *,
+        line: int | None = None,
+        field: str | None = None,
+    ) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.line = line
+        self.field = field
+        self.message = " ".join(str(message).split())  # always one line
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = self.path if self.path is not None else "<input>"
+        if self.line is not None:
+            where += f":{self.line}"
+        if self.field is not None:
+            where += f": field {self.field}"
+        return f"{where}: {self.message}"

@@ -1,0 +1,125 @@
+"""Motion-sphere geometry: where a segment points in its parent's frame, and how it twists.
+
+For a child ``c`` with relative orientation ``q_rel = R_p⁻¹ R_c`` and bone axis v̂ the sphere
+point is ŵ = q_rel v̂ q_rel⁻¹ (paper eq. 1).  The sphere is referenced to the attention pose
+(§III): limbs rest at the south pole, pelvis/chest/head at the north pole; its labels
+Front/Back/Left/Right are the body directions of that pose seen from the parent.
+
+Angles reported per segment (all radians here, degrees only at the user interface):
+
+* ``flexion`` φ — angle of ŵ in the flexion plane spanned by the rest direction ``d0`` and the
+  flexion side ``n̂`` (knees flex backwards, elbows forwards; for ball joints "flexion" is the
+  forward swing), negative when the segment points to the other side (hyperextension).
+* ``lateral`` β = asin(ŵ · ĥ) — swing out of that plane (DESIGN §4).  For ball joints ĥ is the
+  subject's left seen from the parent.
+* ``azimuth`` ψ = atan2(ŵ·ĥ, ŵ·n̂) — how far around ``d0`` ŵ lies out of the flexion plane.
+* ``twist`` τ — the rotation about the own bone axis left after the shortest swing from the
+  rest direction: ``q_rel = swing(d0 → ŵ) · Q_rest · rot(v̂, τ)``; the bead colour.
+* ``latitude``/``longitude`` — the sphere's map coordinates (paper eq. 4–5): latitude
+  asin(ŵ·up), longitude atan2(ŵ·left, ŵ·front).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quaternion as qt
+from .skeleton import Skeleton
+
+
+@dataclass(frozen=True)
+class SegmentAngles:
+    """Per-frame Motion-sphere quantities of one segment (arrays of shape (T,), (T, 3))."""
+
+    direction: np.ndarray
+    flexion: np.ndarray
+    lateral: np.ndarray
+    azimuth: np.ndarray
+    twist: np.ndarray
+    latitude: np.ndarray
+    longitude: np.ndarray
+
+
+def flexion_frame(skeleton: Skeleton, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(d0, lateral_axis, flexion_side)``, orthonormal, in the parent frame.
+
+    Hinge joints use their hinge frame (d0, ĥ, n̂).  Ball joints (and the root) use the
+    subject's left as lateral axis and the front as flexion side, made orthogonal to d0.
+    """
+    seg = skeleton[name]
+    if seg.is_hinge and seg.hinge_axis is not None:
+        return skeleton.hinge_frame(name)
+    d0 = skeleton.rest_direction(name)
+    front, left, _up = skeleton.sphere_basis(name)
+    lateral = left - np.dot(left, d0) * d0
+    if np.linalg.norm(lateral) < 1e-9:  # d0 along left/right: fall back to the front
+        lateral = front - np.dot(front, d0) * d0
+    lateral /= np.linalg.norm(lateral)
+    side = np.cross(lateral, d0)
+    if np.dot(side, front) < 0:  # make "flexion" positive forwards for ball joints
+        side = -side
+    return d0, lateral, side
+
+
+def direction(local: np.ndarray, skeleton: Skeleton, name: str) -> np.ndarray:
+    """ŵ: bone direction of ``name`` in its parent frame (eq. 1), shape (T, 3)."""
+    i = skeleton.index(name)
+    return qt.rotate(local[..., i, :], skeleton.bone_axes[i])
+
+
+def twist_about_rest(local_q: np.ndarray, skeleton: Skeleton, name: str) -> np.ndarray:
+    """τ: twist left after the shortest swing from the rest direction (see module doc)."""
+    i = skeleton.index(name)
+    axis = skeleton.bone_axes[i]
+    d0 = skeleton.rest_direction(name)
+    w = qt.rotate(local_q, axis)
+    swing = qt.between_vectors(d0, w)
+    residual = qt.multiply(
+        qt.conjugate(skeleton.rest_relative(name)),
+        qt.multiply(qt.conjugate(swing), local_q),
+    )
+    return qt.twist_angle(residual, axis)
+
+
+def latitude_longitude(w: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Latitude asin(ŵ·up) and longitude atan2(ŵ·left, ŵ·front) of sphere points ``w``.
+
+    ``basis`` rows are ``front, left, up`` (:meth:`Skeleton.sphere_basis`).
+    """
+    front, left, up = basis
+    lat = np.arcsin(np.clip(w @ up, -1.0, 1.0))
+    lon = np.arctan2(w @ left, w @ front)
+    return lat, lon
+
+
+def polar_azimuth(w: np.ndarray, axis: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Paper eq. 4–5 about ``axis``: θ = atan(√(x²+y²)/z) from the axis, φ = atan(y/x).
+
+    ``x`` is measured along ``ref`` (⟂ axis) and ``y`` along ``axis × ref``.
+    """
+    ref = ref - np.dot(ref, axis) * axis
+    ref = ref / np.linalg.norm(ref)
+    other = np.cross(axis, ref)
+    x, y, z = w @ ref, w @ other, w @ axis
+    return np.arctan2(np.hypot(x, y), z), np.arctan2(y, x)
+
+
+def segment_angles(local: np.ndarray, skeleton: Skeleton, name: str) -> SegmentAngles:
+    """All Motion-sphere quantities of segment ``name`` from relative orientations (T, S, 4)."""
+    i = skeleton.index(name)
+    q = local[..., i, :]
+    w = qt.rotate(q, skeleton.bone_axes[i])
+    d0, lat_axis, side = flexion_frame(skeleton, name)
+    wd, wh, wn = w @ d0, w @ lat_axis, w @ side
+    lat, lon = latitude_longitude(w, skeleton.sphere_basis(name))
+    return SegmentAngles(
+        direction=w,
+        flexion=np.arctan2(wn, wd),
+        lateral=np.arcsin(np.clip(wh, -1.0, 1.0)),
+        azimuth=np.arctan2(wh, wn),
+        twist=twist_about_rest(q, skeleton, name),
+        latitude=lat,
+        longitude=lon,
+    )
