@@ -163,7 +163,7 @@ def log(q: ArrayLike) -> FloatArray:
 
 
 def exp(r: ArrayLike) -> FloatArray:
-    """Unit quaternion of the rotation vector ``r`` (``(..., 3)``, radians); inverse of :func:`log`."""
+    """Unit quaternion of the rotation vector ``r`` ((..., 3), radians); inverse of :func:`log`."""
     r = np.asarray(r, dtype=np.float64)
     theta = np.linalg.norm(r, axis=-1, keepdims=True)
     half = 0.5 * theta
@@ -190,7 +190,8 @@ def between_vectors(a: ArrayLike, b: ArrayLike) -> FloatArray:
     anti = (n[..., 0] < 1e-9)
     if np.any(anti):
         aa = a[anti]
-        ref = np.where(np.abs(aa[:, :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+        x_axis, y_axis = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+        ref = np.where(np.abs(aa[:, :1]) < 0.9, x_axis, y_axis)
         perp = np.cross(aa, ref)
         perp /= np.linalg.norm(perp, axis=-1, keepdims=True)
         q = q.copy()

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -51,7 +51,7 @@ WORLD_FORWARD = np.array([0.0, 0.0, 1.0])
 WORLD_LEFT = np.array([1.0, 0.0, 0.0])
 
 
-class JointKind(str, Enum):
+class JointKind(StrEnum):
     """How a segment may move relative to its parent."""
 
     ROOT = "root"  #: no parent; free in the world

@@ -94,7 +94,9 @@ def latitude_longitude(w: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np
     return lat, lon
 
 
-def polar_azimuth(w: np.ndarray, axis: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def polar_azimuth(
+    w: np.ndarray, axis: np.ndarray, ref: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Paper eq. 4–5 about ``axis``: θ = atan(√(x²+y²)/z) from the axis, φ = atan(y/x).
 
     ``x`` is measured along ``ref`` (⟂ axis) and ``y`` along ``axis × ref``.
