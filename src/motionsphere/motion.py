@@ -134,3 +134,36 @@ def local_to_global(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
         if p >= 0:
             out[..., i, :] = qt.multiply(out[..., p, :], local[..., i, :])
     return out
+
+
+@dataclass
+class GroundTruth:
+    """Reference data for evaluation (TotalCapture's Vicon skeleton, or ``synth``'s truth).
+
+    Attributes
+    ----------
+    motion : true global orientations of the skeleton's segments (NaN where the reference has
+        none) with ``root_positions`` the true pelvis (root joint) positions.
+    joints : (T, S, 3) true proximal-joint position of every segment, metres (NaN if unknown).
+    ends : (T, S, 3) true distal-end position of every segment (NaN if unknown), e.g. wrists.
+    extra_joints : further named reference joints (T, 3), e.g. ``"Neck"`` (TotalCapture names).
+    """
+
+    motion: Motion
+    joints: np.ndarray
+    ends: np.ndarray
+    extra_joints: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return self.motion.n_frames
+
+    def segment_lengths(self) -> dict[str, float]:
+        """Median true bone length of every segment whose joint and end are both known."""
+        lengths = np.linalg.norm(self.ends - self.joints, axis=-1)
+        out = {}
+        for i, name in enumerate(self.motion.skeleton.names):
+            column = lengths[:, i]
+            if np.any(np.isfinite(column)):
+                out[name] = float(np.nanmedian(column))
+        return out
