@@ -1,0 +1,90 @@
+"""Pieces every sub-command shares: reading inputs, profiles, consoles, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+
+
+def add_profile_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile", metavar="FILE", help="subject profile (TOML): ROM regions, hinge axes, "
+        "ranges and segment lengths of one person (see docs/profiles.md)"
+    )
+
+
+def expand_inputs(patterns: list[str]) -> list[Path]:
+    """Paths named on the command line; globs (``captures/**/*.sensors``) are expanded.
+
+    A pattern with wildcards that matches nothing is an error; so is a plain path that does not
+    exist (reported by the reader with its name).
+    """
+    paths: list[Path] = []
+    for pattern in patterns:
+        if glob.has_magic(pattern):
+            matches = sorted(glob.glob(pattern, recursive=True))
+            if not matches:
+                raise InputError(pattern, "no file matches this pattern")
+            paths.extend(Path(m) for m in matches)
+        else:
+            paths.append(Path(pattern))
+    return paths
+
+
+def load_capture(path: str | os.PathLike[str], profile: str | None = None):
+    """Read a capture; with a profile, its skeleton (lengths, axes, ranges) replaces the default.
+
+    Returns ``(motion, constraints)``; constraints is None without a profile (defaults apply).
+    """
+    from .. import io
+
+    motion = io.read(path)
+    if profile is None:
+        return motion, None
+    from ..constraints import load_profile
+
+    prof = load_profile(profile, motion.skeleton)
+    return replace(motion, skeleton=prof.skeleton), prof.constraints
+
+
+def stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False)
+
+
+def stdout_console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+def _clean(value: Any) -> Any:
+    """JSON has no NaN/inf: turn them into null, recursively; numpy scalars into Python."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def print_json(obj: Any) -> None:
+    json.dump(_clean(obj), sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+def fmt(x: float | None, digits: int = 1) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"

@@ -1,0 +1,154 @@
+"""``motionsphere edit``: write the kinematically admissible version (EHMD) of a capture."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..errors import InputError
+from ._common import add_profile_argument, load_capture, print_json, stderr_console
+
+#: Formats ``io.write`` produces, by suffix.
+OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh"})
+
+#: Frames per chunk when a progress bar is shown (the edit is per frame, so chunking is exact).
+CHUNK = 200_000
+
+
+def add_edit_arguments(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``edit`` and ``eval``."""
+    p.add_argument(
+        "--alpha", type=float, default=None, metavar="A",
+        help="split of the correction: 1 = pose preserving parent twist (default), "
+        "0 = negate the child's lateral swing",
+    )
+    p.add_argument(
+        "--clamp-rom", action="store_true",
+        help="clamp upper arms/legs that leave their KCA to its border (off by default)",
+    )
+    p.add_argument(
+        "--estimate-axes", action="store_true",
+        help="estimate the knee/elbow hinge axes from the data and edit about them; "
+        "reports the angle to the skeleton's axes",
+    )
+    add_profile_argument(p)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "edit",
+        help="edit knees and elbows into kinematically admissible motion (EHMD)",
+        description="Negate the lateral swing of the lower arms/legs and compensate it by twist "
+        "of the upper segment, so the pose is kept (paper §IV). No frame is clipped, dropped or "
+        "added; other segments and channels are kept bit-for-bit. OUTPUT format by extension: "
+        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh.",
+    )
+    p.add_argument("input", metavar="INPUT", help="capture to edit (never modified)")
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="edited capture")
+    add_edit_arguments(p)
+    p.add_argument("--force", action="store_true", help="overwrite an existing OUTPUT")
+    p.add_argument("--json", action="store_true", help="print the edit report as JSON")
+    p.set_defaults(func=run)
+
+
+def check_output(input_path: Path, output: Path, force: bool) -> None:
+    """Refuse to overwrite the input, or an existing output without ``--force``."""
+    if output.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise InputError(
+            output, f"unknown output format {output.suffix!r}; use one of "
+            + ", ".join(sorted(OUTPUT_SUFFIXES))
+        )
+    if output.exists() and input_path.exists() and output.resolve() == input_path.resolve():
+        raise InputError(output, "OUTPUT is the INPUT; the input is never modified")
+    if output.is_dir():
+        raise InputError(output, "OUTPUT is a directory")
+    if output.exists() and not force:
+        raise InputError(output, "OUTPUT exists; pass --force to overwrite it")
+
+
+def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True):
+    """Run the edit as the command-line options ask; returns an EditResult."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from ..edit import EditResult, edit_motion, estimate_hinge_axes
+
+    alpha = 1.0 if args.alpha is None else args.alpha
+    if not 0.0 <= alpha <= 1.0:
+        raise InputError(None, f"--alpha must be between 0 and 1, got {alpha}")
+    axes = estimate_hinge_axes(motion) if args.estimate_axes else {}
+    kwargs = dict(
+        alpha=alpha, constraints=constraints, clamp_rom=args.clamp_rom,
+        hinge_axes={k: v["axis"] for k, v in axes.items()},
+    )
+    if not progress or motion.n_frames <= CHUNK:
+        result = edit_motion(motion, **kwargs)
+    else:
+        from rich.progress import Progress
+
+        pieces, reports = [], []
+        with Progress(console=stderr_console(), transient=True) as bar:
+            task = bar.add_task("editing", total=motion.n_frames)
+            for start in range(0, motion.n_frames, CHUNK):
+                part = edit_motion(motion.frames(slice(start, start + CHUNK)), **kwargs)
+                pieces.append(part.motion.orientations)
+                reports.append(part.report)
+                bar.advance(task, part.motion.n_frames)
+        report = _concatenate_reports(reports)
+        result = EditResult(replace(motion, orientations=np.concatenate(pieces)), report)
+    result.report.hinge_axes = {
+        k: {"axis": v["axis"].tolist(), "angle_to_defined_deg": v["angle_to_defined_deg"],
+            "frames_used": v["frames_used"]}
+        for k, v in axes.items()
+    }
+    return result
+
+
+def _concatenate_reports(reports):
+    from dataclasses import fields, replace
+
+    import numpy as np
+
+    first = reports[0]
+    for child, pair in first.pairs.items():
+        joined = {
+            f.name: np.concatenate([r.pairs[child].__dict__[f.name] for r in reports])
+            for f in fields(pair) if f.name not in ("parent", "child")
+        }
+        first.pairs[child] = replace(pair, **joined)
+    for r in reports[1:]:
+        for k, v in r.rom_clamped.items():
+            first.rom_clamped[k] = first.rom_clamped.get(k, 0) + v
+    return first
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import io
+
+    input_path, output = Path(args.input), Path(args.output)
+    check_output(input_path, output, args.force)
+    motion, constraints = load_capture(input_path, args.profile)
+    result = edit_capture(motion, args, constraints)
+    written = io.write(result.motion, output)
+    if args.json:
+        print_json({"input": str(input_path), "written": [str(p) for p in written],
+                    **result.report.summary()})
+    else:
+        for path in written:
+            print(path)
+        console = stderr_console()
+        for child, pair in result.report.pairs.items():
+            s = pair.summary()
+            console.print(
+                f"{child}: parent twist median {s['parent_twist_deg_median']:.1f}°, "
+                f"max {s['parent_twist_deg_max']:.1f}°; hyperextended {s['hyperextended_frames']}, "
+                f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
+                f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
+            )
+        for child, info in result.report.hinge_axes.items():
+            console.print(
+                f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "
+                f"skeleton's ({info['frames_used']} frames)"
+            )
+    return 0
