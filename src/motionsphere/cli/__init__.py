@@ -17,7 +17,9 @@ from collections.abc import Sequence
 from ..errors import InputError
 
 #: Sub-command modules, in the order ``--help`` lists them.
-COMMANDS = ("demo", "synth", "inspect", "edit", "eval", "plot", "view", "stream", "bench")
+COMMANDS = (
+    "demo", "synth", "inspect", "edit", "eval", "plot", "view", "stream", "replay", "bench",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
