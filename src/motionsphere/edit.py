@@ -200,7 +200,8 @@ def edit_pair(
     p_new = np.where((np.sum(p_new * p, axis=-1) < 0)[..., None], -p_new, p_new)
     c_new = np.where((np.sum(c_new * c, axis=-1) < 0)[..., None], -c_new, c_new)
 
-    p_out = np.where(missing[..., None], parent_q, p_new)
+    # Frames where the parent is not twisted keep their input bits (α = 0, near extension).
+    p_out = np.where((missing | (gamma == 0.0))[..., None], parent_q, p_new)
     c_out = np.where(missing[..., None], child_q, c_new)
     zero = np.zeros(flexion.shape)
     report = PairReport(

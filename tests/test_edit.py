@@ -1,0 +1,212 @@
+"""Properties of the kinematic edit (paper §IV, DESIGN §4), each a test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from builders import random_local_motion
+from motionsphere import Motion
+from motionsphere import quaternion as qt
+from motionsphere.edit import DEFAULT_CONDITIONING, edit_motion, estimate_hinge_axes
+from motionsphere.kinematics import forward_kinematics
+from motionsphere.sphere import segment_angles
+
+CHILDREN = ("right_lower_arm", "left_lower_arm", "right_lower_leg", "left_lower_leg")
+KNEES = ("right_lower_leg", "left_lower_leg")
+UNTOUCHED = ("pelvis", "chest", "head", "right_foot", "left_foot")
+
+
+def test_shape_untouched_segments_and_channels_bit_identical(noisy_motion, skeleton):
+    noisy_motion.channels["acc"] = np.random.default_rng(0).normal(size=(2000, 13, 3))
+    edited = edit_motion(noisy_motion).motion
+    assert edited.orientations.shape == noisy_motion.orientations.shape
+    assert edited.segment_names == noisy_motion.segment_names
+    for name in UNTOUCHED:
+        i = skeleton.index(name)
+        assert np.array_equal(edited.orientations[:, i], noisy_motion.orientations[:, i])
+    assert edited.channels["acc"] is noisy_motion.channels["acc"]
+    assert not np.array_equal(edited.orientations, noisy_motion.orientations)
+
+
+def test_input_not_modified(noisy_motion):
+    before = noisy_motion.orientations.copy()
+    edit_motion(noisy_motion)
+    assert np.array_equal(before, noisy_motion.orientations)
+
+
+def test_lateral_swing_zero_and_knee_twist_zero(noisy_motion, skeleton):
+    local = edit_motion(noisy_motion).motion.local()
+    for child in CHILDREN:
+        a = segment_angles(local, skeleton, child)
+        assert np.max(np.abs(np.rad2deg(a.lateral))) <= 1e-6
+        if child in KNEES:
+            assert np.max(np.abs(np.rad2deg(a.twist))) <= 1e-6
+        else:  # elbow twist within pronation/supination
+            assert np.max(np.abs(np.rad2deg(a.twist))) <= 90.0 + 1e-9
+
+
+def test_pose_preserving_alpha_one(noisy_motion, skeleton):
+    edited = edit_motion(noisy_motion, alpha=1.0).motion
+    _, ends_before = forward_kinematics(noisy_motion.orientations, skeleton)
+    joints_after, ends_after = forward_kinematics(edited.orientations, skeleton)
+    joints_before, _ = forward_kinematics(noisy_motion.orientations, skeleton)
+    local = noisy_motion.local()
+    checked = 0
+    for child in CHILDREN:
+        a = segment_angles(local, skeleton, child)
+        lo, hi = skeleton[child].flexion_range
+        theta = np.arccos(np.clip(a.direction @ skeleton.rest_direction(child), -1, 1))
+        well = (a.flexion > DEFAULT_CONDITIONING[1]) & (theta < hi)
+        i = skeleton.index(child)
+        dist = np.linalg.norm(ends_after[:, i] - ends_before[:, i], axis=-1)
+        assert np.max(dist[well]) < 1e-9
+        checked += well.sum()
+    assert checked > 500
+    # hips, shoulders, knees and elbows never move: parents only twist about their own axis
+    limbs = [skeleton.index(n) for pair in skeleton.limb_pairs for n in pair]
+    np.testing.assert_allclose(joints_after[:, limbs], joints_before[:, limbs], atol=1e-9)
+
+
+def test_alpha_zero_leaves_parent_and_negates_child(noisy_motion, skeleton):
+    edited = edit_motion(noisy_motion, alpha=0.0).motion
+    for parent, child in skeleton.limb_pairs:
+        i = skeleton.index(parent)
+        assert np.array_equal(edited.orientations[:, i], noisy_motion.orientations[:, i])
+        a = segment_angles(edited.local(), skeleton, child)
+        assert np.max(np.abs(a.lateral)) < 1e-9
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_idempotent(noisy_motion, alpha):
+    once = edit_motion(noisy_motion, alpha=alpha).motion
+    twice = edit_motion(once, alpha=alpha).motion
+    assert np.max(qt.angle_between(once.orientations, twice.orientations)) < 1e-9
+
+
+def test_nan_frames_stay_nan_and_are_reported(noisy_motion, skeleton):
+    i = skeleton.index("right_lower_leg")
+    noisy_motion.orientations[10:15, i] = np.nan
+    noisy_motion.orientations[20, skeleton.index("left_upper_arm")] = 0.0  # all-zero = missing
+    result = edit_motion(noisy_motion)
+    out = result.motion.orientations
+    assert np.all(np.isnan(out[10:15, i]))
+    assert np.array_equal(
+        out[10:15, skeleton.index("right_upper_leg")],
+        noisy_motion.orientations[10:15, skeleton.index("right_upper_leg")],
+    )
+    assert np.all(out[20, skeleton.index("left_upper_arm")] == 0.0)
+    assert result.report.pairs["right_lower_leg"].summary()["missing_frames"] == 5
+    assert np.all(np.isfinite(out[16:19]))
+
+
+def _knee_sweep(skeleton, flexion_deg, lateral_deg):
+    """Right knee following a flexion curve with a lateral swing (sensor-like error)."""
+    n = len(flexion_deg)
+    rest = Motion(np.broadcast_to(skeleton.rest, (1, 13, 4)).copy(), skeleton=skeleton).local()
+    local = np.repeat(rest, n, axis=0)
+    i = skeleton.index("right_lower_leg")
+    d0, h, nn = skeleton.hinge_frame("right_lower_leg")
+    flex = qt.from_axis_angle(h, np.deg2rad(flexion_deg))
+    side = qt.from_axis_angle(nn, -np.deg2rad(lateral_deg))  # swing towards ±ĥ
+    local[:, i] = qt.multiply(side, qt.multiply(flex, local[:, i]))
+    return Motion.from_local(local, skeleton)
+
+
+def test_continuous_through_full_extension(skeleton):
+    """Passing through φ = 0 with lateral noise must not flip the thigh twist between frames."""
+    t = np.linspace(0.0, 4.0, 960)
+    flexion = 40.0 * np.abs(np.sin(np.pi * t / 2.0)) - 3.0  # dips slightly into hyperextension
+    lateral = 4.0 * np.sin(7.0 * t) + 2.0
+    motion = _knee_sweep(skeleton, flexion, lateral)
+    result = edit_motion(motion)
+    i = skeleton.index("right_upper_leg")
+    jump = np.rad2deg(qt.angle_between(result.motion.orientations[1:, i],
+                                       result.motion.orientations[:-1, i]))
+    twist = np.rad2deg(result.report.pairs["right_lower_leg"].parent_twist)
+    assert np.max(jump) < 3.0  # per frame at 240 Hz, no flips
+    assert np.max(np.abs(np.diff(twist))) < 3.0
+    assert np.max(np.abs(twist)) < 45.0
+    child = skeleton.index("right_lower_leg")
+    jump_c = np.rad2deg(qt.angle_between(result.motion.orientations[1:, child],
+                                         result.motion.orientations[:-1, child]))
+    assert np.max(jump_c) < 3.0
+    assert result.report.pairs["right_lower_leg"].hyperextended.any()
+
+
+def test_hyperextension_never_twists_by_180(skeleton):
+    motion = _knee_sweep(skeleton, np.full(50, -20.0), np.linspace(-10, 10, 50))
+    result = edit_motion(motion)
+    twist = np.rad2deg(result.report.pairs["right_lower_leg"].parent_twist)
+    assert np.max(np.abs(twist)) < 1e-9
+    a = segment_angles(result.motion.local(), skeleton, "right_lower_leg")
+    np.testing.assert_allclose(a.flexion, 0.0, atol=1e-9)  # clamped at 0
+    assert result.report.pairs["right_lower_leg"].hyperextended.all()
+
+
+def test_straight_limb_and_range_limit(skeleton):
+    motion = _knee_sweep(skeleton, np.array([0.0, 150.0, 170.0]), np.zeros(3))
+    result = edit_motion(motion)
+    a = segment_angles(result.motion.local(), skeleton, "right_lower_leg")
+    np.testing.assert_allclose(np.rad2deg(a.flexion), [0.0, 150.0, 150.0], atol=1e-9)
+    assert result.report.pairs["right_lower_leg"].flexion_clamped.tolist() == [False, False, True]
+    assert np.all(np.isfinite(result.motion.orientations))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 1.0))
+def test_unit_finite_and_sign_mixing_irrelevant(seed, alpha):
+    motion = random_local_motion(64, seed=seed, scale=1.2)
+    signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(64, 13, 1))
+    flipped = Motion(motion.orientations * signs, skeleton=motion.skeleton)
+    a = edit_motion(motion, alpha=alpha).motion.orientations
+    b = edit_motion(flipped, alpha=alpha).motion.orientations
+    assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(qt.norm(a), 1.0, atol=1e-12)
+    assert np.max(qt.angle_between(a, b)) < 1e-7
+
+
+def test_exact_180_degree_rotations(skeleton):
+    motion = random_local_motion(4, seed=2)
+    i = skeleton.index("right_lower_arm")
+    motion.orientations[:, i] = qt.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.pi)
+    motion.orientations[1, i] = qt.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi)
+    out = edit_motion(motion).motion.orientations
+    assert np.all(np.isfinite(out))
+    np.testing.assert_allclose(qt.norm(out), 1.0, atol=1e-12)
+
+
+def test_elbow_forearm_world_orientation_kept_with_alpha_one(skeleton):
+    """Elbow: α = 1 moves only the upper arm's twist while τ is within range."""
+    motion = random_local_motion(500, seed=11, scale=0.3)
+    local = motion.local()
+    i = skeleton.index("right_lower_arm")
+    d0, h, _ = skeleton.hinge_frame("right_lower_arm")
+    local[:, i] = qt.multiply(qt.from_axis_angle(h, np.deg2rad(70.0)), local[:, i])
+    motion = Motion.from_local(local, skeleton)
+    result = edit_motion(motion)
+    pair = result.report.pairs["right_lower_arm"]
+    keep = (pair.weight == 1.0) & ~pair.twist_limited & ~pair.flexion_clamped
+    assert keep.sum() > 400
+    diff = qt.angle_between(result.motion.orientations[keep, i], motion.orientations[keep, i])
+    assert np.max(diff) < 1e-9
+
+
+def test_estimate_hinge_axes_recovers_a_tilted_axis(skeleton):
+    tilt = np.deg2rad(8.0)
+    d0, h, n = skeleton.hinge_frame("right_lower_leg")
+    true_axis = np.cos(tilt) * h + np.sin(tilt) * n
+    flexion = np.deg2rad(60.0 + 50.0 * np.sin(np.linspace(0, 12, 600)))
+    rest = Motion(np.broadcast_to(skeleton.rest, (1, 13, 4)).copy(), skeleton=skeleton).local()
+    local = np.repeat(rest, 600, axis=0)
+    i = skeleton.index("right_lower_leg")
+    local[:, i] = qt.multiply(qt.from_axis_angle(true_axis, flexion), local[:, i])
+    est = estimate_hinge_axes(Motion.from_local(local, skeleton))
+    axis = est["right_lower_leg"]["axis"]
+    expected = true_axis - np.dot(true_axis, d0) * d0
+    expected /= np.linalg.norm(expected)
+    assert np.degrees(np.arccos(np.clip(axis @ expected, -1, 1))) < 0.5
+    assert abs(est["right_lower_leg"]["angle_to_defined_deg"] - np.rad2deg(
+        np.arccos(expected @ h))) < 0.5
