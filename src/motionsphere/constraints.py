@@ -110,6 +110,11 @@ def _directions(w: Any) -> np.ndarray:
     return _unit(w)
 
 
+def _keep_nan(w: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """NaN rows of ``w`` stay NaN (a missing sample is never invented)."""
+    return np.where(np.isnan(w).any(axis=-1, keepdims=True), np.nan, out)
+
+
 def _any_perpendicular(c: np.ndarray) -> np.ndarray:
     """A unit vector ⟂ each row of ``c`` (``(..., 3)``)."""
     ref = np.where(np.abs(c[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
@@ -260,11 +265,12 @@ class CapRegion(Region):
         return np.any(gaps <= BORDER_TOL, axis=-1)
 
     def distance_deg(self, w: Any) -> np.ndarray:
-        gaps = self._gaps(_directions(w))
-        return np.rad2deg(np.maximum(np.min(gaps, axis=-1), 0.0))
+        gap = np.min(self._gaps(_directions(w)), axis=-1)
+        return np.rad2deg(np.where(gap <= BORDER_TOL, 0.0, gap))
 
     def nearest(self, w: Any) -> np.ndarray:
-        w = _directions(w)
+        raw = np.asarray(w, dtype=np.float64)
+        w = _directions(raw)
         gaps = self._gaps(w)
         k = np.argmin(np.where(np.isnan(gaps), np.inf, gaps), axis=-1)
         c, r = self._centers[k], self._radii[k]
@@ -274,7 +280,7 @@ class CapRegion(Region):
         t = np.where(tn > 1e-12, t / np.where(tn > 1e-12, tn, 1.0), _any_perpendicular(c))
         border = np.cos(r)[..., None] * c + np.sin(r)[..., None] * t
         inside = np.min(gaps, axis=-1) <= 0.0
-        return np.where(inside[..., None], w, border)
+        return _keep_nan(w, np.where(inside[..., None], raw, border))
 
     def boundary(self, n: int = 256) -> list[np.ndarray]:
         """Parts of each cap's circle not inside another cap (the union's outline)."""
@@ -441,9 +447,10 @@ class HingeBand(Region):
         return np.where(inside, 0.0, np.rad2deg(d))
 
     def nearest(self, w: Any) -> np.ndarray:
-        w = _directions(w)
+        raw = np.asarray(w, dtype=np.float64)
+        w = _directions(raw)
         point, _ = self._nearest_and_distance(w)
-        return np.where(self.contains(w)[..., None], w, point)
+        return _keep_nan(w, np.where(self.contains(w)[..., None], raw, point))
 
     def boundary(self, n: int = 256) -> list[np.ndarray]:
         """One closed loop: β = +tol from φ_min to φ_max, the φ_max meridian, back along −tol."""
@@ -526,9 +533,10 @@ class PolygonRegion(Region):
         return np.where(self.contains(w), 0.0, np.rad2deg(d))
 
     def nearest(self, w: Any) -> np.ndarray:
-        w = _directions(w)
+        raw = np.asarray(w, dtype=np.float64)
+        w = _directions(raw)
         point, _ = self._edges(w)
-        return np.where(self.contains(w)[..., None], w, point)
+        return _keep_nan(w, np.where(self.contains(w)[..., None], raw, point))
 
     def boundary(self, n: int = 256) -> list[np.ndarray]:
         per = max(4, n // len(self._a))
