@@ -465,11 +465,8 @@ class HingeBand(Region):
 
     def __repr__(self) -> str:
         lo, hi = self.flexion_deg
-        return f"HingeBand(flexion_deg=({lo:g}, {hi:g}), lateral_tolerance_deg={self._tol_deg:g})"
-
-    @property
-    def _tol_deg(self) -> float:
-        return self.lateral_tolerance_deg
+        tol = self.lateral_tolerance_deg
+        return f"HingeBand(flexion_deg=({lo:g}, {hi:g}), lateral_tolerance_deg={tol:g})"
 
 
 class PolygonRegion(Region):
