@@ -97,15 +97,37 @@ def _unit_sphere(n_u: int = 14, n_v: int = 8) -> np.ndarray:
     )
 
 
-def avatar_faces(
+def ellipsoids(
     orientations: np.ndarray, skeleton: Skeleton, joints: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (K, S, 3), rotations (K, S, 4) and semi-axes (S, 3) of the avatar's ellipsoids.
+
+    :func:`motionsphere.kinematics.avatar_ellipsoids` when this checkout has it (feet resting
+    on their heel and toe points), otherwise mid-bone ellipsoids with
+    :func:`ellipsoid_semi_axes` in the segment frames.
+    """
+    try:
+        from ..kinematics import avatar_ellipsoids
+    except ImportError:
+        avatar_ellipsoids = None
+    if avatar_ellipsoids is not None:
+        e = avatar_ellipsoids(orientations, skeleton)
+        return np.asarray(e.centers), np.asarray(e.rotations), np.asarray(e.radii)
+    centres = joints + qt.rotate(orientations, 0.5 * skeleton.lengths[:, None] * skeleton.bone_axes)
+    return centres, orientations, ellipsoid_semi_axes(skeleton)
+
+
+def avatar_faces(
+    centres: np.ndarray, rotations: np.ndarray, radii: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World-space ellipsoid quads of one pose and their outward normals.
+    """World-space quads of one pose's ellipsoids and their outward normals.
+
+    ``x = c + R (radii ∘ u)`` for points ``u`` of a unit sphere; the normal there is
+    ``R (u / radii)`` normalized.
 
     Parameters
     ----------
-    orientations : (S, 4) global orientations of one frame.
-    joints : (S, 3) proximal joints of that frame.
+    centres : (S, 3), rotations : (S, 4) and radii : (S, 3) of one frame (:func:`ellipsoids`).
 
     Returns
     -------
@@ -113,17 +135,11 @@ def avatar_faces(
     out (never invented).
     """
     unit = _unit_sphere()
-    semi = ellipsoid_semi_axes(skeleton)
-    ok = ~qt.is_missing(orientations) & np.all(np.isfinite(joints), axis=-1)
+    ok = ~qt.is_missing(rotations) & np.all(np.isfinite(centres), axis=-1)
     quads, normals = [], []
     for i in np.flatnonzero(ok):
-        centre_local = 0.5 * skeleton.lengths[i] * skeleton.bone_axes[i]
-        local = unit * semi[i] + centre_local
-        world = qt.rotate(orientations[i], local) + joints[i]
-        # normal of an ellipsoid point u·a is (u / a), rotated like the ellipsoid
-        n_local = (unit.mean(axis=1)) / semi[i]
-        n = qt.rotate(orientations[i], n_local)
-        quads.append(world)
+        quads.append(qt.rotate(rotations[i], unit * radii[i]) + centres[i])
+        n = qt.rotate(rotations[i], unit.mean(axis=1) / radii[i])
         normals.append(n / np.linalg.norm(n, axis=-1, keepdims=True))
     if not quads:
         return np.empty((0, 4, 3)), np.empty((0, 3))
@@ -156,9 +172,10 @@ def _draw_row(
     ori, joints, ends = _poses(motion, frames)
     light = np.array([-0.45, -0.75, 0.5])  # plot coordinates: from the camera's left, above
     light /= np.linalg.norm(light)
+    centres, rotations, radii = ellipsoids(ori, skeleton, joints)
     quads, shades = [], []
     for k in range(len(frames)):
-        q, n = avatar_faces(ori[k], skeleton, joints[k])
+        q, n = avatar_faces(centres[k], rotations[k], radii)
         quads.append(place(k, q))
         shades.append(0.5 + 0.5 * np.clip(place.direction(n) @ light, 0.0, 1.0))
     quads = np.concatenate(quads)
@@ -226,11 +243,17 @@ class _Placement:
     and the lowest point of the pose (feet) — taken from SHMD so every row shares it.
     """
 
-    def __init__(self, joints: np.ndarray, ends: np.ndarray, skeleton: Skeleton,
-                 spacing: float, yaw_deg: float) -> None:  # fmt: skip
-        pts = np.concatenate([joints, ends], axis=1)
+    def __init__(
+        self, orientations: np.ndarray, joints: np.ndarray, ends: np.ndarray,
+        skeleton: Skeleton, spacing: float, yaw_deg: float,
+    ) -> None:  # fmt: skip
+        centres, rotations, radii = ellipsoids(orientations, skeleton, joints)
+        # lowest point of each ellipsoid: c_y − |radii ∘ (R⁻¹ ŷ)| (its support along −ŷ)
+        up_local = qt.rotate(qt.conjugate(rotations), np.array([0.0, 1.0, 0.0]))
+        bottom = centres[..., 1] - np.linalg.norm(up_local * radii, axis=-1)
+        pts_y = np.concatenate([joints[..., 1], ends[..., 1], bottom], axis=1)
         with np.errstate(all="ignore"):
-            low = np.nanmin(pts[..., 1], axis=1)
+            low = np.nanmin(pts_y, axis=1)
         root = joints[:, skeleton.parents < 0][:, 0]
         self.origin = np.stack([root[:, 0], np.nan_to_num(low), root[:, 2]], axis=1)
         self.spacing = spacing
@@ -343,8 +366,8 @@ def plot_avatar(
         )
     rows = 2 if (edited is not None and layout == "side_by_side") else 1
     fig = new_figure(*avatar_size(len(frames), rows))
-    _, joints, ends = _poses(motion, frames)
-    place = _Placement(joints, ends, motion.skeleton, spacing=0.9, yaw_deg=yaw_deg)
+    ori, joints, ends = _poses(motion, frames)
+    place = _Placement(ori, joints, ends, motion.skeleton, spacing=0.9, yaw_deg=yaw_deg)
     handles = [Patch(fc=SHMD_COLOR, label="SHMD"), Line2D([], [], color=SHMD_STICK, lw=1.6,
                label="SHMD stick figure")]  # fmt: skip
     if rows == 1:
