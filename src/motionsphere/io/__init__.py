@@ -1,0 +1,140 @@
+"""Readers and writers: one module per format, dispatched on the file suffix.
+
+=============  =====================================================  =========================
+suffix         format                                                 module
+=============  =====================================================  =========================
+``.sensors``   TotalCapture Xsens capture (+ calibration files        :mod:`.totalcapture`
+               beside it, found by name)
+``.npz``       motionsphere native, lossless                          :mod:`.npz`
+``.csv``       one row per frame                                      :mod:`.csv`
+``.bvh``       Biovision hierarchy (Blender, MotionBuilder)           :mod:`.bvh`
+=============  =====================================================  =========================
+
+Every reader raises :class:`~motionsphere.errors.InputError` (file + line or field) on bad
+input and nothing else; every writer goes through :func:`.atomic.atomic_write`, never modifies
+its input and returns the list of files it wrote.  See ``docs/formats.md``.
+
+>>> from motionsphere import io
+>>> m = io.read("s1_walking1_Xsens.sensors")      # doctest: +SKIP
+>>> io.write(m, "walk.npz")                        # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import InputError
+from ..motion import GroundTruth, Motion
+from ..skeleton import Skeleton
+from . import bvh, npz, totalcapture
+from . import csv as csv_format
+from .atomic import atomic_write
+
+__all__ = [
+    "SUFFIXES",
+    "atomic_write",
+    "read",
+    "write",
+    "read_truth",
+    "write_truth",
+    "bvh",
+    "csv_format",
+    "npz",
+    "totalcapture",
+]
+
+#: Suffixes :func:`read` and :func:`write` understand.
+SUFFIXES = (".sensors", ".npz", ".csv", ".bvh")
+
+TRUTH_NPZ = "truth.npz"
+
+
+def _suffix(path: Path, action: str) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise InputError(
+            path,
+            f"cannot {action} files of type {suffix or '(none)'!r}; "
+            f"known: {', '.join(SUFFIXES)}",
+        )
+    return suffix
+
+
+def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> Motion:
+    """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``).
+
+    A ``.sensors`` file needs its calibration files beside it
+    (``X_Xsens[_AuxFields].sensors`` → ``X_calib_imu_ref.txt``, ``X_calib_imu_bone.txt``).
+
+    Raises
+    ------
+    InputError
+        Unknown suffix, a directory, a missing or empty file, or any malformed content.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a directory, expected a file")
+    suffix = _suffix(path, "read")
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if suffix == ".sensors":
+        return totalcapture.read_capture(path, skeleton=skeleton)
+    if suffix == ".npz":
+        return npz.read_motion(path, skeleton=skeleton)
+    if suffix == ".csv":
+        return csv_format.read_csv(path, skeleton=skeleton)
+    return bvh.read_bvh(path, skeleton=skeleton)
+
+
+def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
+    """Write ``motion`` in the format of ``path``'s suffix; returns every file written.
+
+    ``.sensors`` writes the capture and its two calibration files beside it.  Each file is
+    written atomically (temporary file, fsync, rename).
+    """
+    path = Path(path)
+    suffix = _suffix(path, "write")
+    if path.is_dir():
+        raise InputError(path, "is a directory, expected a file name")
+    if suffix == ".sensors":
+        return totalcapture.write_capture(motion, path)
+    if suffix == ".npz":
+        return npz.write_motion(motion, path)
+    if suffix == ".csv":
+        return csv_format.write_csv(motion, path)
+    return bvh.write_bvh(motion, path)
+
+
+def read_truth(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> GroundTruth:
+    """Read ground truth.
+
+    ``path`` is a directory holding TotalCapture's ``gt_skel_gbl_ori.txt`` +
+    ``gt_skel_gbl_pos.txt`` (positions inches → metres), else a directory holding
+    ``truth.npz``, or a truth ``.npz`` file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        if (path / "gt_skel_gbl_ori.txt").exists() or (path / "gt_skel_gbl_pos.txt").exists():
+            return totalcapture.read_ground_truth(path, skeleton=skeleton)
+        if (path / TRUTH_NPZ).exists():
+            return npz.read_truth(path / TRUTH_NPZ, skeleton=skeleton)
+        raise InputError(
+            path, f"no ground truth here (expected gt_skel_gbl_ori.txt + gt_skel_gbl_pos.txt "
+            f"or {TRUTH_NPZ})"
+        )
+    if path.suffix.lower() != ".npz":
+        raise InputError(path, "ground truth must be a directory or a .npz file")
+    return npz.read_truth(path, skeleton=skeleton)
+
+
+def write_truth(truth: GroundTruth, path: str | os.PathLike[str]) -> list[Path]:
+    """Write ground truth: to a ``.npz`` path as NPZ only; otherwise ``path`` is a directory
+    (created if needed) that gets both TotalCapture files and ``truth.npz``.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".npz" and not path.is_dir():
+        return npz.write_truth(truth, path)
+    written = totalcapture.write_ground_truth(truth, path)
+    written += npz.write_truth(truth, path / TRUTH_NPZ)
+    return written

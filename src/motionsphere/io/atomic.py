@@ -1,0 +1,105 @@
+"""Atomic file output: every writer in motionsphere goes through :func:`atomic_write`.
+
+A reader of ``path`` sees either the old file or the complete new one, never a partial
+file: the data goes to a temporary file in the same directory (so the final rename stays
+on one file system), is flushed and ``fsync``-ed, and is then moved over ``path`` with
+:func:`os.replace` (atomic on POSIX and Windows).  On *any* exception — including
+``KeyboardInterrupt`` from Ctrl-C — the temporary file is removed and ``path`` is left
+untouched (DESIGN §7; issue 9: "an interrupted run leaves no partial file").
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_write", "atomic_write_bytes"]
+
+
+def _umask() -> int:
+    # os.umask can only be read by setting it; restore immediately.
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_write(
+    path: str | os.PathLike[str],
+    mode: str = "w",
+    *,
+    encoding: str = "utf-8",
+    newline: str | None = "",
+) -> Iterator[IO[Any]]:
+    """Open a temporary file that replaces ``path`` when the ``with`` block succeeds.
+
+    Parameters
+    ----------
+    path : the final file name.  Its directory must exist.
+    mode : ``"w"`` (text) or ``"wb"`` (binary).
+    encoding : text encoding (text mode only).
+    newline : passed to :func:`open` in text mode; the default ``""`` writes ``"\\n"``
+        unchanged on every platform, so output is byte-identical everywhere.
+
+    Yields
+    ------
+    The open file object.  Write to it; do not close it.
+
+    Notes
+    -----
+    The new file gets the permissions a plain ``open(path, "w")`` would give it
+    (``0o666`` minus the umask), not :func:`tempfile.mkstemp`'s private ``0o600``.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    tmp = Path(tmp_name)
+    fd_open = True
+    try:
+        os.chmod(fd, 0o666 & ~_umask())
+        if mode == "wb":
+            handle: IO[Any] = os.fdopen(fd, "wb")
+        else:
+            handle = os.fdopen(fd, "w", encoding=encoding, newline=newline)
+        fd_open = False  # the file object owns the descriptor now
+        with handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        # BaseException on purpose: KeyboardInterrupt / SystemExit must not leave a temp file.
+        if fd_open:  # fdopen never took ownership
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    _fsync_directory(directory)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically and return the path."""
+    with atomic_write(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make the rename itself durable (best effort; not supported on every platform)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

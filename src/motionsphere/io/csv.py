@@ -1,0 +1,213 @@
+"""CSV: one row per frame, for spreadsheets and pandas.
+
+Columns (a single header row, no comments)::
+
+    frame,time,root_x,root_y,root_z,<segment>_w,<segment>_x,<segment>_y,<segment>_z,...
+
+``frame`` is the 0-based frame index, ``time = frame / fps`` in seconds, ``root_*`` the root
+(pelvis) joint position in metres (world, Y up), then the global orientation (w, x, y, z) of
+every segment in skeleton order.  Floats are written with :func:`repr` (exact round trip);
+a missing value (NaN quaternion, absent root) is an empty cell.  ``fps`` is recovered from the
+``time`` column: the shortest decimal value that reproduces every ``frame / fps`` exactly, else
+``(frames − 1) / time span``; a 0- or 1-frame file gets 60 fps (noted in ``meta``).
+
+Only orientations and root positions are stored; use NPZ to keep channels and meta.
+Errors name the line and the column: ``file.csv:12: field right_knee_w: non-numeric ...``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import quaternion as qt
+from ..errors import InputError
+from ..motion import Motion
+from ..skeleton import Skeleton, totalcapture_skeleton
+from .atomic import atomic_write
+from .totalcapture import (
+    _BAD_TABLE,
+    _BOM,
+    _NUMBER_RE,
+    check_quaternion_norms,
+    format_floats,
+    printed_decimals,
+    read_input_bytes,
+)
+
+__all__ = ["columns", "read_csv", "write_csv"]
+
+_FIXED = ("frame", "time", "root_x", "root_y", "root_z")
+DEFAULT_FPS = 60.0
+
+
+def columns(skeleton: Skeleton) -> list[str]:
+    """The header of a CSV file for ``skeleton``."""
+    out = list(_FIXED)
+    for name in skeleton.names:
+        out += [f"{name}_{c}" for c in "wxyz"]
+    return out
+
+
+def csv_text(motion: Motion) -> str:
+    """The CSV text of ``motion`` (see the module docstring for the columns)."""
+    n_frames = motion.n_frames
+    frames = np.arange(n_frames)
+    root = (
+        np.full((n_frames, 3), np.nan)
+        if motion.root_positions is None
+        else np.asarray(motion.root_positions, dtype=np.float64)
+    )
+    quats = np.asarray(motion.orientations, dtype=np.float64).copy()
+    quats[qt.is_missing(quats)] = np.nan
+    values = np.concatenate(
+        [(frames / motion.fps)[:, None], root, quats.reshape(n_frames, -1)], axis=1
+    )
+    cells = ["" if s == "nan" else s for s in format_floats(values)]
+    width = values.shape[1]
+    lines = [",".join(columns(motion.skeleton))]
+    for t in range(n_frames):
+        lines.append(f"{t}," + ",".join(cells[t * width : (t + 1) * width]))
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
+    """Write ``motion`` as CSV, atomically; returns ``[path]``."""
+    text = csv_text(motion)
+    with atomic_write(path, "w", encoding="ascii") as f:
+        f.write(text)
+    return [Path(path)]
+
+
+def _recover_fps(frames: np.ndarray, times: np.ndarray) -> float | None:
+    """The fps that reproduces ``times == frames / fps`` bitwise, preferring short decimals."""
+    if frames.size < 2 or not np.all(np.isfinite(times)):
+        return None
+    last = frames[-1] - frames[0]
+    span = times[-1] - times[0]
+    if last <= 0 or span <= 0:
+        return None
+    estimate = last / span
+    candidates = [float(f"{estimate:.{p}g}") for p in range(1, 18)]
+    if frames[-1] > 0 and times[-1] > 0:
+        candidates.append(frames[-1] / times[-1])
+    for fps in candidates:
+        if fps > 0 and np.array_equal(frames / fps, times):
+            return fps
+    return float(estimate)
+
+
+def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> Motion:
+    """Read a CSV written by :func:`write_csv` (or by hand with the same columns).
+
+    Segment columns are matched by name to ``skeleton`` (default: the TotalCapture skeleton);
+    segments without columns are missing (NaN).  Unknown columns, wrong cell counts,
+    non-numeric or infinite cells, non-integer frames and quaternions whose norm is off by more
+    than their printed precision explains raise InputError naming the line and column.
+    """
+    skeleton = skeleton or totalcapture_skeleton()
+    path = Path(path)
+    data = read_input_bytes(path)
+    arr = np.frombuffer(data, dtype=np.uint8)
+    bad = _BAD_TABLE[arr]
+    offset = len(_BOM) if data.startswith(_BOM) else 0
+    bad[:offset] = False
+    if bad.any():
+        pos = int(np.argmax(bad))
+        raise InputError(path, f"binary or non-ASCII data (byte 0x{arr[pos]:02x})",
+                         line=data.count(b"\n", 0, pos) + 1)
+    text = data[offset:].decode("ascii")
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise InputError(path, "empty file", line=1)
+    header = [c.strip() for c in lines[0].split(",")]
+    if tuple(header[: len(_FIXED)]) != _FIXED:
+        raise InputError(path, f"header must start with {','.join(_FIXED)}", line=1)
+    seg_cols: dict[int, int] = {}  # column → segment index * 4 + component
+    for c, name in enumerate(header[len(_FIXED):], start=len(_FIXED)):
+        base, _, comp = name.rpartition("_")
+        seg = skeleton.resolve(base, strict=False) if base and comp in ("w", "x", "y", "z") \
+            else None
+        if seg is None:
+            raise InputError(path, f"unknown column {name!r} (expected <segment>_w/x/y/z with "
+                             "a segment of the skeleton)", line=1, field=name or f"#{c + 1}")
+        key = skeleton.index(seg) * 4 + "wxyz".index(comp)
+        if key in seg_cols.values():
+            raise InputError(path, f"duplicated column {name!r}", line=1, field=name)
+        seg_cols[c] = key
+    width = len(header)
+    rows = lines[1:]
+    for r, line in enumerate(rows, start=2):
+        n = line.count(",") + 1
+        if n != width:
+            raise InputError(path, f"expected {width} cells, found {n}", line=r)
+    n_frames = len(rows)
+    cells = np.array(",".join(rows).split(",") if rows else [], dtype=str).reshape(
+        n_frames, width
+    )
+    cells = np.char.strip(cells)
+    empty = cells == ""
+    values = np.full((n_frames, width), np.nan)
+    ok = ~empty
+    try:
+        if any("_" in row for row in rows):  # Python's float() accepts "1_0"; we do not
+            raise ValueError("underscore")
+        values[ok] = cells[ok].astype(np.float64)
+    except ValueError:
+        for (t, c) in zip(*np.nonzero(ok), strict=True):
+            if _NUMBER_RE.fullmatch(cells[t, c].encode("ascii")) is None:
+                raise InputError(path, f"non-numeric cell {cells[t, c][:40]!r}", line=t + 2,
+                                 field=header[c]) from None
+        raise InputError(path, "could not parse the cells as numbers") from None
+    if np.isinf(values).any():
+        t, c = np.argwhere(np.isinf(values))[0]
+        raise InputError(path, "infinite value", line=int(t) + 2, field=header[c])
+    frames, times = values[:, 0], values[:, 1]
+    if empty[:, :2].any():
+        t, c = np.argwhere(empty[:, :2])[0]
+        raise InputError(path, "empty cell", line=int(t) + 2, field=header[c])
+    nonint = ~(frames == np.round(frames))
+    if nonint.any():
+        t = int(np.argmax(nonint))
+        raise InputError(path, "frame must be an integer", line=t + 2, field="frame")
+
+    orientations = np.full((n_frames, len(skeleton) * 4), np.nan)
+    for c, key in seg_cols.items():
+        orientations[:, key] = values[:, c]
+    orientations = orientations.reshape(n_frames, len(skeleton), 4)
+    col_of = {key: c for c, key in seg_cols.items()}
+    tok_cols = np.array([[col_of.get(s * 4 + k, 0) for k in range(4)]
+                         for s in range(len(skeleton))])
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        t, s = np.divmod(idx, len(skeleton))
+        return np.array([[printed_decimals(cells[ti, c]) for c in tok_cols[si]]
+                         for ti, si in zip(t.tolist(), s.tolist(), strict=True)])
+
+    def raise_norm(k: int, norm: float, tol: float) -> None:
+        t, s = divmod(k, len(skeleton))
+        raise InputError(path, f"quaternion norm {norm:.9g} is off by more than its printed "
+                         f"precision explains (tolerance {tol:.2g})", line=t + 2,
+                         field=header[tok_cols[s][0]])
+
+    check_quaternion_norms(orientations, decimals_of, raise_norm)
+    missing = qt.is_missing(orientations)
+    orientations[missing] = np.nan
+    # Renormalize only visibly rounded quaternions, so our own repr-exact files read back
+    # bit for bit.
+    with np.errstate(invalid="ignore"):
+        rounded = np.abs(np.linalg.norm(orientations, axis=-1) - 1.0) > 1e-12
+    orientations[rounded] = qt.normalize(orientations[rounded])
+    root = values[:, 2:5]
+    root_positions = None if (n_frames == 0 or empty[:, 2:5].all()) else root.copy()
+    meta: dict = {"source": str(path), "format": "csv"}
+    fps = _recover_fps(frames, times)
+    if fps is None:
+        fps = DEFAULT_FPS
+        meta["notes"] = [f"fps could not be recovered from the time column; assumed {fps:g}"]
+    return Motion(orientations, fps=fps, skeleton=skeleton, root_positions=root_positions,
+                  meta=meta)

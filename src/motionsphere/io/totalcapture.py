@@ -1,0 +1,1336 @@
+"""TotalCapture: Xsens ``.sensors`` captures, IMU calibration files and Vicon ground truth.
+
+Formats (DESIGN §5, Trumble et al., BMVC 2017):
+
+``<seq>_Xsens.sensors`` / ``<seq>_Xsens_AuxFields.sensors``
+    First line ``<sensors> <frames>``; then, per frame, a line with the frame number followed by
+    one line per sensor ``name w x y z ax ay az`` (the AuxFields variant appends gyro ``x y z``
+    and magnetometer ``x y z``).  Whitespace separated (tabs in the originals).
+``<seq>_calib_imu_ref.txt`` / ``<seq>_calib_imu_bone.txt``
+    First line the count, then ``name x y z w`` — scalar **last**.
+``gt_skel_gbl_ori.txt`` / ``gt_skel_gbl_pos.txt``
+    A header of the 21 Vicon joint names, then one line per frame with a tab-separated group per
+    joint: ``x y z w`` (orientation, scalar last) or ``x y z`` (position, **inches**, Y up).
+
+Bone orientation in the Vicon world (DESIGN §5)::
+
+    R_bone = R_ref · R_imu · R_bone_calib⁻¹          (read)
+    R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
+
+Parsing is vectorized over the whole file (one tokenization of the bytes with numpy, one
+``np.fromstring`` for every number); Python loops run only over sensors/joints (≤ 21) or, on
+the error path, to find the offending line.
+
+Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
+original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
+the file byte for byte; edited quaternions are written with :func:`repr` (the shortest text that
+round-trips a float64 exactly), every other field keeps its original text.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import quaternion as qt
+from ..errors import InputError
+from ..motion import GroundTruth, Motion
+from ..skeleton import Skeleton, totalcapture_skeleton
+from .atomic import atomic_write
+
+__all__ = [
+    "IMU_NAMES",
+    "IMU_TO_SEGMENT",
+    "SEGMENT_TO_IMU",
+    "VICON_JOINTS",
+    "SEGMENT_TO_VICON",
+    "SEGMENT_END_VICON",
+    "EXTRA_VICON_JOINTS",
+    "INCH",
+    "SensorsFile",
+    "calibration_paths",
+    "read_sensors",
+    "write_sensors",
+    "read_calibration",
+    "write_calibration",
+    "read_capture",
+    "write_capture",
+    "read_ground_truth",
+    "write_ground_truth",
+]
+
+#: The 13 Xsens IMUs of TotalCapture, in the order of DESIGN §5 (the order we write).
+IMU_NAMES: tuple[str, ...] = (
+    "Head", "Sternum", "Pelvis", "L_UpArm", "R_UpArm", "L_LowArm", "R_LowArm",
+    "L_UpLeg", "R_UpLeg", "L_LowLeg", "R_LowLeg", "L_Foot", "R_Foot",
+)  # fmt: skip
+
+#: IMU name → segment of :func:`~motionsphere.skeleton.totalcapture_skeleton`.
+IMU_TO_SEGMENT: dict[str, str] = {
+    "Head": "head",
+    "Sternum": "chest",
+    "Pelvis": "pelvis",
+    "L_UpArm": "left_upper_arm",
+    "R_UpArm": "right_upper_arm",
+    "L_LowArm": "left_lower_arm",
+    "R_LowArm": "right_lower_arm",
+    "L_UpLeg": "left_upper_leg",
+    "R_UpLeg": "right_upper_leg",
+    "L_LowLeg": "left_lower_leg",
+    "R_LowLeg": "right_lower_leg",
+    "L_Foot": "left_foot",
+    "R_Foot": "right_foot",
+}
+SEGMENT_TO_IMU: dict[str, str] = {v: k for k, v in IMU_TO_SEGMENT.items()}
+
+#: The 21 joints of TotalCapture's Vicon skeleton, in the files' order (DESIGN §5).
+VICON_JOINTS: tuple[str, ...] = (
+    "Hips", "Spine", "Spine1", "Spine2", "Spine3", "Neck", "Head",
+    "RightShoulder", "RightArm", "RightForeArm", "RightHand",
+    "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
+    "RightUpLeg", "RightLeg", "RightFoot", "LeftUpLeg", "LeftLeg", "LeftFoot",
+)  # fmt: skip
+
+#: Segment → the Vicon joint at its proximal end, whose orientation is the segment's (DESIGN §5).
+SEGMENT_TO_VICON: dict[str, str] = {
+    "pelvis": "Hips",
+    "chest": "Spine3",
+    "head": "Head",
+    "right_upper_arm": "RightArm",
+    "right_lower_arm": "RightForeArm",
+    "left_upper_arm": "LeftArm",
+    "left_lower_arm": "LeftForeArm",
+    "right_upper_leg": "RightUpLeg",
+    "right_lower_leg": "RightLeg",
+    "left_upper_leg": "LeftUpLeg",
+    "left_lower_leg": "LeftLeg",
+    "right_foot": "RightFoot",
+    "left_foot": "LeftFoot",
+}
+VICON_TO_SEGMENT: dict[str, str] = {v: k for k, v in SEGMENT_TO_VICON.items()}
+
+#: Segment → the Vicon joint at its distal end, where the Vicon skeleton has one.
+SEGMENT_END_VICON: dict[str, str] = {
+    "pelvis": "Spine3",
+    "chest": "Head",
+    "right_upper_arm": "RightForeArm",
+    "right_lower_arm": "RightHand",
+    "left_upper_arm": "LeftForeArm",
+    "left_lower_arm": "LeftHand",
+    "right_upper_leg": "RightLeg",
+    "right_lower_leg": "RightFoot",
+    "left_upper_leg": "LeftLeg",
+    "left_lower_leg": "LeftFoot",
+}
+
+#: Vicon joints no segment maps to (kept in ``GroundTruth.extra_joints``).
+EXTRA_VICON_JOINTS: tuple[str, ...] = tuple(j for j in VICON_JOINTS if j not in VICON_TO_SEGMENT)
+
+#: Nearest mapped ancestor of each extra joint (its orientation when none is stored).
+_EXTRA_ORIENTATION_FROM: dict[str, str] = {
+    "Spine": "Hips",
+    "Spine1": "Hips",
+    "Spine2": "Hips",
+    "Neck": "Spine3",
+    "RightShoulder": "Spine3",
+    "LeftShoulder": "Spine3",
+    "RightHand": "RightForeArm",
+    "LeftHand": "LeftForeArm",
+}
+
+#: One inch in metres (ground-truth positions are in inches).
+INCH = 0.0254
+
+#: TotalCapture's capture rate.
+TOTALCAPTURE_FPS = 60.0
+
+#: Channel values beyond this magnitude are overflow garbage, not IMU readings.
+_MAX_CHANNEL = 1e9
+
+_GT_ORI = "gt_skel_gbl_ori.txt"
+_GT_POS = "gt_skel_gbl_pos.txt"
+
+# ============================================================ text machinery (shared)
+_BOM = b"\xef\xbb\xbf"
+_WS_TABLE = np.zeros(256, dtype=bool)
+_WS_TABLE[[9, 10, 11, 12, 13, 32]] = True
+_CLASS_TABLE = np.full(256, 4, dtype=np.uint8)
+_CLASS_TABLE[33:127] = 0
+_CLASS_TABLE[[9, 11, 12, 32]] = 1
+_CLASS_TABLE[10] = 2
+_CLASS_TABLE[13] = 3
+_BAD_TABLE = np.ones(256, dtype=bool)
+_BAD_TABLE[32:127] = False
+_BAD_TABLE[[9, 10, 11, 12, 13]] = False
+_NUMERIC_TABLE = np.zeros(256, dtype=bool)
+_NUMERIC_TABLE[[ord(c) for c in "0123456789+-.eEnNaAiIfFtTyY"]] = True
+_NUMERIC_TABLE[[9, 10, 11, 12, 13, 32]] = True
+_NUMBER_RE = re.compile(
+    rb"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE
+)
+
+#: Absolute slack in the quaternion-norm test on top of the rounding bound (float32 sources).
+NORM_SLACK = 1e-6
+
+
+def read_input_bytes(path: str | os.PathLike[str]) -> bytes:
+    """The bytes of ``path``; a missing file, a directory or an empty file is an InputError."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(p, "is a directory, expected a file")
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(p, "file not found") from None
+    except OSError as exc:
+        raise InputError(p, f"cannot read file: {exc.strerror or exc}") from None
+    if not data:
+        raise InputError(p, "empty file", line=1)
+    return data
+
+
+class TextTokens:
+    """Whitespace tokens of a text file, found with numpy on the whole buffer.
+
+    A line ends at ``\\n``, at ``\\r\\n`` or at a lone ``\\r`` (so CRLF and mixed line endings
+    count lines correctly).  A leading UTF-8 BOM is skipped.  Bytes outside printable ASCII
+    and the usual whitespace (NUL, control codes, anything ≥ 0x7F) make the file binary
+    garbage: InputError at the first such byte.
+
+    Attributes
+    ----------
+    starts, ends : (N,) byte offsets of every token (``data[starts[i]:ends[i]]``).
+    breaks : byte offsets of the line breaks.
+    n_lines : number of lines.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], data: bytes) -> None:
+        self.path = path
+        self.data = data
+        arr = np.frombuffer(data, dtype=np.uint8)
+        self.arr = arr
+        offset = len(_BOM) if data.startswith(_BOM) else 0
+        cls = _CLASS_TABLE[arr]  # one pass: 0 token byte, 1 blank, 2 LF, 3 CR, 4 bad
+        cls[:offset] = 1
+        candidates = np.flatnonzero(cls >= 2)
+        bad = cls[candidates] == 4
+        if bad.any():
+            pos = int(candidates[np.argmax(bad)])
+            self._line_breaks(candidates[~bad])
+            raise InputError(
+                path,
+                f"binary or non-ASCII data (byte 0x{arr[pos]:02x} at offset {pos}); "
+                "expected a text file",
+                line=self.line_at(pos),
+            )
+        ws = cls != 0
+        edges = np.flatnonzero(ws[1:] != ws[:-1]) + 1
+        if ws.size and not ws[0]:
+            edges = np.concatenate([[0], edges])
+        if ws.size and not ws[-1]:
+            edges = np.concatenate([edges, [ws.size]])
+        self.starts = edges[0::2]
+        self.ends = edges[1::2]
+        self._line_breaks(candidates)
+        self.n_lines = self.breaks.size + 1
+        self._line_of: np.ndarray | None = None
+
+    def _line_breaks(self, candidates: np.ndarray) -> None:
+        """LF, and CR not followed by LF, among the CR/LF offsets ``candidates``."""
+        arr = self.arr
+        is_cr = arr[candidates] == 13
+        nxt = np.minimum(candidates + 1, arr.size - 1)
+        crlf = is_cr & (arr[nxt] == 10) & (candidates + 1 < arr.size)
+        self.breaks = candidates[~crlf]
+
+    @property
+    def line_of(self) -> np.ndarray:
+        """(N,) 0-based line index of every token (computed on first use)."""
+        if self._line_of is None:
+            self._line_of = np.searchsorted(self.breaks, self.starts)
+        return self._line_of
+
+    def __len__(self) -> int:
+        return int(self.starts.size)
+
+    def line_at(self, pos: int) -> int:
+        """1-based line number of byte offset ``pos``."""
+        return int(np.searchsorted(self.breaks, pos)) + 1
+
+    def line(self, token: int) -> int:
+        """1-based line number of token ``token``."""
+        return int(np.searchsorted(self.breaks, self.starts[token])) + 1
+
+    def first_token_of_line(self, line_index: np.ndarray) -> np.ndarray:
+        """Index of the first token on each 0-based line (lines must hold a token)."""
+        line_index = np.asarray(line_index)
+        start_of_line = np.where(line_index > 0, self.breaks[np.maximum(line_index - 1, 0)], 0)
+        return np.searchsorted(self.starts, start_of_line)
+
+    def text(self, token: int) -> str:
+        return self.data[self.starts[token] : self.ends[token]].decode("ascii")
+
+    def raw(self, token: int) -> bytes:
+        return self.data[self.starts[token] : self.ends[token]]
+
+    def tokens_per_line(self) -> np.ndarray:
+        """(n_lines,) number of tokens on every line."""
+        bounds = np.searchsorted(self.starts, self.breaks)
+        return np.diff(np.concatenate([[0], bounds, [self.starts.size]]))
+
+    def numbers(self, skip: np.ndarray | None = None, what: str = "field") -> np.ndarray:
+        """Parse every token except those indexed by ``skip`` as float64, in file order.
+
+        The skipped tokens (names) are blanked in a copy of the buffer and the rest is parsed
+        by one ``np.fromstring`` call.  Only when that fails does a Python loop look for the
+        first token that is not a number, to name its line.
+        """
+        n_expected = len(self) - (0 if skip is None else int(np.asarray(skip).size))
+        buf = self.arr.copy()
+        if self.data.startswith(_BOM):
+            buf[: len(_BOM)] = 32
+        keep = np.ones(len(self), dtype=bool)
+        if skip is not None and np.asarray(skip).size:
+            keep[skip] = False
+            # Blank the skipped tokens (short names) byte by byte.
+            st = self.starts[skip].ravel()
+            ln = self.ends[skip].ravel() - st
+            width = int(ln.max())
+            cols = np.arange(width)
+            idx = st[:, None] + cols
+            buf[idx[cols < ln[:, None]]] = 32
+        values = None
+        if _NUMERIC_TABLE[buf].all():
+            try:
+                values = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
+            except ValueError:
+                values = None
+            if values is not None and values.size != n_expected:
+                values = None
+        if values is None:
+            self._raise_first_bad_number(np.flatnonzero(keep), what)
+        return values
+
+    def _raise_first_bad_number(self, indices: np.ndarray, what: str) -> None:
+        for i in indices.tolist():
+            tok = self.raw(i)
+            if _NUMBER_RE.fullmatch(tok) is None:
+                shown = tok.decode("ascii", "replace")
+                raise InputError(
+                    self.path, f"non-numeric {what} {shown[:40]!r}", line=self.line(i)
+                )
+        raise InputError(self.path, f"could not parse the numbers of this file as {what}s")
+
+    def decimals(self, tokens: np.ndarray) -> np.ndarray:
+        """Decimal places printed in each token (``0.4741`` → 4, ``1.5e-05`` → 6, ``3`` → 0).
+
+        NaN/inf tokens get 17 (no rounding to explain).
+        """
+        out = np.empty(tokens.size, dtype=np.int64)
+        for k, i in enumerate(tokens.tolist()):
+            out[k] = printed_decimals(self.raw(i))
+        return out
+
+
+def printed_decimals(token: bytes | str) -> int:
+    """Number of decimal places of a printed number, counting the exponent."""
+    if isinstance(token, str):
+        token = token.encode("ascii", "replace")
+    t = token.lower()
+    if b"n" in t:  # nan, inf, infinity
+        return 17
+    mantissa, _, exponent = t.partition(b"e")
+    frac = len(mantissa.partition(b".")[2])
+    try:
+        exp = int(exponent) if exponent else 0
+    except ValueError:
+        exp = 0
+    return max(frac - exp, 0)
+
+
+def rounding_tolerance(decimals: np.ndarray) -> np.ndarray:
+    """Largest norm error of a quaternion whose components were rounded to ``decimals``.
+
+    Rounding component i to d_i places moves it by at most ``½·10^-d_i``; the norm moves by at
+    most the length of that error vector, ``√Σ(½·10^-d_i)²`` (triangle inequality).  A fixed
+    slack of :data:`NORM_SLACK` covers sources that normalized in float32 before printing.
+    """
+    d = np.asarray(decimals, dtype=np.float64)
+    return np.sqrt(np.sum((0.5 * 10.0**-d) ** 2, axis=-1)) + NORM_SLACK
+
+
+def check_quaternion_norms(
+    quats: np.ndarray,
+    decimals_of,
+    raise_at,
+) -> None:
+    """Reject quaternions whose norm is off by more than their printed precision explains.
+
+    ``quats`` (..., 4); NaN or all-zero samples are missing and skipped.  ``decimals_of(mask)``
+    returns the (K, 4) printed decimals of the flagged quaternions, ``raise_at(k_flat, norm,
+    tol)`` raises the InputError for the first bad one (flat index into ``quats[..., 0]``).
+    """
+    q = quats.reshape(-1, 4)
+    missing = qt.is_missing(q)
+    with np.errstate(invalid="ignore", over="ignore"):
+        norms = np.sqrt(np.sum(q * q, axis=-1))
+        err = np.abs(norms - 1.0)
+    suspicious = ~missing & ~(err <= NORM_SLACK)  # NaN-safe: inf norms are suspicious
+    if not suspicious.any():
+        return
+    idx = np.flatnonzero(suspicious)
+    tol = rounding_tolerance(decimals_of(idx))
+    bad = ~(err[idx] <= tol)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise_at(int(idx[k]), float(norms[idx[k]]), float(tol[k]))
+
+
+def format_float(x: float) -> str:
+    """The text we write for a float: :func:`repr`, shortest exact round trip (``nan``)."""
+    return repr(float(x))
+
+
+def format_floats(values: np.ndarray) -> list[str]:
+    """:func:`repr` of every value, flattened in C order."""
+    return [repr(v) for v in np.asarray(values, dtype=np.float64).ravel().tolist()]
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Elementwise: equal values, or both NaN (what "unchanged" means for stored numbers)."""
+    with np.errstate(invalid="ignore"):
+        return (a == b) | (np.isnan(a) & np.isnan(b))
+
+
+# ============================================================ .sensors files
+@dataclass
+class SensorsFile:
+    """The raw content of a ``.sensors`` file (IMU frame, before calibration).
+
+    Attributes
+    ----------
+    sensors : IMU names in file order.
+    quaternions : (T, n, 4) IMU orientations (w, x, y, z) as printed (all-zero / NaN = missing).
+    acc : (T, n, 3) accelerations.
+    gyro, mag : (T, n, 3) or ``None`` (AuxFields variant only).
+    frame_numbers : (T,) the frame numbers printed before each frame.
+    source_text : the original bytes, when read from a file; :func:`write_sensors` keeps the
+        text of every field whose value is unchanged (bitwise) from it.
+    """
+
+    sensors: tuple[str, ...]
+    quaternions: np.ndarray
+    acc: np.ndarray
+    gyro: np.ndarray | None = None
+    mag: np.ndarray | None = None
+    frame_numbers: np.ndarray | None = None
+    source_text: bytes | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.quaternions.shape[0])
+
+    @property
+    def auxfields(self) -> bool:
+        return self.gyro is not None or self.mag is not None
+
+    def fields(self) -> np.ndarray:
+        """(T, n, F) all numeric fields per sensor line, in file order."""
+        parts = [self.quaternions, self.acc]
+        if self.auxfields:
+            t, n = self.quaternions.shape[:2]
+            parts.append(self.gyro if self.gyro is not None else np.zeros((t, n, 3)))
+            parts.append(self.mag if self.mag is not None else np.zeros((t, n, 3)))
+        return np.concatenate([np.asarray(p, dtype=np.float64) for p in parts], axis=-1)
+
+
+def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFile, TextTokens]:
+    tok = TextTokens(path, data)
+    if len(tok) == 0:
+        raise InputError(path, "empty file", line=1)
+    per_line = tok.tokens_per_line()
+    lines = np.flatnonzero(per_line)
+    header_line = int(lines[0])
+    if per_line[header_line] != 2:
+        raise InputError(
+            path,
+            f"header must be '<sensors> <frames>', found {per_line[header_line]} fields",
+            line=header_line + 1,
+        )
+    n_sensors = _header_int(tok, 0, "sensor count")
+    n_frames = _header_int(tok, 1, "frame count")
+    if n_sensors < 1:
+        raise InputError(path, "header sensor count must be at least 1", line=header_line + 1)
+    body = lines[1:]
+    counts = per_line[body]
+    if n_frames > 0 and body.size >= 2:
+        width = int(counts[1])
+        if width not in (8, 14):
+            raise InputError(
+                path,
+                f"sensor line has {width} fields; expected 8 (name w x y z ax ay az) or 14 "
+                "(AuxFields: ... gx gy gz mx my mz)",
+                line=int(body[1]) + 1,
+            )
+    else:
+        width = 8
+    per_frame = 1 + n_sensors
+    expected_lines = n_frames * per_frame
+    n = min(body.size, expected_lines)
+    pattern = np.tile(np.r_[1, np.full(n_sensors, width)], max(n_frames, 0))[:n]
+    mismatch = np.flatnonzero(counts[:n] != pattern)
+    if mismatch.size:
+        m = int(mismatch[0])
+        found, want = int(counts[m]), int(pattern[m])
+        frame, slot = divmod(m, per_frame)
+        if want == 1 and found == width:
+            msg = (
+                f"frame {frame} has more than the header's {n_sensors} sensors "
+                "(expected a frame-number line)"
+            )
+        elif want == width and found == 1:
+            msg = f"frame {frame + 1} has {slot - 1} sensor lines, the header says {n_sensors}"
+        elif want == 1:
+            msg = f"expected a frame-number line (1 field), found {found} fields"
+        else:
+            msg = f"sensor line has {found} fields, expected {width}"
+        raise InputError(path, msg, line=int(body[m]) + 1)
+    if body.size < expected_lines:
+        complete, partial = divmod(int(body.size), per_frame)
+        last = int(body[-1]) + 1 if body.size else header_line + 1
+        if partial:
+            raise InputError(
+                path,
+                f"truncated mid-frame: frame {complete + 1} has {partial - 1} of "
+                f"{n_sensors} sensor lines",
+                line=last,
+            )
+        raise InputError(
+            path,
+            f"header says {n_frames} frames, the file has {complete}",
+            line=header_line + 1,
+        )
+    if body.size > expected_lines:
+        raise InputError(
+            path,
+            f"header says {n_frames} frames of {n_sensors} sensors but more lines follow",
+            line=int(body[expected_lines]) + 1,
+        )
+
+    # Token layout is now fixed: 2 header tokens, then per frame 1 + n_sensors * width.
+    tokens_per_frame = 1 + n_sensors * width
+    name_tok = (
+        2
+        + np.arange(n_frames)[:, None] * tokens_per_frame
+        + 1
+        + np.arange(n_sensors)[None, :] * width
+    )
+    sensors = _check_sensor_names(tok, name_tok)
+    values = tok.numbers(skip=name_tok.ravel(), what="field")
+    frames_block = values[2:].reshape(n_frames, 1 + n_sensors * (width - 1))
+    frame_numbers = frames_block[:, 0]
+    fields = frames_block[:, 1:].reshape(n_frames, n_sensors, width - 1)
+    frame_tok = 2 + np.arange(n_frames) * tokens_per_frame
+    integral = np.isfinite(frame_numbers) & (frame_numbers == np.round(frame_numbers))
+    if not integral.all():
+        k = int(np.argmax(~integral))
+        raise InputError(
+            path, f"frame number {tok.text(int(frame_tok[k]))!r} is not an integer",
+            line=tok.line(int(frame_tok[k])),
+        )
+    # Field token index of fields[t, s, f]:
+    field_tok = name_tok[..., None] + 1 + np.arange(width - 1)
+
+    def raise_field(flat: int, message: str) -> None:
+        i = int(field_tok.reshape(-1)[flat])
+        raise InputError(path, f"{message} ({tok.text(i)!r})", line=tok.line(i))
+
+    quats = fields[..., :4]
+    channels = fields[..., 4:]
+    with np.errstate(invalid="ignore"):
+        bad_channel = np.isinf(channels) | (np.abs(channels) > _MAX_CHANNEL)
+    if bad_channel.any():
+        t, s, f = np.unravel_index(int(np.argmax(bad_channel)), bad_channel.shape)
+        raise_field(int(np.ravel_multi_index((t, s, f + 4), fields.shape)),
+                    "infinite or implausibly large sensor value")
+    if np.isinf(quats).any():
+        t, s, f = np.unravel_index(int(np.argmax(np.isinf(quats))), quats.shape)
+        raise_field(int(np.ravel_multi_index((t, s, f), fields.shape)), "infinite quaternion")
+    qtok = field_tok[..., :4].reshape(-1, 4)
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        return tok.decimals(qtok[idx].ravel()).reshape(-1, 4)
+
+    def raise_norm(k: int, norm: float, tol: float) -> None:
+        i = int(qtok[k, 0])
+        raise InputError(
+            path,
+            f"sensor {tok.text(int(name_tok.reshape(-1)[k]))}: quaternion norm {norm:.9g} is "
+            f"off by more than its printed precision explains (tolerance {tol:.2g})",
+            line=tok.line(i),
+        )
+
+    check_quaternion_norms(quats, decimals_of, raise_norm)
+    sf = SensorsFile(
+        sensors=sensors,
+        quaternions=np.ascontiguousarray(quats),
+        acc=np.ascontiguousarray(fields[..., 4:7]),
+        gyro=np.ascontiguousarray(fields[..., 7:10]) if width == 14 else None,
+        mag=np.ascontiguousarray(fields[..., 10:13]) if width == 14 else None,
+        frame_numbers=frame_numbers.astype(np.int64),
+        source_text=data,
+    )
+    return sf, tok
+
+
+def _header_int(tok: TextTokens, i: int, what: str) -> int:
+    text = tok.text(i)
+    if not re.fullmatch(r"\+?\d{1,9}", text):
+        raise InputError(
+            tok.path, f"header {what} {text!r} is not a whole number", line=tok.line(i)
+        )
+    return int(text)
+
+
+def _check_sensor_names(tok: TextTokens, name_tok: np.ndarray) -> tuple[str, ...]:
+    """Names of frame 0 must be known and unique; every frame must repeat them in order."""
+    path = tok.path
+    n_frames, n_sensors = name_tok.shape
+    if n_frames == 0:
+        return ()
+    first = [tok.text(int(i)) for i in name_tok[0]]
+    seen: dict[str, int] = {}
+    for k, name in enumerate(first):
+        i = int(name_tok[0, k])
+        if name not in IMU_TO_SEGMENT:
+            raise InputError(
+                path,
+                f"unknown sensor name {name!r}; known: {', '.join(IMU_NAMES)}",
+                line=tok.line(i),
+            )
+        if name in seen:
+            raise InputError(
+                path,
+                f"sensor {name!r} appears twice in frame 1 (first on line {seen[name]})",
+                line=tok.line(i),
+            )
+        seen[name] = tok.line(i)
+    # Compare every frame's name bytes with frame 0's, vectorized over frames.
+    starts = tok.starts[name_tok]
+    lengths = tok.ends[name_tok] - starts
+    width = int(lengths.max())
+    cols = np.arange(width)
+    idx = np.minimum(starts[..., None] + cols, tok.arr.size - 1)
+    chars = np.where(cols < lengths[..., None], tok.arr[idx], 0)
+    differs = np.any(chars != chars[:1], axis=-1) | (lengths != lengths[:1])
+    if differs.any():
+        t, s = np.unravel_index(int(np.argmax(differs)), differs.shape)
+        i = int(name_tok[t, s])
+        name = tok.text(i)
+        if name not in IMU_TO_SEGMENT:
+            msg = f"unknown sensor name {name!r}"
+        elif name in first and first.index(name) != s:
+            msg = f"sensor {name!r} out of order or duplicated (expected {first[s]!r})"
+        else:
+            msg = f"sensor {name!r} where frame 1 has {first[s]!r}"
+        raise InputError(path, msg, line=tok.line(i))
+    return tuple(first)
+
+
+def read_sensors(path: str | os.PathLike[str]) -> SensorsFile:
+    """Read a ``.sensors`` file (plain or AuxFields) into its raw IMU-frame content.
+
+    Raises
+    ------
+    InputError
+        With the file and line: truncated frames, header counts that disagree with the body,
+        non-numeric fields, unknown or duplicated sensor names, quaternions whose norm is off by
+        more than the printed precision explains (:func:`rounding_tolerance`), inf or
+        implausible (> 1e9) values, binary garbage, an empty file.  A UTF-8 BOM and CRLF (or
+        mixed) line endings are accepted.  NaN or all-zero quaternions are missing samples.
+    """
+    return _parse_sensors(path, read_input_bytes(path))[0]
+
+
+def _sensor_line_width(sf: SensorsFile) -> int:
+    return 14 if sf.auxfields else 8
+
+
+def sensors_bytes(sf: SensorsFile) -> bytes:
+    """The text of ``sf`` as a ``.sensors`` file.
+
+    If ``sf.source_text`` holds a file with the same frames and sensors, its text is kept for
+    every field whose value is bitwise unchanged (NaN counts as equal to NaN) and the file is
+    reproduced byte for byte when nothing changed.  Changed fields are written with
+    :func:`repr`.  Without a source text the canonical layout is written: tab-separated fields,
+    ``\\n`` line ends, frame numbers from 1.
+    """
+    fields = sf.fields()
+    if sf.source_text is not None:
+        try:
+            old, tok = _parse_sensors("<source>", sf.source_text)
+        except InputError:
+            old = None
+        if (
+            old is not None
+            and old.sensors == tuple(sf.sensors)
+            and old.n_frames == sf.n_frames
+            and old.auxfields == sf.auxfields
+        ):
+            return _splice(sf, old, tok, fields)
+    return _canonical_sensors(sf, fields)
+
+
+def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens, fields: np.ndarray) -> bytes:
+    old_fields = old.fields()
+    changed = ~same_bits(fields, old_fields)
+    # A quaternion is written whole: if any component changed, rewrite all four.
+    q_changed = np.any(changed[..., :4], axis=-1)
+    changed[..., :4] |= q_changed[..., None]
+    if not changed.any():
+        return sf.source_text
+    width = _sensor_line_width(sf)
+    n_frames, n_sensors = fields.shape[:2]
+    tokens_per_frame = 1 + n_sensors * width
+    field_tok = (
+        2
+        + np.arange(n_frames)[:, None, None] * tokens_per_frame
+        + 1
+        + np.arange(n_sensors)[None, :, None] * width
+        + 1
+        + np.arange(width - 1)[None, None, :]
+    )
+    which = field_tok[changed]  # C order = file order
+    new_text = [s.encode("ascii") for s in format_floats(fields[changed])]
+    starts = tok.starts[which].tolist()
+    ends = tok.ends[which].tolist()
+    src = sf.source_text
+    pieces = [src[: starts[0]]]
+    for k in range(len(starts)):
+        pieces.append(new_text[k])
+        pieces.append(src[ends[k] : starts[k + 1]] if k + 1 < len(starts) else src[ends[k] :])
+    return b"".join(pieces)
+
+
+def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
+    n_frames, n_sensors = fields.shape[:2]
+    text = format_floats(fields)
+    per_line = fields.shape[2]
+    names = list(sf.sensors)
+    frame_numbers = (
+        np.arange(1, n_frames + 1) if sf.frame_numbers is None else np.asarray(sf.frame_numbers)
+    ).tolist()
+    out = [f"{n_sensors}\t{n_frames}\n"]
+    k = 0
+    for t in range(n_frames):
+        out.append(f"{frame_numbers[t]}\n")
+        for s in range(n_sensors):
+            out.append(names[s] + "\t" + "\t".join(text[k : k + per_line]) + "\n")
+            k += per_line
+    return "".join(out).encode("ascii")
+
+
+def write_sensors(path: str | os.PathLike[str], sf: SensorsFile) -> Path:
+    """Write a ``.sensors`` file atomically (see :func:`sensors_bytes` for the text kept)."""
+    data = sensors_bytes(sf)
+    with atomic_write(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+# ============================================================ calibration files
+def calibration_paths(sensors_path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """``(ref, bone)`` calibration files beside a ``.sensors`` file, found by name.
+
+    ``X_Xsens.sensors`` or ``X_Xsens_AuxFields.sensors`` → ``X_calib_imu_ref.txt`` and
+    ``X_calib_imu_bone.txt``; any other ``Y.sensors`` → ``Y_calib_imu_ref.txt`` / ``..._bone``.
+    """
+    p = Path(sensors_path)
+    stem = p.name[: -len(".sensors")] if p.name.endswith(".sensors") else p.stem
+    for tail in ("_Xsens_AuxFields", "_Xsens"):
+        if stem.endswith(tail):
+            stem = stem[: -len(tail)]
+            break
+    return p.with_name(f"{stem}_calib_imu_ref.txt"), p.with_name(f"{stem}_calib_imu_bone.txt")
+
+
+def _parse_calibration(
+    path: str | os.PathLike[str], data: bytes
+) -> tuple[dict[str, np.ndarray], tuple[str, ...]]:
+    tok = TextTokens(path, data)
+    if len(tok) == 0:
+        raise InputError(path, "empty file", line=1)
+    per_line = tok.tokens_per_line()
+    lines = np.flatnonzero(per_line)
+    if per_line[lines[0]] != 1:
+        raise InputError(path, "first line must be the sensor count", line=int(lines[0]) + 1)
+    count = _header_int(tok, 0, "sensor count")
+    body = lines[1:]
+    bad = np.flatnonzero(per_line[body] != 5)
+    if bad.size:
+        ln = int(body[bad[0]])
+        raise InputError(
+            path, f"expected 'name x y z w' (5 fields), found {per_line[ln]}", line=ln + 1
+        )
+    if body.size != count:
+        raise InputError(
+            path,
+            f"header says {count} sensors, the file lists {body.size}",
+            line=int(lines[0]) + 1,
+        )
+    name_tok = 1 + 5 * np.arange(count)
+    values = tok.numbers(skip=name_tok, what="calibration value")[1:].reshape(count, 4)
+    names: list[str] = []
+    for k in range(count):
+        i = int(name_tok[k])
+        name = tok.text(i)
+        if name not in IMU_TO_SEGMENT:
+            raise InputError(path, f"unknown sensor name {name!r}", line=tok.line(i))
+        if name in names:
+            raise InputError(path, f"sensor {name!r} listed twice", line=tok.line(i))
+        names.append(name)
+    if not np.all(np.isfinite(values)):
+        k = int(np.argmax(~np.all(np.isfinite(values), axis=-1)))
+        raise InputError(
+            path, "calibration quaternion must be finite", line=tok.line(int(name_tok[k]))
+        )
+    quats = qt.from_xyzw(values)
+    qtok = (name_tok[:, None] + 1 + np.arange(4))[:, [3, 0, 1, 2]]  # wxyz order of tokens
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        return tok.decimals(qtok[idx].ravel()).reshape(-1, 4)
+
+    def raise_norm(k: int, norm: float, tol: float) -> None:
+        raise InputError(
+            path,
+            f"sensor {names[k]}: calibration quaternion norm {norm:.9g} is off by more than "
+            f"its printed precision explains (tolerance {tol:.2g})",
+            line=tok.line(int(name_tok[k])),
+        )
+
+    if np.any(qt.is_missing(quats)):
+        k = int(np.argmax(qt.is_missing(quats)))
+        raise InputError(
+            path, f"sensor {names[k]}: zero calibration quaternion",
+            line=tok.line(int(name_tok[k])),
+        )
+    check_quaternion_norms(quats, decimals_of, raise_norm)
+    quats = qt.normalize(quats)
+    return {n: quats[k] for k, n in enumerate(names)}, tuple(names)
+
+
+def read_calibration(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Read a ``calib_imu_ref`` / ``calib_imu_bone`` file: IMU name → unit quaternion (w,x,y,z).
+
+    The file stores ``name x y z w`` (scalar last); it is reordered here.
+    """
+    return _parse_calibration(path, read_input_bytes(path))[0]
+
+
+def calibration_bytes(
+    calibration: Mapping[str, Sequence[float] | np.ndarray], order: Sequence[str] | None = None
+) -> bytes:
+    """Text of a calibration file for ``calibration`` (IMU → (w, x, y, z)), ``repr`` numbers."""
+    names = [n for n in (order or IMU_NAMES) if n in calibration]
+    names += [n for n in calibration if n not in names]
+    out = [f"{len(names)}\n"]
+    for n in names:
+        xyzw = qt.to_xyzw(np.asarray(calibration[n], dtype=np.float64))
+        out.append(n + "\t" + "\t".join(format_floats(xyzw)) + "\n")
+    return "".join(out).encode("ascii")
+
+
+def write_calibration(
+    path: str | os.PathLike[str],
+    calibration: Mapping[str, Sequence[float] | np.ndarray],
+    order: Sequence[str] | None = None,
+) -> Path:
+    """Write a calibration file (``name x y z w``, scalar last) atomically."""
+    data = calibration_bytes(calibration, order)
+    with atomic_write(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+# ============================================================ capture = sensors + calibration
+def _calibration_arrays(
+    calibration: Mapping[str, Mapping[str, Sequence[float]]] | None, sensors: Sequence[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 4) ref and bone quaternions for ``sensors`` (identity where absent)."""
+    ref = np.tile(qt.IDENTITY, (len(sensors), 1))
+    bone = ref.copy()
+    if calibration:
+        for k, name in enumerate(sensors):
+            if name in calibration.get("ref", {}):
+                ref[k] = np.asarray(calibration["ref"][name], dtype=np.float64)
+            if name in calibration.get("bone", {}):
+                bone[k] = np.asarray(calibration["bone"][name], dtype=np.float64)
+    return qt.normalize(ref), qt.normalize(bone)
+
+
+def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> np.ndarray:
+    """R_bone = R_ref · R_imu · R_bone_calib⁻¹ (DESIGN §5), vectorized; missing → NaN.
+
+    ``quaternions`` (T, n, 4) raw IMU orientations, ``ref`` / ``bone`` (n, 4).  The raw
+    quaternion is normalized first (files print 4–6 decimals).
+    """
+    q = np.asarray(quaternions, dtype=np.float64)
+    missing = qt.is_missing(q)
+    out = qt.normalize(qt.multiply(qt.multiply(ref, qt.normalize(q)), qt.conjugate(bone)))
+    out[missing] = np.nan
+    return out
+
+
+def bone_to_imu(orientations: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> np.ndarray:
+    """R_imu = R_ref⁻¹ · R_bone · R_bone_calib, the inverse of :func:`imu_to_bone`."""
+    q = np.asarray(orientations, dtype=np.float64)
+    missing = qt.is_missing(q)
+    out = qt.multiply(qt.multiply(qt.conjugate(ref), q), bone)
+    out[missing] = np.nan
+    return out
+
+
+def _calibration_dict(quats: Mapping[str, np.ndarray]) -> dict[str, list[float]]:
+    return {k: [float(x) for x in np.asarray(v, dtype=np.float64)] for k, v in quats.items()}
+
+
+def read_capture(
+    path: str | os.PathLike[str], skeleton: Skeleton | None = None
+) -> Motion:
+    """Read a TotalCapture capture: the ``.sensors`` file and the two calibration files beside it.
+
+    Returns
+    -------
+    Motion
+        ``orientations`` (T, S, 4): R_bone = R_ref · R_imu · R_bone_calib⁻¹ per IMU, in the
+        skeleton's segment order (NaN for missing samples and for segments without an IMU);
+        ``fps`` 60; ``channels["acc"]`` (and ``"gyro"``, ``"mag"`` for AuxFields) (T, S, 3)
+        per segment, untouched; ``meta["calibration"] = {"ref": {imu: wxyz}, "bone": {...}}``;
+        ``meta["totalcapture"]`` holds what :func:`write_capture` needs to write the files back
+        byte for byte (the original bytes, sensor order, the calibration as read).
+    """
+    skeleton = skeleton or totalcapture_skeleton()
+    path = Path(path)
+    data = read_input_bytes(path)
+    sf, _ = _parse_sensors(path, data)
+    ref_path, bone_path = calibration_paths(path)
+    calib_text: dict[str, bytes] = {}
+    calib: dict[str, dict[str, np.ndarray]] = {}
+    for key, cpath in (("ref", ref_path), ("bone", bone_path)):
+        if not cpath.is_file():
+            raise InputError(cpath, f"calibration file not found (needed by {path.name})")
+        calib_text[key] = read_input_bytes(cpath)
+        calib[key], _ = _parse_calibration(cpath, calib_text[key])
+        for name in sf.sensors:
+            if name not in calib[key]:
+                raise InputError(cpath, f"no calibration for sensor {name!r} of {path.name}")
+    calibration = {"ref": _calibration_dict(calib["ref"]), "bone": _calibration_dict(calib["bone"])}
+    ref, bone = _calibration_arrays(calibration, sf.sensors)
+    bone_q = imu_to_bone(sf.quaternions, ref, bone)
+
+    n_frames, n_seg = sf.n_frames, len(skeleton)
+    orientations = np.full((n_frames, n_seg, 4), np.nan)
+    channels = {"acc": np.full((n_frames, n_seg, 3), np.nan)}
+    if sf.auxfields:
+        channels["gyro"] = np.full((n_frames, n_seg, 3), np.nan)
+        channels["mag"] = np.full((n_frames, n_seg, 3), np.nan)
+    unmapped = []
+    for k, name in enumerate(sf.sensors):
+        seg = skeleton.resolve(IMU_TO_SEGMENT[name], strict=False)
+        if seg is None:
+            unmapped.append(name)
+            continue
+        j = skeleton.index(seg)
+        orientations[:, j] = bone_q[:, k]
+        channels["acc"][:, j] = sf.acc[:, k]
+        if sf.auxfields:
+            channels["gyro"][:, j] = sf.gyro[:, k]
+            channels["mag"][:, j] = sf.mag[:, k]
+    meta = {
+        "source": str(path),
+        "format": "totalcapture",
+        "calibration": calibration,
+        "totalcapture": {
+            "variant": "auxfields" if sf.auxfields else "plain",
+            "sensors": list(sf.sensors),
+            "source_text": data,
+            "calibration_read": copy.deepcopy(calibration),
+            "calibration_text": calib_text,
+        },
+    }
+    if unmapped:
+        meta["totalcapture"]["unmapped_sensors"] = unmapped
+        meta["notes"] = [f"sensors without a segment in the skeleton kept only for writing: "
+                         f"{', '.join(unmapped)}"]
+    return Motion(orientations, fps=TOTALCAPTURE_FPS, skeleton=skeleton, channels=channels,
+                  meta=meta)
+
+
+def _channel(motion: Motion, name: str) -> np.ndarray | None:
+    ch = motion.channels.get(name)
+    if ch is None:
+        return None
+    ch = np.asarray(ch, dtype=np.float64)
+    if ch.shape != (motion.n_frames, len(motion.skeleton), 3):
+        raise ValueError(
+            f"channel {name!r} must have shape ({motion.n_frames}, {len(motion.skeleton)}, 3) "
+            f"to be written to a .sensors file, got {ch.shape}"
+        )
+    return ch
+
+
+def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, bytes]:
+    """The three files of :func:`write_capture` as ``{path: bytes}``, nothing written yet."""
+    path = Path(path)
+    tc = motion.meta.get("totalcapture") or {}
+    skeleton = motion.skeleton
+    seg_of = {}
+    for imu in IMU_NAMES:
+        seg = skeleton.resolve(IMU_TO_SEGMENT[imu], strict=False)
+        if seg is not None:
+            seg_of[imu] = skeleton.index(seg)
+    source_text = tc.get("source_text")
+    if isinstance(source_text, np.ndarray):  # came back through NPZ as uint8
+        source_text = source_text.tobytes()
+    old = old_tok = None
+    if source_text is not None:
+        try:
+            old, old_tok = _parse_sensors("<source>", bytes(source_text))
+        except InputError:
+            old = None
+        if old is not None and old.n_frames != motion.n_frames:
+            old = None  # frames were cut or added: the original text no longer applies
+    if old is not None:
+        sensors = old.sensors
+    else:
+        sensors = tuple(tc.get("sensors") or [imu for imu in IMU_NAMES if imu in seg_of])
+        sensors = tuple(s for s in sensors if s in seg_of)
+    calibration = motion.meta.get("calibration") or {}
+    ref, bone = _calibration_arrays(calibration, sensors)
+    n_frames, n = motion.n_frames, len(sensors)
+
+    quats = np.full((n_frames, n, 4), np.nan)
+    acc = np.zeros((n_frames, n, 3))
+    aux = path.name.endswith("_AuxFields.sensors") or (
+        "gyro" in motion.channels and "mag" in motion.channels
+    )
+    if old is not None and old.auxfields:
+        aux = True
+    gyro = np.zeros((n_frames, n, 3)) if aux else None
+    mag = np.zeros((n_frames, n, 3)) if aux else None
+    if old is not None:
+        quats[:] = old.quaternions
+        acc[:] = old.acc
+        if aux and old.auxfields:
+            gyro[:] = old.gyro
+            mag[:] = old.mag
+        read_cal = tc.get("calibration_read") or {}
+        old_ref, old_bone = _calibration_arrays(read_cal, sensors)
+        old_orient = imu_to_bone(old.quaternions, old_ref, old_bone)
+    chans = {name: _channel(motion, name) for name in ("acc", "gyro", "mag")}
+    for k, imu in enumerate(sensors):
+        if imu not in seg_of:
+            continue  # kept from the original text
+        j = seg_of[imu]
+        new_q = motion.orientations[:, j]
+        computed = bone_to_imu(new_q, ref[k], bone[k])
+        if old is not None:
+            same_cal = bool(
+                np.all(same_bits(ref[k], old_ref[k])) and np.all(same_bits(bone[k], old_bone[k]))
+            )
+            keep = np.all(same_bits(new_q, old_orient[:, k]), axis=-1) if same_cal else None
+            if keep is not None:
+                quats[:, k] = np.where(keep[:, None], old.quaternions[:, k], computed)
+            else:
+                quats[:, k] = computed
+        else:
+            quats[:, k] = computed
+        for name, target in (("acc", acc), ("gyro", gyro), ("mag", mag)):
+            ch = chans[name]
+            if ch is not None and target is not None:
+                target[:, k] = ch[:, j]
+    sf = SensorsFile(
+        sensors=tuple(sensors),
+        quaternions=quats,
+        acc=acc,
+        gyro=gyro,
+        mag=mag,
+        frame_numbers=old.frame_numbers if old is not None else None,
+        source_text=bytes(source_text) if old is not None else None,
+    )
+    if old is not None and old.auxfields == sf.auxfields:
+        out = {path: _splice(sf, old, old_tok, sf.fields())}  # source already parsed
+    else:
+        sf.source_text = None
+        out = {path: sensors_bytes(sf)}
+    ref_path, bone_path = calibration_paths(path)
+    read_cal = tc.get("calibration_read")
+    texts = tc.get("calibration_text") or {}
+    for key, cpath in (("ref", ref_path), ("bone", bone_path)):
+        quat_map = {s: (ref if key == "ref" else bone)[k] for k, s in enumerate(sensors)}
+        # Calibrations of sensors not in the capture are kept too.
+        for s, q in (calibration.get(key) or {}).items():
+            quat_map.setdefault(s, qt.normalize(np.asarray(q, dtype=np.float64)))
+        text = texts.get(key)
+        if isinstance(text, np.ndarray):
+            text = text.tobytes()
+        if text is not None and read_cal is not None and _same_calibration(
+            calibration.get(key), read_cal.get(key)
+        ):
+            out[cpath] = bytes(text)
+        else:
+            out[cpath] = calibration_bytes(quat_map, order=sensors)
+    return out
+
+
+def _same_calibration(a, b) -> bool:
+    if a is None or b is None or set(a) != set(b):
+        return False
+    return all(
+        np.array_equal(np.asarray(a[k], dtype=np.float64), np.asarray(b[k], dtype=np.float64))
+        for k in a
+    )
+
+
+def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
+    """Write ``motion`` as a TotalCapture capture: the ``.sensors`` file + its two calibrations.
+
+    R_imu = R_ref⁻¹ · R_bone · R_bone_calib with the calibration of ``meta["calibration"]``
+    (identity for IMUs it lacks).  Samples whose orientation, calibration and channels are
+    bitwise those read are written with their original text (an unedited capture is reproduced
+    byte for byte); changed numbers are written with :func:`repr`; missing samples as ``nan``.
+    Channels ``acc`` / ``gyro`` / ``mag`` (T, S, 3) are written per IMU (zeros when absent);
+    the AuxFields variant is written when the file name ends in ``_AuxFields.sensors`` or the
+    motion has both ``gyro`` and ``mag``.  All three files are formatted before any is
+    written, then each is written atomically.
+
+    Returns
+    -------
+    The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``.
+    """
+    files = capture_bytes(motion, path)
+    written = []
+    for p, data in files.items():
+        with atomic_write(p, "wb") as f:
+            f.write(data)
+        written.append(p)
+    return written
+
+
+# ============================================================ ground truth
+def _parse_gt(path: Path, group: int) -> tuple[list[str], np.ndarray, TextTokens]:
+    """Header names and (T, 21, group) values of a ``gt_skel_gbl_*.txt`` file."""
+    data = read_input_bytes(path)
+    tok = TextTokens(path, data)
+    if len(tok) == 0:
+        raise InputError(path, "empty file", line=1)
+    per_line = tok.tokens_per_line()
+    lines = np.flatnonzero(per_line)
+    n_header = int(per_line[lines[0]])
+    names = [tok.text(i) for i in range(n_header)]
+    unknown = [n for n in names if n not in VICON_JOINTS]
+    if unknown or len(set(names)) != len(names) or n_header != len(VICON_JOINTS):
+        detail = (
+            f"unknown joint {unknown[0]!r}" if unknown
+            else "duplicated joint name" if len(set(names)) != len(names)
+            else f"{n_header} joint names, expected {len(VICON_JOINTS)}"
+        )
+        raise InputError(path, f"header must list the 21 Vicon joints: {detail}",
+                         line=int(lines[0]) + 1)
+    body = lines[1:]
+    want = len(names) * group
+    bad = np.flatnonzero(per_line[body] != want)
+    if bad.size:
+        ln = int(body[bad[0]])
+        raise InputError(path, f"expected {want} numbers ({len(names)} joints × {group}), "
+                         f"found {per_line[ln]}", line=ln + 1)
+    values = tok.numbers(skip=np.arange(n_header), what="value")
+    values = values.reshape(body.size, len(names), group)
+    return names, values, tok
+
+
+def _reorder(names: list[str], values: np.ndarray) -> np.ndarray:
+    order = [names.index(j) for j in VICON_JOINTS]
+    return values[:, order]
+
+
+def read_ground_truth(
+    directory: str | os.PathLike[str], skeleton: Skeleton | None = None
+) -> GroundTruth:
+    """Read TotalCapture's Vicon ground truth (``gt_skel_gbl_ori.txt`` + ``gt_skel_gbl_pos.txt``).
+
+    Positions are converted from inches to metres (× :data:`INCH`).  Each segment gets the
+    orientation and position of its proximal Vicon joint (:data:`SEGMENT_TO_VICON`); ``ends``
+    the position of its distal joint where the Vicon skeleton has one
+    (:data:`SEGMENT_END_VICON`, NaN otherwise); ``root_positions`` the Hips.  The unmapped
+    joints go to ``extra_joints`` (positions) and, so nothing is lost, their orientations to
+    ``motion.channels["extra_orientations"]`` (T, 8, 4) in the order of
+    ``motion.meta["extra_orientation_joints"]``.
+    """
+    skeleton = skeleton or totalcapture_skeleton()
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise InputError(directory, "ground truth must be a directory holding "
+                         f"{_GT_ORI} and {_GT_POS}")
+    ori_path, pos_path = directory / _GT_ORI, directory / _GT_POS
+    for p in (ori_path, pos_path):
+        if not p.is_file():
+            raise InputError(p, "ground-truth file not found")
+    ori_names, ori, ori_tok = _parse_gt(ori_path, 4)
+    pos_names, pos, pos_tok = _parse_gt(pos_path, 3)
+    if ori.shape[0] != pos.shape[0]:
+        raise InputError(pos_path, f"{pos.shape[0]} frames but {_GT_ORI} has {ori.shape[0]}",
+                         line=int(pos_tok.line_of[-1]) + 1 if len(pos_tok) else 1)
+    if np.isinf(pos).any():
+        k = int(np.argmax(np.isinf(pos).reshape(-1)))
+        raise InputError(pos_path, "infinite position", line=pos_tok.line(len(pos_names) + k))
+    quats = qt.from_xyzw(ori)  # (T, 21, 4) in file joint order
+    if np.isinf(quats).any():
+        frame = int(np.argmax(np.isinf(quats).any(axis=(1, 2))))
+        raise InputError(ori_path, "infinite quaternion",
+                         line=ori_tok.line(len(ori_names) + frame * len(ori_names) * 4))
+    qtok = (len(ori_names) + np.arange(quats.shape[0] * len(ori_names))[:, None] * 4
+            + np.array([3, 0, 1, 2]))
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        return ori_tok.decimals(qtok[idx].ravel()).reshape(-1, 4)
+
+    def raise_norm(k: int, norm: float, tol: float) -> None:
+        raise InputError(
+            ori_path,
+            f"joint {ori_names[k % len(ori_names)]}: quaternion norm {norm:.9g} is off by more "
+            f"than its printed precision explains (tolerance {tol:.2g})",
+            line=ori_tok.line(int(qtok[k, 0])),
+        )
+
+    check_quaternion_norms(quats, decimals_of, raise_norm)
+    missing = qt.is_missing(quats)
+    quats = qt.normalize(quats)
+    quats[missing] = np.nan
+    quats = _reorder(ori_names, quats)
+    pos = _reorder(pos_names, pos) * INCH
+    j = {name: k for k, name in enumerate(VICON_JOINTS)}
+
+    n_frames, n_seg = quats.shape[0], len(skeleton)
+    orientations = np.full((n_frames, n_seg, 4), np.nan)
+    joints = np.full((n_frames, n_seg, 3), np.nan)
+    ends = np.full((n_frames, n_seg, 3), np.nan)
+    for i, seg in enumerate(skeleton.names):
+        vj = SEGMENT_TO_VICON.get(seg)
+        if vj is not None:
+            orientations[:, i] = quats[:, j[vj]]
+            joints[:, i] = pos[:, j[vj]]
+        ve = SEGMENT_END_VICON.get(seg)
+        if ve is not None:
+            ends[:, i] = pos[:, j[ve]]
+    extra = {name: pos[:, j[name]].copy() for name in EXTRA_VICON_JOINTS}
+    motion = Motion(
+        orientations,
+        fps=TOTALCAPTURE_FPS,
+        skeleton=skeleton,
+        root_positions=pos[:, j["Hips"]].copy(),
+        channels={"extra_orientations": quats[:, [j[n] for n in EXTRA_VICON_JOINTS]].copy()},
+        meta={
+            "source": str(directory),
+            "format": "totalcapture_truth",
+            "extra_orientation_joints": list(EXTRA_VICON_JOINTS),
+        },
+    )
+    return GroundTruth(motion=motion, joints=joints, ends=ends, extra_joints=extra)
+
+
+def _truth_arrays(truth: GroundTruth) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 21, 4) orientations and (T, 21, 3) positions (metres) of the Vicon joints."""
+    motion = truth.motion
+    skel = motion.skeleton
+    n_frames = motion.n_frames
+    nan3 = np.full((n_frames, 3), np.nan)
+    nan4 = np.full((n_frames, 4), np.nan)
+    joints = np.asarray(truth.joints, dtype=np.float64)
+    ends = np.asarray(truth.ends, dtype=np.float64)
+
+    def seg_col(arr: np.ndarray, seg: str, default: np.ndarray) -> np.ndarray:
+        name = skel.resolve(seg, strict=False)
+        return default if name is None else arr[:, skel.index(name)]
+
+    pos: dict[str, np.ndarray] = {}
+    ori: dict[str, np.ndarray] = {}
+    for seg, vj in SEGMENT_TO_VICON.items():
+        pos[vj] = seg_col(joints, seg, nan3)
+        ori[vj] = seg_col(motion.orientations, seg, nan4)
+    if motion.root_positions is not None:
+        pos["Hips"] = motion.root_positions
+    extra = truth.extra_joints or {}
+    derived = {
+        "Spine": pos["Hips"] + 0.25 * (pos["Spine3"] - pos["Hips"]),
+        "Spine1": pos["Hips"] + 0.50 * (pos["Spine3"] - pos["Hips"]),
+        "Spine2": pos["Hips"] + 0.75 * (pos["Spine3"] - pos["Hips"]),
+        "Neck": 0.5 * (pos["Spine3"] + pos["Head"]),
+        "RightShoulder": 0.5 * (pos["Spine3"] + pos["RightArm"]),
+        "LeftShoulder": 0.5 * (pos["Spine3"] + pos["LeftArm"]),
+        "RightHand": seg_col(ends, "right_lower_arm", nan3),
+        "LeftHand": seg_col(ends, "left_lower_arm", nan3),
+    }
+    stored_names = list(motion.meta.get("extra_orientation_joints") or [])
+    stored = motion.channels.get("extra_orientations")
+    for name in EXTRA_VICON_JOINTS:
+        pos[name] = np.asarray(extra[name], dtype=np.float64) if name in extra else derived[name]
+        if stored is not None and name in stored_names:
+            ori[name] = np.asarray(stored)[:, stored_names.index(name)]
+        else:
+            ori[name] = ori[_EXTRA_ORIENTATION_FROM[name]]
+    return (
+        np.stack([ori[n] for n in VICON_JOINTS], axis=1),
+        np.stack([pos[n] for n in VICON_JOINTS], axis=1),
+    )
+
+
+def _gt_text(values: np.ndarray) -> bytes:
+    """Header of joint names, then per frame tab-separated groups of space-separated numbers."""
+    n_frames, n_joints, group = values.shape
+    text = format_floats(values)
+    out = ["\t".join(VICON_JOINTS) + "\n"]
+    k = 0
+    for _ in range(n_frames):
+        groups = []
+        for _ in range(n_joints):
+            groups.append(" ".join(text[k : k + group]))
+            k += group
+        out.append("\t".join(groups) + "\n")
+    return "".join(out).encode("ascii")
+
+
+def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
+    """``{file name: bytes}`` of the two TotalCapture ground-truth files of ``truth``."""
+    ori, pos = _truth_arrays(truth)
+    missing = qt.is_missing(ori)
+    xyzw = qt.to_xyzw(ori)
+    xyzw[missing] = np.nan
+    return {_GT_ORI: _gt_text(xyzw), _GT_POS: _gt_text(pos / INCH)}
+
+
+def write_ground_truth(truth: GroundTruth, directory: str | os.PathLike[str]) -> list[Path]:
+    """Write ``gt_skel_gbl_ori.txt`` and ``gt_skel_gbl_pos.txt`` (inches) into ``directory``.
+
+    Mapped joints take the segments' orientations and proximal-joint positions (Hips: the root
+    positions when present).  The other joints take ``extra_joints`` when present, otherwise
+    positions derived from the mapped ones (Spine, Spine1, Spine2 evenly between Hips and
+    Spine3; Neck midway Spine3 → Head; shoulders midway Spine3 → upper arm; hands = forearm
+    ends) and the orientation stored on read or, failing that, that of the nearest mapped
+    ancestor.  The directory is created if needed.
+    """
+    directory = Path(directory)
+    files = ground_truth_bytes(truth)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, data in files.items():
+        with atomic_write(directory / name, "wb") as f:
+            f.write(data)
+        written.append(directory / name)
+    return written
