@@ -62,9 +62,8 @@ def csv_text(motion: Motion) -> str:
     )
     quats = np.asarray(motion.orientations, dtype=np.float64).copy()
     quats[qt.is_missing(quats)] = np.nan
-    values = np.concatenate(
-        [(frames / motion.fps)[:, None], root, quats.reshape(n_frames, -1)], axis=1
-    )
+    flat = quats.reshape(n_frames, 4 * len(motion.skeleton))
+    values = np.concatenate([(frames / motion.fps)[:, None], root, flat], axis=1)
     cells = ["" if s == "nan" else s for s in format_floats(values)]
     width = values.shape[1]
     lines = [",".join(columns(motion.skeleton))]

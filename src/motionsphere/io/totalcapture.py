@@ -292,6 +292,8 @@ class TextTokens:
         first token that is not a number, to name its line.
         """
         n_expected = len(self) - (0 if skip is None else int(np.asarray(skip).size))
+        if n_expected == 0:
+            return np.zeros(0)
         buf = self.arr.copy()
         if self.data.startswith(_BOM):
             buf[: len(_BOM)] = 32
@@ -602,8 +604,11 @@ def _check_sensor_names(tok: TextTokens, name_tok: np.ndarray) -> tuple[str, ...
     """Names of frame 0 must be known and unique; every frame must repeat them in order."""
     path = tok.path
     n_frames, n_sensors = name_tok.shape
-    if n_frames == 0:
-        return ()
+    if n_frames == 0:  # no names to read: a 0-frame file lists TotalCapture's sensors
+        if n_sensors > len(IMU_NAMES):
+            raise InputError(path, f"header lists {n_sensors} sensors; TotalCapture has "
+                             f"{len(IMU_NAMES)}", line=1)
+        return IMU_NAMES[:n_sensors]
     first = [tok.text(int(i)) for i in name_tok[0]]
     seen: dict[str, int] = {}
     for k, name in enumerate(first):

@@ -1,0 +1,375 @@
+"""TotalCapture I/O: .sensors (plain, AuxFields), calibration algebra, ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from motionsphere import io
+from motionsphere import quaternion as qt
+from motionsphere.errors import InputError
+from motionsphere.io import totalcapture as tc
+from motionsphere.motion import GroundTruth, Motion
+from motionsphere.skeleton import Skeleton, totalcapture_skeleton
+
+# Sensor order of a real TotalCapture file differs from our segment order on purpose.
+FILE_ORDER = tc.IMU_NAMES
+
+
+def _fmt(x: float, decimals: int) -> str:
+    return f"{x:.{decimals}f}"
+
+
+def make_capture(
+    directory,
+    n_frames: int = 4,
+    *,
+    aux: bool = False,
+    seed: int = 0,
+    decimals: int = 6,
+    sep: str = "\t",
+    newline: str = "\n",
+    bom: bool = False,
+    zero_sample: tuple[int, int] | None = None,
+    stem: str = "s1_acting1",
+):
+    """Hand-write a small capture the way TotalCapture's files look (6-decimal numbers)."""
+    rng = np.random.default_rng(seed)
+    quats = Rotation.random(n_frames * 13, random_state=seed).as_quat(scalar_first=True)
+    quats = quats.reshape(n_frames, 13, 4)
+    extra = rng.normal(size=(n_frames, 13, 9 if aux else 3)) * 4
+    lines = [f"13{sep}{n_frames}"]
+    for t in range(n_frames):
+        lines.append(str(t + 1))
+        for k, name in enumerate(FILE_ORDER):
+            q = quats[t, k]
+            if zero_sample == (t, k):
+                q = np.zeros(4)
+            nums = [_fmt(x, decimals) for x in q] + [f"{x:g}" for x in extra[t, k]]
+            lines.append(sep.join([name, *nums]))
+    text = newline.join(lines) + newline
+    suffix = "_Xsens_AuxFields.sensors" if aux else "_Xsens.sensors"
+    path = directory / f"{stem}{suffix}"
+    path.write_bytes((b"\xef\xbb\xbf" if bom else b"") + text.encode("ascii"))
+    cal_rng = Rotation.random(26, random_state=seed + 100).as_quat()  # x y z w
+    for kind, block in (("ref", cal_rng[:13]), ("bone", cal_rng[13:])):
+        body = "".join(
+            f"{name} " + " ".join(_fmt(x, 6) for x in block[k]) + "\n"
+            for k, name in enumerate(FILE_ORDER)
+        )
+        (directory / f"{stem}_calib_imu_{kind}.txt").write_text(f"13\n{body}")
+    return path
+
+
+def _same_rotation(a, b, atol):
+    """Distance between rotations regardless of quaternion sign; NaN must match NaN."""
+    a, b = np.asarray(a), np.asarray(b)
+    nan_a, nan_b = np.isnan(a).any(-1), np.isnan(b).any(-1)
+    assert np.array_equal(nan_a, nan_b)
+    ok = ~nan_a
+    dot = np.abs(np.sum(a[ok] * b[ok], axis=-1))
+    assert np.all(np.abs(1 - dot) <= atol), np.max(np.abs(1 - dot))
+
+
+# ------------------------------------------------------------------ calibration algebra
+def test_bone_orientation_matches_scipy_composition(tmp_path):
+    path = make_capture(tmp_path, n_frames=5, seed=3)
+    motion = io.read(path)
+    raw = tc.read_sensors(path)
+    ref = tc.read_calibration(tc.calibration_paths(path)[0])
+    bone = tc.read_calibration(tc.calibration_paths(path)[1])
+    skel = motion.skeleton
+    for k, imu in enumerate(raw.sensors):
+        r_ref = Rotation.from_quat(ref[imu], scalar_first=True)
+        r_bone = Rotation.from_quat(bone[imu], scalar_first=True)
+        r_imu = Rotation.from_quat(raw.quaternions[:, k], scalar_first=True)  # normalizes
+        expected = (r_ref * r_imu * r_bone.inv()).as_quat(scalar_first=True)
+        got = motion.orientations[:, skel.index(tc.IMU_TO_SEGMENT[imu])]
+        _same_rotation(got, expected, 1e-14)
+    # meta keeps the calibration (scalar first) for writers and synth
+    cal = motion.meta["calibration"]
+    assert set(cal) == {"ref", "bone"} and set(cal["ref"]) == set(tc.IMU_NAMES)
+    np.testing.assert_allclose(np.abs(np.dot(cal["ref"]["Head"], ref["Head"])), 1.0, atol=1e-15)
+
+
+def test_calibration_file_is_scalar_last(tmp_path):
+    p = tmp_path / "c.txt"
+    p.write_text("1\nHead 0.0 0.0 0.7071068 0.7071068\n")  # 90° about z, scalar last
+    q = tc.read_calibration(p)["Head"]
+    np.testing.assert_allclose(q, [np.sqrt(0.5), 0, 0, np.sqrt(0.5)], atol=1e-7)
+
+
+def test_write_applies_inverse_calibration(tmp_path):
+    """A synthetic motion with a non-identity calibration: R_imu = R_ref⁻¹ R_bone R_bc."""
+    skel = totalcapture_skeleton()
+    rots = Rotation.random(6 * 13, random_state=7).as_quat(scalar_first=True).reshape(6, 13, 4)
+    cal_q = Rotation.random(26, random_state=8).as_quat(scalar_first=True)
+    calibration = {
+        "ref": {imu: cal_q[k].tolist() for k, imu in enumerate(tc.IMU_NAMES)},
+        "bone": {imu: cal_q[13 + k].tolist() for k, imu in enumerate(tc.IMU_NAMES)},
+    }
+    motion = Motion(rots, skeleton=skel, meta={"calibration": calibration},
+                    channels={"acc": np.arange(6 * 13 * 3, dtype=float).reshape(6, 13, 3)})
+    files = io.write(motion, tmp_path / "s9_x_Xsens.sensors")
+    assert [f.name for f in files] == [
+        "s9_x_Xsens.sensors", "s9_x_calib_imu_ref.txt", "s9_x_calib_imu_bone.txt"]
+    raw = tc.read_sensors(files[0])
+    k = raw.sensors.index("L_LowArm")
+    r_ref = Rotation.from_quat(cal_q[k], scalar_first=True)
+    r_bc = Rotation.from_quat(cal_q[13 + k], scalar_first=True)
+    r_bone = Rotation.from_quat(rots[:, skel.index("left_lower_arm")], scalar_first=True)
+    expected = (r_ref.inv() * r_bone * r_bc).as_quat(scalar_first=True)
+    _same_rotation(raw.quaternions[:, k], expected, 1e-14)
+    back = io.read(files[0])
+    _same_rotation(back.orientations, rots, 1e-14)
+    np.testing.assert_array_equal(back.channels["acc"], motion.channels["acc"])
+    # Identity calibration when the motion has none.
+    plain = Motion(rots, skeleton=skel)
+    io.write(plain, tmp_path / "s8_x_Xsens.sensors")
+    assert tc.read_calibration(tmp_path / "s8_x_calib_imu_ref.txt")["Head"].tolist() == [
+        1.0, 0.0, 0.0, 0.0]
+
+
+# ------------------------------------------------------------------ byte-exact round trips
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"aux": True},
+        {"sep": " "},
+        {"newline": "\r\n"},
+        {"bom": True, "newline": "\r\n", "aux": True},
+        {"decimals": 4, "zero_sample": (1, 5)},
+    ],
+    ids=["plain", "auxfields", "spaces", "crlf", "bom-crlf-aux", "4dec-missing"],
+)
+def test_unedited_capture_written_back_byte_for_byte(tmp_path, kwargs):
+    src = make_capture(tmp_path, **kwargs)
+    motion = io.read(src)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    files = io.write(motion, out_dir / src.name)
+    for f in files:
+        assert f.read_bytes() == (tmp_path / f.name).read_bytes(), f.name
+    assert not list(out_dir.glob(".*tmp"))  # no temporary files left
+
+
+def test_channels_and_missing_samples(tmp_path):
+    src = make_capture(tmp_path, aux=True, zero_sample=(2, 0))
+    motion = io.read(src)
+    raw = tc.read_sensors(src)
+    skel = motion.skeleton
+    head = skel.index("head")
+    assert np.isnan(motion.orientations[2, head]).all()  # all-zero quaternion = missing
+    assert motion.missing.sum() == 1
+    for name, arr in (("acc", raw.acc), ("gyro", raw.gyro), ("mag", raw.mag)):
+        ch = motion.channels[name]
+        assert ch.shape == (motion.n_frames, 13, 3)
+        for k, imu in enumerate(raw.sensors):
+            np.testing.assert_array_equal(ch[:, skel.index(tc.IMU_TO_SEGMENT[imu])], arr[:, k])
+
+
+def test_edited_segment_changes_only_its_quaternion_text(tmp_path):
+    src = make_capture(tmp_path, n_frames=3)
+    motion = io.read(src)
+    edited = motion.copy()
+    j = edited.skeleton.index("right_lower_leg")
+    rot = qt.from_axis_angle(np.array([1.0, 0, 0]), 0.3)
+    edited.orientations[1, j] = qt.multiply(edited.orientations[1, j], rot)
+    before = motion.orientations.copy()
+    files = io.write(edited, tmp_path / "out_Xsens.sensors")
+    np.testing.assert_array_equal(motion.orientations, before)  # inputs untouched
+    old_lines = src.read_text().splitlines()
+    new_lines = files[0].read_text().splitlines()
+    assert len(old_lines) == len(new_lines)
+    diff = [i for i, (a, b) in enumerate(zip(old_lines, new_lines, strict=True)) if a != b]
+    assert len(diff) == 1
+    old_f, new_f = old_lines[diff[0]].split("\t"), new_lines[diff[0]].split("\t")
+    assert old_f[0] == new_f[0] == "R_LowLeg"
+    assert old_f[5:] == new_f[5:]  # accelerations keep their text
+    assert old_f[1:5] != new_f[1:5]
+    back = io.read(files[0])
+    _same_rotation(back.orientations, edited.orientations, 1e-14)
+    # Unchanged segments come back bit for bit.
+    mask = np.ones(back.orientations.shape[:2], bool)
+    mask[1, j] = False
+    np.testing.assert_array_equal(back.orientations[mask], motion.orientations[mask])
+    # Calibration files unchanged.
+    for kind in ("ref", "bone"):
+        assert (tmp_path / f"out_calib_imu_{kind}.txt").read_bytes() == (
+            tmp_path / f"s1_acting1_calib_imu_{kind}.txt").read_bytes()
+
+
+def test_edited_channel_and_calibration(tmp_path):
+    src = make_capture(tmp_path, n_frames=3)
+    motion = io.read(src)
+    m = motion.copy()
+    m.channels = {k: v.copy() for k, v in motion.channels.items()}
+    m.channels["acc"][0, 0, 0] = 1.25
+    cal = {"ref": dict(motion.meta["calibration"]["ref"]),
+           "bone": dict(motion.meta["calibration"]["bone"])}
+    cal["bone"]["Pelvis"] = [1.0, 0.0, 0.0, 0.0]
+    m.meta = dict(motion.meta, calibration=cal)
+    files = io.write(m, tmp_path / "e_Xsens.sensors")
+    back = io.read(files[0])
+    assert back.channels["acc"][0, 0, 0] == 1.25
+    _same_rotation(back.orientations, motion.orientations, 1e-12)
+    assert back.meta["calibration"]["bone"]["Pelvis"] == [1.0, 0.0, 0.0, 0.0]
+
+
+def test_sliced_frames_are_written_canonically(tmp_path):
+    motion = io.read(make_capture(tmp_path, n_frames=5, aux=True))
+    part = motion.frames(slice(1, 3))
+    files = io.write(part, tmp_path / "cut_Xsens_AuxFields.sensors")
+    text = files[0].read_text()
+    assert text.startswith("13\t2\n1\n")
+    back = io.read(files[0])
+    _same_rotation(back.orientations, part.orientations, 1e-14)
+    np.testing.assert_array_equal(back.channels["gyro"], part.channels["gyro"])
+
+
+def test_npz_round_trip_keeps_byte_exact_sensors(tmp_path):
+    src = make_capture(tmp_path, n_frames=3)
+    motion = io.read(src)
+    io.write(motion, tmp_path / "m.npz")
+    again = io.read(tmp_path / "m.npz")
+    out = tmp_path / "o"
+    out.mkdir()
+    files = io.write(again, out / src.name)
+    assert files[0].read_bytes() == src.read_bytes()
+
+
+def test_skeleton_without_a_segment(tmp_path):
+    src = make_capture(tmp_path, n_frames=2)
+    full = totalcapture_skeleton()
+    skel = Skeleton([s for s in full.segments if s.name != "head"], name="headless")
+    motion = io.read(src, skeleton=skel)
+    assert motion.orientations.shape == (2, 12, 4)
+    assert "Head" in motion.meta["totalcapture"]["unmapped_sensors"]
+    (tmp_path / "h").mkdir()
+    files = io.write(motion, tmp_path / "h" / src.name)
+    assert files[0].read_bytes() == src.read_bytes()  # head kept from the original text
+
+
+def test_missing_calibration_file_names_it(tmp_path):
+    src = make_capture(tmp_path)
+    (tmp_path / "s1_acting1_calib_imu_bone.txt").unlink()
+    with pytest.raises(InputError) as e:
+        io.read(src)
+    assert "s1_acting1_calib_imu_bone.txt" in str(e.value)
+
+
+def test_calibration_paths_by_name(tmp_path):
+    for name in ("s2_walking1_Xsens.sensors", "s2_walking1_Xsens_AuxFields.sensors"):
+        ref, bone = tc.calibration_paths(tmp_path / name)
+        assert ref.name == "s2_walking1_calib_imu_ref.txt"
+        assert bone.name == "s2_walking1_calib_imu_bone.txt"
+
+
+# ------------------------------------------------------------------ mapping tables
+def test_mapping_tables():
+    skel = totalcapture_skeleton()
+    assert set(tc.IMU_TO_SEGMENT.values()) == set(skel.names)
+    assert len(tc.VICON_JOINTS) == 21 and len(set(tc.VICON_JOINTS)) == 21
+    assert set(tc.SEGMENT_TO_VICON) == set(skel.names)
+    assert tc.SEGMENT_TO_VICON["right_lower_leg"] == "RightLeg"
+    assert tc.SEGMENT_TO_VICON["chest"] == "Spine3"
+    assert set(tc.EXTRA_VICON_JOINTS) == {
+        "Spine", "Spine1", "Spine2", "Neck", "RightShoulder", "LeftShoulder", "RightHand",
+        "LeftHand"}
+
+
+# ------------------------------------------------------------------ ground truth
+def _write_gt(directory, n_frames=3, seed=0):
+    rng = np.random.default_rng(seed)
+    ori = Rotation.random(n_frames * 21, random_state=seed).as_quat().reshape(n_frames, 21, 4)
+    pos = rng.uniform(-60, 60, size=(n_frames, 21, 3)).round(4)  # inches
+    header = "\t".join(tc.VICON_JOINTS)
+
+    def body(values):
+        return "".join(
+            "\t".join(" ".join(f"{x:.6f}" if values is ori else f"{x:.4f}" for x in g)
+                      for g in frame) + "\n"
+            for frame in values
+        )
+
+    (directory / "gt_skel_gbl_ori.txt").write_text(header + "\n" + body(ori))
+    (directory / "gt_skel_gbl_pos.txt").write_text(header + "\n" + body(pos))
+    return ori, pos
+
+
+def test_ground_truth_inches_to_metres_and_mapping(tmp_path):
+    ori, pos = _write_gt(tmp_path)
+    truth = io.read_truth(tmp_path)
+    skel = truth.motion.skeleton
+    j = {n: k for k, n in enumerate(tc.VICON_JOINTS)}
+    np.testing.assert_allclose(truth.motion.root_positions, pos[:, j["Hips"]] * 0.0254,
+                               rtol=0, atol=1e-15)
+    knee = skel.index("right_lower_leg")
+    np.testing.assert_allclose(truth.joints[:, knee], pos[:, j["RightLeg"]] * 0.0254, atol=1e-15)
+    np.testing.assert_allclose(truth.ends[:, knee], pos[:, j["RightFoot"]] * 0.0254, atol=1e-15)
+    np.testing.assert_allclose(truth.ends[:, skel.index("chest")], pos[:, j["Head"]] * 0.0254)
+    assert np.isnan(truth.ends[:, skel.index("head")]).all()
+    assert np.isnan(truth.ends[:, skel.index("left_foot")]).all()
+    np.testing.assert_allclose(truth.extra_joints["Neck"], pos[:, j["Neck"]] * 0.0254)
+    q = truth.motion.orientations[:, skel.index("left_lower_arm")]
+    _same_rotation(q, qt.from_xyzw(ori[:, j["LeftForeArm"]]), 1e-11)
+    # A known value: 100 inches is 2.54 m.
+    assert abs(100 * tc.INCH - 2.54) < 1e-15
+
+
+def test_ground_truth_round_trip(tmp_path):
+    _write_gt(tmp_path)
+    truth = io.read_truth(tmp_path)
+    out = tmp_path / "out"
+    written = io.write_truth(truth, out)
+    assert {p.name for p in written} == {"gt_skel_gbl_ori.txt", "gt_skel_gbl_pos.txt",
+                                         "truth.npz"}
+    again = io.read_truth(out)
+    _same_rotation(again.motion.orientations, truth.motion.orientations, 1e-15)
+    np.testing.assert_allclose(again.joints, truth.joints, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(again.ends, truth.ends, rtol=0, atol=1e-13)
+    for name, arr in truth.extra_joints.items():
+        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(again.motion.channels["extra_orientations"].shape, (3, 8, 4))
+    # the NPZ copy is exact
+    exact = io.read_truth(out / "truth.npz")
+    np.testing.assert_array_equal(exact.joints, truth.joints)
+
+
+def test_ground_truth_without_extras_derives_them(tmp_path):
+    skel = totalcapture_skeleton()
+    n = 2
+    rng = np.random.default_rng(1)
+    joints = rng.normal(size=(n, 13, 3))
+    ends = rng.normal(size=(n, 13, 3))
+    rots = Rotation.random(n * 13, random_state=2).as_quat(scalar_first=True).reshape(n, 13, 4)
+    truth = GroundTruth(Motion(rots, skeleton=skel, root_positions=joints[:, 0]), joints, ends)
+    io.write_truth(truth, tmp_path)
+    back = io.read_truth(tmp_path)
+    hips, spine3 = joints[:, skel.index("pelvis")], joints[:, skel.index("chest")]
+    np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), atol=1e-14)
+    np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips),
+                               atol=1e-14)
+    np.testing.assert_allclose(
+        back.extra_joints["RightShoulder"],
+        0.5 * (spine3 + joints[:, skel.index("right_upper_arm")]), atol=1e-14)
+    np.testing.assert_allclose(back.extra_joints["LeftHand"],
+                               ends[:, skel.index("left_lower_arm")], atol=1e-14)
+    neck_q = back.motion.channels["extra_orientations"][:, tc.EXTRA_VICON_JOINTS.index("Neck")]
+    _same_rotation(neck_q, rots[:, skel.index("chest")], 1e-15)
+    text = (tmp_path / "gt_skel_gbl_pos.txt").read_text().splitlines()
+    assert text[0].split("\t") == list(tc.VICON_JOINTS)
+    assert len(text[1].split("\t")) == 21 and len(text[1].split("\t")[0].split(" ")) == 3
+    # Hips in inches
+    hips_in = np.array(text[1].split("\t")[0].split(" "), float)
+    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], atol=1e-14)
+
+
+def test_ground_truth_frame_mismatch(tmp_path):
+    _write_gt(tmp_path)
+    p = tmp_path / "gt_skel_gbl_pos.txt"
+    p.write_text("\n".join(p.read_text().splitlines()[:-1]) + "\n")
+    with pytest.raises(InputError, match="gt_skel_gbl_pos.txt:"):
+        io.read_truth(tmp_path)
