@@ -1,5 +1,7 @@
-"""Forward kinematics: joint positions from global orientations and segment lengths.
+"""Forward kinematics, the ellipsoid avatar and vector-based position estimation.
 
+Forward kinematics
+------------------
 Each segment ``s`` has a proximal joint ``p_s`` and a distal end ``e_s``:
 
 ``p_s = p_parent + R_parent · o_s``  (``o_s`` the joint offset in the parent frame,
@@ -7,16 +9,58 @@ Each segment ``s`` has a proximal joint ``p_s`` and a distal end ``e_s``:
 ``e_s = p_s + R_s · (L_s v̂_s)``
 
 The root joint sits at the given root positions (or the origin).
+
+Position estimation (paper §V-B, its ref. [9])
+----------------------------------------------
+IMUs give orientations only.  The pelvis position follows from them by the *vector* method:
+while a foot supports the body, its contact point with the ground stays fixed in the world,
+and the pelvis is that anchor minus the forward-kinematic vector pelvis → contact point,
+
+``r(t) = A_k − c_a(t)``,   ``c_a(t) = (FK of the leg chain with the root at the origin)``.
+
+At each hand-over (a new stance foot, or a roll from heel to toe) the new anchor is placed
+where the new contact point is at that frame, so ``r`` is continuous; a flat floor pulls the
+anchor's height back to the floor over a short settling time so that hand-over offsets do
+not accumulate vertically.  See :func:`estimate_positions`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
 import numpy as np
 
 from . import quaternion as qt
-from .skeleton import Skeleton
+from .motion import GroundTruth
+from .skeleton import Skeleton, totalcapture_skeleton
+
+__all__ = [
+    "GRAVITY",
+    "Ellipsoids",
+    "PositionEstimate",
+    "align_start",
+    "avatar_ellipsoids",
+    "contact_points",
+    "detect_support",
+    "estimate_positions",
+    "forward_kinematics",
+    "heading_angle",
+    "joint_position_errors",
+    "pelvis_drift",
+    "position_rmse_cm",
+    "skeleton_for_height",
+    "skeleton_from_truth",
+]
+
+#: Standard gravity, m/s² (ballistic flight, take-off test).
+GRAVITY = 9.80665
+
+_UP = np.array([0.0, 1.0, 0.0])
+_SIDES = ("right", "left")  # support index 0 = right foot, 1 = left foot
 
 
+# ====================================================================== forward kinematics
 def forward_kinematics(
     orientations: np.ndarray,
     skeleton: Skeleton,
@@ -52,3 +96,931 @@ def contact_points(
         name: joints[:, i] + qt.rotate(orientations[:, i], np.asarray(local, dtype=np.float64))
         for name, local in skeleton.segments[i].contacts.items()
     }
+
+
+# ====================================================================== skeletons
+def skeleton_for_height(height: float) -> Skeleton:
+    """The built-in TotalCapture skeleton scaled to a body height in metres."""
+    if not (np.isfinite(height) and height > 0):
+        raise ValueError(f"body height must be positive, got {height}")
+    return totalcapture_skeleton(height)
+
+
+def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) -> Skeleton:
+    """Segment lengths and joint offsets fitted to ground-truth positions.
+
+    For every segment whose joint and end are known, ``L_s = median_t |e_s − p_s|``; for
+    every child ``c`` of ``p`` with both joints known, the offset in the parent frame is
+    ``o_c = median_t R_p⁻¹ (p_c − p_p)`` over the frames where all three are finite.  Bone
+    axes, joint kinds and rest pose are the template's.  With a rigid truth (as ``synth``'s)
+    ``forward_kinematics(truth.motion.orientations, fitted, truth.motion.root_positions)``
+    reproduces ``truth.joints`` (and ``truth.ends``) to rounding.
+
+    Offsets that equal the fitted parent end ``L_p v̂_p`` (within 1e-9 m) stay "attached at
+    the parent's end", so :meth:`Skeleton.with_lengths` keeps working on the result.  Foot
+    contact points are scaled by the ratio of fitted to template foot length.
+
+    Parameters
+    ----------
+    truth : reference positions; its columns follow ``truth.motion.skeleton``.
+    skeleton : the template (segment order must match the truth's); default the truth's own.
+    """
+    skeleton = truth.motion.skeleton if skeleton is None else skeleton
+    if tuple(skeleton.names) != tuple(truth.motion.skeleton.names):
+        raise ValueError(
+            "template skeleton segments differ from the truth's: "
+            f"{skeleton.names} vs {truth.motion.skeleton.names}"
+        )
+    joints = np.asarray(truth.joints, dtype=np.float64)
+    ends = np.asarray(truth.ends, dtype=np.float64)
+    ori = np.asarray(truth.motion.orientations, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        lengths_t = np.linalg.norm(ends - joints, axis=-1)
+    fitted_len = skeleton.lengths.copy()
+    for i in range(len(skeleton)):
+        col = lengths_t[:, i]
+        if np.any(np.isfinite(col)):
+            fitted_len[i] = float(np.nanmedian(col))
+
+    segments = []
+    for i, seg in enumerate(skeleton.segments):
+        p = skeleton.parents[i]
+        update = {"length": float(fitted_len[i])}
+        if p >= 0:
+            rel = qt.rotate(qt.conjugate(ori[:, p]), joints[:, i] - joints[:, p])
+            ok = np.all(np.isfinite(rel), axis=-1)
+            if np.any(ok):
+                off = np.median(rel[ok], axis=0)
+                at_end = fitted_len[p] * skeleton.bone_axes[p]
+                update["offset"] = None if np.allclose(off, at_end, rtol=0, atol=1e-9) else (
+                    tuple(float(v) for v in off)
+                )
+            elif seg.offset is not None:
+                update["offset"] = seg.offset
+        if seg.contacts and seg.length > 0:
+            k = fitted_len[i] / seg.length
+            update["contacts"] = {n: tuple(np.multiply(v, k)) for n, v in seg.contacts.items()}
+        segments.append(replace(seg, **update))
+    return Skeleton(segments, name=f"{skeleton.name}-fitted")
+
+
+# ====================================================================== avatar
+#: Ellipsoid radii across the bone as fractions of the segment length: (first, second)
+#: cross axis in the segment frame's axis order after removing the bone axis.  Pelvis and
+#: chest are wide (x) and shallow (z); limbs are round; the head is nearly a sphere.
+_WIDTH_FRACTION: dict[str, tuple[float, float]] = {
+    "pelvis": (0.53, 0.37),
+    "chest": (0.71, 0.46),
+    "head": (0.39, 0.43),
+    "upper_arm": (0.17, 0.17),
+    "lower_arm": (0.15, 0.15),
+    "upper_leg": (0.17, 0.17),
+    "lower_leg": (0.13, 0.13),
+}
+
+
+def _kind_of(name: str) -> str:
+    for key in ("foot", "pelvis", "chest", "head", "upper_arm", "lower_arm", "upper_leg",
+                "lower_leg"):
+        if key in name:
+            return key
+    return "other"
+
+
+@dataclass(frozen=True)
+class Ellipsoids:
+    """The avatar: one ellipsoid per segment and frame (paper §I, "parametric ellipsoids").
+
+    Attributes
+    ----------
+    centers : (T, S, 3) world centres, metres.
+    rotations : (T, S, 4) wxyz ellipsoid → world; equal to the segment orientations R_s, so
+        ``radii`` are along the segment's own axes.
+    radii : (S, 3) semi-axes along the segment frame's x, y, z.
+    names : segment names, in column order.
+    """
+
+    centers: np.ndarray
+    rotations: np.ndarray
+    radii: np.ndarray
+    names: tuple[str, ...] = ()
+
+    def surface(
+        self, frame: int, n_lat: int = 10, n_lon: int = 16
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Triangle meshes of every ellipsoid at one frame.
+
+        Returns ``vertices (S, V, 3)`` world positions and ``faces (F, 3)`` vertex indices
+        (the same for every segment): ``x = c + R (radii ∘ u)`` for points ``u`` of a UV
+        unit sphere.
+        """
+        unit, faces = _unit_sphere(n_lat, n_lon)
+        local = unit[None, :, :] * self.radii[:, None, :]
+        rot = self.rotations[frame][:, None, :]
+        return self.centers[frame][:, None, :] + qt.rotate(rot, local), faces
+
+
+def _unit_sphere(n_lat: int, n_lon: int) -> tuple[np.ndarray, np.ndarray]:
+    theta = np.linspace(0.0, np.pi, n_lat + 1)
+    phi = np.linspace(0.0, 2.0 * np.pi, n_lon, endpoint=False)
+    th, ph = np.meshgrid(theta, phi, indexing="ij")
+    verts = np.stack([np.sin(th) * np.cos(ph), np.cos(th), np.sin(th) * np.sin(ph)], -1)
+    verts = verts.reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n_lat), np.arange(n_lon), indexing="ij")
+    a = i * n_lon + j
+    b = i * n_lon + (j + 1) % n_lon
+    c = a + n_lon
+    d = b + n_lon
+    faces = np.concatenate([np.stack([a, c, b], -1), np.stack([b, c, d], -1)]).reshape(-1, 3)
+    return verts, faces
+
+
+def avatar_ellipsoids(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    root_positions: np.ndarray | None = None,
+) -> Ellipsoids:
+    """An ellipsoid per segment along its bone (the avatar of the paper's figures).
+
+    Limb, trunk and head ellipsoids are centred mid-bone, ``p_s + R_s (L_s/2) v̂_s``, with
+    semi-axis ``L_s/2`` along the bone and widths proportional to the length (wide, shallow
+    pelvis and chest; near-spherical head).  A foot with ``heel``/``toe`` contact points is a
+    flat ellipsoid whose sole touches both points: centre above their midpoint by its
+    half-height, long semi-axis half the heel–toe distance.  NaN orientations give NaN
+    centres and rotations for the segments they affect.
+    """
+    orientations = np.asarray(orientations, dtype=np.float64)
+    joints, _ = forward_kinematics(orientations, skeleton, root_positions)
+    n_seg = len(skeleton)
+    local_center = np.zeros((n_seg, 3))
+    radii = np.zeros((n_seg, 3))
+    for i, seg in enumerate(skeleton.segments):
+        length = skeleton.lengths[i]
+        axis = skeleton.bone_axes[i]
+        k = int(np.argmax(np.abs(axis)))
+        cross = [a for a in range(3) if a != k]
+        kind = _kind_of(seg.name)
+        if kind == "foot" and {"heel", "toe"} <= set(seg.contacts):
+            heel = np.asarray(seg.contacts["heel"], dtype=np.float64)
+            toe = np.asarray(seg.contacts["toe"], dtype=np.float64)
+            half_height = 0.2 * length
+            # sole plane: "down" of the foot is the contact side, perpendicular to heel→toe
+            along = toe - heel
+            span = float(np.linalg.norm(along))
+            mid = 0.5 * (heel + toe)
+            down = mid - np.dot(mid, along) / span**2 * along  # ankle → sole, ⟂ heel→toe
+            down_n = down / max(float(np.linalg.norm(down)), 1e-12)
+            local_center[i] = mid - half_height * down_n
+            kk = int(np.argmax(np.abs(along)))
+            dd = int(np.argmax(np.abs(down_n)))
+            radii[i] = 0.26 * length
+            radii[i, kk] = 0.5 * span * 1.05
+            radii[i, dd] = half_height
+            continue
+        fx, fz = _WIDTH_FRACTION.get(kind, (0.15, 0.15))
+        radii[i, k] = 0.5 * length
+        radii[i, cross[0]] = fx * length
+        radii[i, cross[1]] = fz * length
+        local_center[i] = 0.5 * length * axis
+    centers = joints + qt.rotate(orientations, local_center)
+    return Ellipsoids(centers, orientations.copy(), radii, tuple(skeleton.names))
+
+
+# ====================================================================== support detection
+def _foot_points(
+    orientations: np.ndarray, skeleton: Skeleton
+) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
+    """Contact points of both feet relative to the root joint (root at the origin).
+
+    Returns ``points (T, P, 3)``, their names (``"right_heel"``, …, ``"left_ankle"``) and the
+    foot (0 right, 1 left) each belongs to.  A foot segment contributes its contact points
+    and its proximal joint (the ankle); without a foot segment the lower leg's end is used.
+    """
+    joints, ends = forward_kinematics(orientations, skeleton)
+    pts, names, foot = [], [], []
+    for f, side in enumerate(_SIDES):
+        foot_name, shank_name = f"{side}_foot", f"{side}_lower_leg"
+        if foot_name in skeleton:
+            i = skeleton.index(foot_name)
+            for n, p in contact_points(orientations, skeleton, joints, foot_name).items():
+                pts.append(p)
+                names.append(f"{side}_{n}")
+                foot.append(f)
+            pts.append(joints[:, i])
+        elif shank_name in skeleton:
+            pts.append(ends[:, skeleton.index(shank_name)])
+        else:
+            raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
+        names.append(f"{side}_ankle")
+        foot.append(f)
+    return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
+
+
+def _hysteretic_argmin(values: np.ndarray, margin: float) -> np.ndarray:
+    """Index of the lowest column per row, switching only when beaten by ``margin``.
+
+    The state keeps its column while that column is within ``margin`` of the row minimum
+    and jumps to the row's arg-min otherwise (a Schmitt trigger for ``n`` candidates).
+    Rows with a NaN give −1 and the state restarts at the arg-min after them.  The loop runs
+    over switches (binary search for the next frame where the current column drops out),
+    not over frames.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n_frames, n = values.shape
+    out = np.full(n_frames, -1, dtype=np.int64)
+    valid = np.all(np.isfinite(values), axis=1)
+    if not np.any(valid):
+        return out
+    filled = np.where(valid[:, None], values, np.inf)
+    amin = np.argmin(filled, axis=1)
+    low = filled[np.arange(n_frames), amin]
+    drop = (filled > low[:, None] + margin) | ~valid[:, None]
+    drop_frames = [np.flatnonzero(drop[:, j]) for j in range(n)]
+    valid_frames = np.flatnonzero(valid)
+    t = int(valid_frames[0])
+    while t < n_frames:
+        j = int(amin[t])
+        frames = drop_frames[j]
+        k = np.searchsorted(frames, t)
+        end = int(frames[k]) if k < frames.size else n_frames
+        out[t:end] = j
+        t = end
+        if t < n_frames and not valid[t]:
+            k = np.searchsorted(valid_frames, t)
+            t = int(valid_frames[k]) if k < valid_frames.size else n_frames
+    return out
+
+
+def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarray:
+    """Contact heights (T, P) for the support decisions, Savitzky–Golay smoothed.
+
+    Smoothing (quadratic, over ``smooth`` s) keeps the shape of a step but averages out
+    frame-to-frame orientation noise, which would otherwise flip support between feet
+    whose heights differ by less than the noise.  Missing frames stay NaN; frames whose
+    window touches a gap keep their raw value.
+    """
+    heights = points[..., 1].copy()
+    valid = np.all(np.isfinite(points), axis=(1, 2))
+    window = max(int(round(smooth * fps)) | 1, 5)
+    if heights.shape[0] < window:
+        return heights
+    from scipy.signal import savgol_filter
+
+    sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
+    near_gap = np.convolve((~valid).astype(np.float64), np.ones(window), mode="same") > 0
+    use = valid & ~near_gap
+    heights[use] = sm[use]
+    return heights
+
+
+def _pivots(heights: np.ndarray, foot: np.ndarray, pivot_margin: float) -> np.ndarray:
+    """(T, 2) point index of each foot's lowest contact point, with hysteresis."""
+    out = np.full((heights.shape[0], 2), -1, dtype=np.int64)
+    for f in (0, 1):
+        idx = np.flatnonzero(foot == f)
+        local = _hysteretic_argmin(heights[:, idx], pivot_margin)
+        out[:, f] = np.where(local >= 0, idx[np.maximum(local, 0)], -1)
+    return out
+
+
+def _next(frames: np.ndarray, t: int, n_frames: int) -> int:
+    """First entry of sorted ``frames`` that is >= t (``n_frames`` if none)."""
+    k = np.searchsorted(frames, t)
+    return int(frames[k]) if k < frames.size else n_frames
+
+
+def _support_states(
+    points: np.ndarray,
+    foot: np.ndarray,
+    pivots: np.ndarray,
+    fps: float,
+    *,
+    hysteresis: float,
+    swing_height: float,
+    land_height: float,
+    land_speed: float,
+    smooth: float,
+    min_stance: float,
+) -> np.ndarray:
+    """The support state machine of :func:`detect_support` on precomputed contact points."""
+    n_frames = points.shape[0]
+    heights = _decision_heights(points, fps, smooth)
+    valid = np.all(np.isfinite(points), axis=(1, 2))
+    out = np.full(n_frames, -1, dtype=np.int64)
+    if not np.any(valid):
+        return out
+    h = np.stack([np.where(valid, heights[:, foot == f].min(axis=1), np.nan) for f in (0, 1)],
+                 axis=1)
+    rows = np.arange(n_frames)
+    # relative speed of the two feet's pivots: the world speed of the other foot's pivot
+    # if the supporting one is planted (symmetric, so one series serves both states)
+    rel = points[rows, np.maximum(pivots[:, 0], 0)] - points[rows, np.maximum(pivots[:, 1], 0)]
+    window = max(int(round(smooth * fps)) | 1, 5)
+    if n_frames >= window:
+        from scipy.signal import savgol_filter
+
+        vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
+                            delta=1.0 / fps, axis=0)
+        speed = np.linalg.norm(vel, axis=1)
+        near_gap = np.convolve((~valid).astype(np.float64), np.ones(window), mode="same") > 0
+        speed[near_gap] = np.inf
+    else:
+        speed = np.zeros(n_frames)
+    events = {}
+    for s in (0, 1):
+        d = h[:, 1 - s] - h[:, s]  # other foot's height above the supporting one
+        with np.errstate(invalid="ignore"):
+            events[s] = (
+                np.flatnonzero(d > swing_height),
+                np.flatnonzero((d < land_height) & (speed < land_speed)),
+                np.flatnonzero(d < -hysteresis),
+            )
+    invalid = np.flatnonzero(~valid)
+    valid_frames = np.flatnonzero(valid)
+    refractory = int(round(min_stance * fps))
+    ahead = max(int(round(0.25 * fps)), 1)
+
+    def first_state(t0: int) -> int:
+        # at a start both feet may be down with one about to lift: take the foot that stays
+        # lower over the next quarter second
+        seg = h[t0:t0 + ahead]
+        seg = seg[np.all(np.isfinite(seg), axis=1)]
+        return int(np.argmin(seg.mean(axis=0)))
+
+    t = int(valid_frames[0])
+    state = first_state(t)
+    while t < n_frames:
+        swing, land, lower = events[state]
+        gap = _next(invalid, t, n_frames)
+        # no switch within `min_stance` of the last one: right after touch-down the old foot
+        # is still down and noise must not hand support back to it
+        t_min = t + max(refractory, 1)
+        t_swing = _next(swing, t, n_frames)
+        t_land = (_next(land, max(t_swing, t_min), n_frames) if t_swing < n_frames
+                  else n_frames)
+        t_lower = _next(lower, t_min, n_frames)
+        switch = min(t_land, t_lower)
+        stop = min(switch, gap)
+        out[t:stop] = state
+        if stop == gap and gap < n_frames:
+            t = _next(valid_frames, gap, n_frames)
+            if t < n_frames:
+                state = first_state(t)
+            continue
+        t = switch
+        state = 1 - state
+    return out
+
+
+def detect_support(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    fps: float = 60.0,
+    *,
+    hysteresis: float = 0.02,
+    swing_height: float = 0.03,
+    land_height: float = 0.01,
+    land_speed: float = 0.5,
+    min_stance: float = 0.1,
+    pivot_margin: float = 0.003,
+    smooth: float = 0.1,
+) -> np.ndarray:
+    """Supporting foot per frame from orientations alone: 0 right, 1 left, −1 unknown.
+
+    ``h_f`` is the height of foot ``f``'s lowest contact point (heel, toe or ankle)
+    relative to the pelvis (forward kinematics, world axes).  Starting with the lower foot,
+    support passes to the other foot ``o`` when
+
+    * it has swung (risen ``swing_height`` m above the supporting foot since the last
+      hand-over) and has come down again to within ``land_height`` m of it while the two
+      feet's pivots move relative to each other slower than ``land_speed`` m/s — i.e. it
+      is planted (touch-down, the start of double support); or
+    * it is lower than the supporting foot by more than ``hysteresis`` m,
+
+    but never within ``min_stance`` s of the previous hand-over.
+
+    Handing over at touch-down rather than at the old foot's lift-off keeps the anchor on
+    a foot that is really planted; the swing requirement is the hysteresis that stops
+    chatter during double support.  Velocities are Savitzky–Golay derivatives over
+    ``smooth`` s.  Frames with a missing pelvis/leg/foot orientation give −1.  Flight phases
+    need the position estimate and are found by :func:`estimate_positions`.
+    """
+    with np.errstate(invalid="ignore"):
+        points, _, foot = _foot_points(np.asarray(orientations, dtype=np.float64), skeleton)
+    pivots = _pivots(_decision_heights(points, fps, smooth), foot, pivot_margin)
+    return _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
+                           swing_height=swing_height, land_height=land_height,
+                           land_speed=land_speed, smooth=smooth, min_stance=min_stance)
+
+
+# ====================================================================== estimation
+@dataclass
+class PositionEstimate:
+    """Result of :func:`estimate_positions`.
+
+    Attributes
+    ----------
+    root : (T, 3) estimated root (pelvis joint) positions, metres; NaN where orientations
+        are missing.
+    feet : contact point trajectories (T, 3) by name: ``right_heel``, ``right_toe``,
+        ``right_ankle``, ``left_heel``, ``left_toe``, ``left_ankle``.
+    support : (T,) int, −1 no support (flight or missing data), 0 right foot, 1 left foot.
+    anchor : (T,) int index into ``anchor_names`` of the contact point held fixed, −1 none.
+    anchor_names : names of the contact points, as in ``feet``.
+    flight : (T,) bool, frames extrapolated ballistically (no foot on the ground).
+    missing : (T,) bool, frames whose leg/foot orientations are missing (root NaN).
+    notes : human-readable reports (flights, gaps, hand-overs).
+    fps : frame rate of the input.
+    """
+
+    root: np.ndarray
+    feet: dict[str, np.ndarray]
+    support: np.ndarray
+    anchor: np.ndarray
+    anchor_names: tuple[str, ...]
+    flight: np.ndarray
+    missing: np.ndarray
+    notes: list[str] = field(default_factory=list)
+    fps: float = 60.0
+
+    @property
+    def n_steps(self) -> int:
+        """Number of support hand-overs between feet (steps)."""
+        s = self.support[self.support >= 0]
+        return int(np.count_nonzero(np.diff(s) != 0))
+
+
+def _settle(tau: np.ndarray, settle_frames: float | None) -> np.ndarray:
+    """Weight of a hand-over's height offset ``tau`` frames after it: 1 → 0, C¹ cosine."""
+    tau = np.asarray(tau, dtype=np.float64)
+    if settle_frames is None:
+        return np.ones_like(tau)
+    if settle_frames <= 0:
+        return (tau <= 0).astype(np.float64)
+    return 0.5 * (1.0 + np.cos(np.pi * np.clip(tau / settle_frames, 0.0, 1.0)))
+
+
+def _frame_ranges(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive (first, last) frames of every run of True in ``mask``."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(d[::2], d[1::2], strict=True)]
+
+
+def _span(first: int, last: int, fps: float) -> str:
+    return f"frames {first}–{last} ({(last - first + 1) / fps:.2f} s)"
+
+
+class _Stance:
+    """The anchor of the current pivot and the root it implies (vector method).
+
+    ``A`` is the pivot's world position.  With a level floor its height is
+    ``floor + offset · w(t − t_offset)`` (the hand-over offset fading out, step 3 of
+    :func:`estimate_positions`); otherwise ``A[1]`` itself.  After a step the root
+    cross-fades from the previous stance (``prev``) over the double-support frames.
+    """
+
+    def __init__(self, points: np.ndarray, floor: float, settle_frames: float | None,
+                 level: bool) -> None:
+        self.points = points
+        self.floor = floor
+        self.settle_frames = settle_frames
+        self.level = level
+        self.pivot = -1
+        self.A = np.zeros(3)
+        self.offset = 0.0
+        self.t_offset = 0
+        self.prev: _Stance | None = None
+        self.blend_start = 0
+        self.blend_len = 0
+
+    def height(self, frames: np.ndarray) -> np.ndarray:
+        if not self.level:
+            return np.full(np.shape(frames), self.A[1])
+        return self.floor + self.offset * _settle(
+            np.asarray(frames) - self.t_offset, self.settle_frames)
+
+    def own(self, start: int, stop: int) -> np.ndarray:
+        """Root over frames [start, stop) from this pivot alone: ``r = A − c_a(t)``."""
+        frames = np.arange(start, stop)
+        anchor = np.broadcast_to(self.A, (frames.size, 3)).copy()
+        anchor[:, 1] = self.height(frames)
+        return anchor - self.points[start:stop, self.pivot]
+
+    def root(self, start: int, stop: int) -> np.ndarray:
+        """Root over [start, stop), cross-faded from the previous stance after a step."""
+        r = self.own(start, stop)
+        lo, hi = max(start, self.blend_start), min(stop, self.blend_start + self.blend_len)
+        if self.prev is not None and lo < hi:
+            x = (np.arange(lo, hi) - self.blend_start) / self.blend_len
+            w = (x * x * (3.0 - 2.0 * x))[:, None]
+            r[lo - start:hi - start] = (1.0 - w) * self.prev.root(lo, hi) + w * r[
+                lo - start:hi - start]
+        return r
+
+    def root_at(self, t: int) -> np.ndarray:
+        return self.root(t, t + 1)[0]
+
+    def _place(self, t: int, pivot: int, anchor: np.ndarray) -> None:
+        self.A = np.asarray(anchor, dtype=np.float64).copy()
+        self.pivot = pivot
+        if self.level:
+            self.offset = float(self.A[1] - self.floor)
+            self.t_offset = t
+
+    def hand_over(self, t: int, pivot: int, root_t: np.ndarray) -> None:
+        """Restart at frame ``t`` on ``pivot`` so that the root there is ``root_t``."""
+        self._place(t, pivot, np.asarray(root_t, dtype=np.float64) + self.points[t, pivot])
+        self.prev = None
+
+    def pivot_over(self, t: int, pivot: int) -> None:
+        """Roll to another contact point of the same foot (rigid: ``A' − c' = A − c``)."""
+        self._place(t, pivot, self.own(t, t + 1)[0] + self.points[t, pivot])
+
+    def step_over(self, t: int, pivot: int, n_frames: int) -> None:
+        """Step onto another foot at ``t``; both feet planted for ``n_frames`` frames.
+
+        The new anchor is the mean of ``r_old(τ) + c_b(τ)`` over those frames (averaging
+        out orientation noise and the bias of the frame that triggered the hand-over), and
+        the root cross-fades from the old stance to the new one over them (C⁰ at ``t``).
+        """
+        import copy
+
+        old = copy.copy(self)
+        if old.prev is not None and old.blend_start + old.blend_len <= t:
+            old.prev = None
+        n_frames = max(int(n_frames), 1)
+        est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
+        self._place(t, pivot, est.mean(axis=0))
+        self.prev, self.blend_start, self.blend_len = old, t, n_frames
+
+
+def estimate_positions(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    fps: float,
+    *,
+    initial_root: Sequence[float] | np.ndarray | None = None,
+    hysteresis: float = 0.02,
+    swing_height: float = 0.03,
+    land_height: float = 0.01,
+    land_speed: float = 0.5,
+    min_stance: float = 0.1,
+    pivot_margin: float = 0.003,
+    level_ground: bool = True,
+    settle: float = 0.15,
+    blend: float = 0.1,
+    detect_flight: bool = True,
+    takeoff_accel: float = 1.5 * GRAVITY,
+    takeoff_speed: float = 0.3,
+    smooth: float = 0.1,
+    max_flight: float = 1.5,
+) -> PositionEstimate:
+    """Pelvis and foot positions from orientations alone (vector method, paper §V-B).
+
+    Per frame (all vectors from forward kinematics with the root at the origin, so
+    ``c_j(t)`` is contact point ``j`` relative to the pelvis, in world axes):
+
+    1. **Support** (:func:`detect_support`, parameters ``hysteresis``, ``swing_height``,
+       ``land_height``, ``land_speed``, ``min_stance``): starts on the lower foot and passes
+       to the other at its touch-down; within the supporting foot the **pivot** is its
+       lowest contact point (heel, toe or ankle) with ``pivot_margin`` hysteresis, so a
+       step rolls heel → toe about the point that is on the ground.
+    2. **Stance**: the pivot's world position ``A`` is fixed; the root is ``r = A − c_a(t)``.
+    3. **Hand-over** (new pivot ``b`` at frame ``t``): ``A' = r(t) + c_b(t)`` with ``r(t)``
+       from the old pivot, so the root is continuous.  On a step (the other foot) ``A'`` is
+       averaged over the double-support frames (until the old foot lifts, at most
+       ``blend`` s) and the root cross-fades from the old leg's estimate to the new one
+       over them: that averages out orientation noise, which every step would otherwise
+       add to the anchor (a random walk).  With ``level_ground`` the height of
+       ``A'`` above the floor (the first pivot's height) fades to zero over ``settle``
+       seconds (cosine ramp), so the small offsets of many hand-overs do not accumulate.
+    4. **Flight** (``detect_flight``): the ground can only push, so a supported body cannot
+       fall faster than gravity.  Where the pivot accelerates upward relative to the pelvis
+       by more than ``takeoff_accel`` (so the pelvis would have to accelerate downward that
+       fast for the foot to stay put; Savitzky–Golay derivatives over ``smooth`` s) while
+       the pelvis rises faster than ``takeoff_speed`` m/s, the foot has left the ground.
+       The root is then extrapolated ballistically, ``r = r₀ + v₀ τ − ½ g τ² ŷ``, until a
+       contact point reaches the floor (landing: a hand-over) or ``max_flight`` s pass.
+       Those frames have ``support == −1`` and ``flight`` set, and are reported in ``notes``.
+    5. **Missing data**: frames with a NaN pelvis/leg/foot orientation get a NaN root and
+       ``support == −1``; afterwards the estimate resumes where the pelvis would be at its
+       horizontal velocity of the last half second.  Reported, never invented.
+
+    The loop runs over hand-overs and flights, not frames; each stance is filled in one
+    vectorized step (36,000 frames of walking take a few tens of milliseconds).
+
+    Parameters
+    ----------
+    orientations : (T, S, 4) global orientations R_s.
+    skeleton : segment lengths and contact points (e.g. :func:`skeleton_from_truth`).
+    fps : frame rate, Hz.
+    initial_root : root position at the first valid frame; default above the origin with
+        the floor at y = 0.
+    """
+    orientations = np.asarray(orientations, dtype=np.float64)
+    if orientations.ndim != 3 or orientations.shape[1:] != (len(skeleton), 4):
+        raise ValueError(
+            f"orientations must have shape (T, {len(skeleton)}, 4), got {orientations.shape}"
+        )
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be positive, got {fps}")
+    n_frames = orientations.shape[0]
+    dt = 1.0 / fps
+    with np.errstate(invalid="ignore"):
+        points, names, foot = _foot_points(orientations, skeleton)
+    valid = np.all(np.isfinite(points), axis=(1, 2))
+    missing = ~valid
+    heights = points[..., 1]
+    rows = np.arange(n_frames)
+
+    # 1. support foot and pivot per frame
+    decide = _decision_heights(points, fps, smooth)
+    foot_h = np.stack([decide[:, foot == f].min(axis=1) for f in (0, 1)], axis=1)
+    pivots = _pivots(decide, foot, pivot_margin)
+    support_foot = _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
+                                   swing_height=swing_height, land_height=land_height,
+                                   land_speed=land_speed, smooth=smooth, min_stance=min_stance)
+    anchor = np.where(support_foot >= 0, pivots[rows, np.maximum(support_foot, 0)], -1)
+    anchor[~valid] = -1
+
+    # 4. take-off candidates
+    acc = np.zeros_like(heights)
+    takeoff = np.zeros(n_frames, dtype=bool)
+    window = max(int(round(smooth * fps)) | 1, 5)
+    if detect_flight and n_frames >= window:
+        from scipy.signal import savgol_filter
+
+        h = np.where(valid[:, None], heights, 0.0)
+        acc = savgol_filter(h, window, 2, deriv=2, delta=dt, axis=0)
+        vel = savgol_filter(h, window, 2, deriv=1, delta=dt, axis=0)
+        near_gap = np.convolve(missing.astype(np.float64), np.ones(window), mode="same") > 0
+        a_ = np.maximum(anchor, 0)
+        takeoff = (
+            (anchor >= 0) & ~near_gap
+            & (acc[rows, a_] > takeoff_accel) & (-vel[rows, a_] > takeoff_speed)
+        )
+    takeoff_runs = _frame_ranges(takeoff)
+
+    root = np.full((n_frames, 3), np.nan)
+    flight = np.zeros(n_frames, dtype=bool)
+    notes: list[str] = []
+    valid_frames = np.flatnonzero(valid)
+    for first, last in _frame_ranges(missing):
+        notes.append(
+            f"orientations missing in {_span(first, last, fps)}: no position there (NaN)"
+            + ("" if first == 0 or last == n_frames - 1
+               else "; resumed with the pelvis carried on at its last horizontal velocity")
+        )
+    if valid_frames.size == 0:
+        notes.append("no frame has complete pelvis/leg/foot orientations: no position estimate")
+        return _result(root, points, names, anchor, foot, flight, missing, notes, fps)
+
+    t = int(valid_frames[0])
+    a0 = int(anchor[t])
+    r0 = (np.array([0.0, -points[t, a0, 1], 0.0]) if initial_root is None
+          else np.asarray(initial_root, dtype=np.float64).reshape(3))
+    settle_frames = settle * fps if level_ground else None
+    blend_frames = int(round(blend * fps))
+    state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames, level_ground)
+    state.hand_over(t, a0, r0)
+    changes = np.flatnonzero(anchor[1:] != anchor[:-1]) + 1
+    max_flight_frames = max(int(round(max_flight * fps)), 2)
+    next_takeoff = 0
+    n_flights = 0
+
+    while t < n_frames:
+        if not valid[t]:  # 5. a gap: carry the pelvis on at its last horizontal velocity
+            k = np.searchsorted(valid_frames, t)
+            if k >= valid_frames.size:
+                break
+            t_new = int(valid_frames[k])
+            lo = max(t - int(round(0.5 * fps)), 0)
+            seen = np.flatnonzero(np.all(np.isfinite(root[lo:t]), axis=1)) + lo
+            velocity = np.zeros(3)
+            if seen.size >= 2:
+                velocity = (root[seen[-1]] - root[seen[0]]) / ((seen[-1] - seen[0]) * dt)
+                velocity[1] = 0.0
+            resume = state.root_at(t_new)  # the supporting contact held planted (vertical)
+            if seen.size:
+                resume[[0, 2]] = (root[seen[-1]] + velocity * (t_new - seen[-1]) * dt)[[0, 2]]
+            t = t_new
+            state.hand_over(t, int(anchor[t]), resume)
+            continue
+        k = np.searchsorted(changes, t, side="right")
+        run_end = int(changes[k]) if k < changes.size else n_frames
+        while next_takeoff < len(takeoff_runs) and takeoff_runs[next_takeoff][1] < t:
+            next_takeoff += 1
+        t_lift = None
+        if next_takeoff < len(takeoff_runs) and max(takeoff_runs[next_takeoff][0], t) < run_end:
+            s0, s1 = takeoff_runs[next_takeoff]
+            # take-off: right after the frame in which the pelvis rose fastest (the leg
+            # reaches full extension and stops pushing), searched around the violation
+            seg = np.arange(max(s0 - window // 2, t + 1), min(s1 + 1, run_end))
+            if seg.size:
+                rise = heights[seg - 1, state.pivot] - heights[seg, state.pivot]
+                t_lift = int(seg[np.argmax(rise)]) + 1
+                if t_lift >= run_end or t_lift - 2 < t:
+                    t_lift = None
+        if t_lift is not None:
+            r_prev = state.root_at(t_lift - 1)
+            v0 = (r_prev - state.root_at(t_lift - 2)) * fps  # last stance velocity
+            floor_here = float(state.height(np.array([t_lift - 1]))[0])
+            horizon = min(n_frames, t_lift + max_flight_frames)
+            tau = (np.arange(t_lift, horizon + 1) - (t_lift - 1)) * dt
+            ball = r_prev + v0 * tau[:, None] - 0.5 * GRAVITY * tau[:, None] ** 2 * _UP
+            ok = valid[t_lift:horizon]
+            low = np.where(ok, np.min(np.where(ok[:, None], heights[t_lift:horizon], 0), 1), 0)
+            touch = np.flatnonzero((ball[:-1, 1] + low <= floor_here) | ~ok)
+            if touch.size and touch[0] < 2:
+                next_takeoff += 1  # the foot never left the ground (noise): stay in stance
+                continue
+        stop = run_end if t_lift is None else t_lift
+        root[t:stop] = state.root(t, stop)
+        if t_lift is None:
+            t = run_end
+            if t < n_frames and valid[t]:
+                b, a_old = int(anchor[t]), state.pivot
+                if foot[b] == foot[a_old]:
+                    state.pivot_over(t, b)
+                else:
+                    # double support: until the old foot lifts off, a gap, or `blend` s
+                    end = min(n_frames, t + max(blend_frames, 1))
+                    lifted = np.flatnonzero(
+                        ~valid[t:end]
+                        | (foot_h[t:end, foot[a_old]] - foot_h[t:end, foot[b]] > hysteresis)
+                    )
+                    state.step_over(t, b, int(lifted[0]) if lifted.size else end - t)
+            continue
+
+        # flight frames [t_lift, land)
+        next_takeoff += 1
+        n_flights += 1
+        land = t_lift + (int(touch[0]) if touch.size else horizon - t_lift)
+        root[t_lift:land] = ball[: land - t_lift]
+        flight[t_lift:land] = True
+        if land >= n_frames:
+            how = "the data end in flight"
+        elif not valid[land]:
+            how = "orientations go missing in flight"
+        elif not touch.size:
+            how = f"no landing within {max_flight:g} s; support resumed at the lowest foot"
+        else:
+            how = f"landed on the {names[int(anchor[land])].replace('_', ' ')}"
+        notes.append(
+            f"no support in {_span(t_lift, land - 1, fps)}, flight: root extrapolated "
+            f"ballistically from take-off velocity ({v0[0]:+.2f}, {v0[1]:+.2f}, {v0[2]:+.2f}) "
+            f"m/s; {how}"
+        )
+        t = land
+        if land < n_frames:
+            if valid[land]:
+                state.hand_over(land, int(anchor[land]), ball[land - t_lift])
+            else:  # a gap right after the flight: continue from the last ballistic point
+                state.hand_over(land - 1, int(anchor[land - 1]), root[land - 1])
+    anchor[flight | missing] = -1
+    return _result(root, points, names, anchor, foot, flight, missing, notes, fps)
+
+
+def _result(
+    root: np.ndarray,
+    points: np.ndarray,
+    names: tuple[str, ...],
+    anchor: np.ndarray,
+    foot: np.ndarray,
+    flight: np.ndarray,
+    missing: np.ndarray,
+    notes: list[str],
+    fps: float,
+) -> PositionEstimate:
+    feet = {n: root + points[:, j] for j, n in enumerate(names)}
+    support = np.where(anchor >= 0, foot[np.maximum(anchor, 0)], -1)
+    return PositionEstimate(
+        root=root, feet=feet, support=support.astype(np.int64), anchor=anchor,
+        anchor_names=names, flight=flight, missing=missing, notes=notes, fps=float(fps),
+    )
+
+
+# ====================================================================== errors against truth
+def heading_angle(orientations: np.ndarray, forward: Sequence[float] = (0.0, 0.0, 1.0)
+                  ) -> np.ndarray:
+    """Heading (yaw about +y, radians, 0 = facing +z, +π/2 = facing +x) of a segment.
+
+    ``forward`` is the segment-local direction that faces forward in the rest pose (+z for
+    the pelvis of the built-in skeleton).
+    """
+    f = qt.rotate(np.asarray(orientations, dtype=np.float64), np.asarray(forward, float))
+    return np.arctan2(f[..., 0], f[..., 2])
+
+
+def _yaw(v: np.ndarray) -> float:
+    return float(np.arctan2(v[0], v[2]))
+
+
+def align_start(
+    estimate_root: np.ndarray,
+    truth_root: np.ndarray,
+    fps: float = 60.0,
+    *,
+    seconds: float = 1.0,
+    estimate_heading: float | None = None,
+    truth_heading: float | None = None,
+    min_travel: float = 0.1,
+) -> np.ndarray:
+    """The estimate moved onto the truth's start position and initial heading, nothing more.
+
+    A rotation about the vertical through the estimate's first valid point, then a
+    translation onto the truth's first valid point.  The rotation angle is the difference
+    of the headings of the horizontal displacement over the first ``seconds`` (both must
+    travel at least ``min_travel`` m); if either barely moves, the given
+    ``estimate_heading``/``truth_heading`` (radians, e.g. :func:`heading_angle` of the
+    pelvis at the first frame) are used, else no rotation.  Drift is what remains.
+    """
+    est = np.asarray(estimate_root, dtype=np.float64)
+    tru = np.asarray(truth_root, dtype=np.float64)
+    if est.shape != tru.shape or est.ndim != 2 or est.shape[1] != 3:
+        raise ValueError(f"need two (T, 3) arrays, got {est.shape} and {tru.shape}")
+    both = np.flatnonzero(np.all(np.isfinite(est), 1) & np.all(np.isfinite(tru), 1))
+    if both.size == 0:
+        return np.full_like(est, np.nan)
+    t0 = int(both[0])
+    window = both[both <= t0 + max(int(round(seconds * fps)), 1)]
+    t1 = int(window[-1])
+    d_est = (est[t1] - est[t0]) * [1.0, 0.0, 1.0]
+    d_tru = (tru[t1] - tru[t0]) * [1.0, 0.0, 1.0]
+    angle = 0.0
+    if min(np.linalg.norm(d_est), np.linalg.norm(d_tru)) >= min_travel:
+        angle = _yaw(d_tru) - _yaw(d_est)
+    elif estimate_heading is not None and truth_heading is not None:
+        angle = float(truth_heading) - float(estimate_heading)
+    q = qt.from_axis_angle(_UP, angle)
+    return qt.rotate(q, est - est[t0]) + tru[t0]
+
+
+def _stats(err_m: np.ndarray) -> dict[str, float]:
+    e = np.asarray(err_m, dtype=np.float64)
+    e = e[np.isfinite(e)] * 100.0
+    if e.size == 0:
+        return {"mean": float("nan"), "max": float("nan"), "rmse": float("nan")}
+    return {"mean": float(e.mean()), "max": float(e.max()), "rmse": float(np.sqrt(np.mean(e**2)))}
+
+
+def pelvis_drift(
+    estimate_root: np.ndarray,
+    truth_root: np.ndarray,
+    fps: float = 60.0,
+    *,
+    align: bool = True,
+    **align_kwargs: float,
+) -> dict[str, dict[str, float]]:
+    """Pelvis drift against the truth, centimetres (DESIGN §7 ``pelvis_drift_cm``).
+
+    After :func:`align_start` (start position and initial heading only), the error
+    ``e(t) = |r̂(t) − r(t)|`` horizontally (x, z) and in 3-D; returns
+    ``{"horizontal": D, "3d": D}`` with ``D = {"mean", "max", "rmse"}`` over the frames
+    where both are finite (NaN when there are none).
+    """
+    est = np.asarray(estimate_root, dtype=np.float64)
+    tru = np.asarray(truth_root, dtype=np.float64)
+    if align:
+        est = align_start(est, tru, fps, **align_kwargs)
+    diff = est - tru
+    return {
+        "horizontal": _stats(np.linalg.norm(diff[:, [0, 2]], axis=1)),
+        "3d": _stats(np.linalg.norm(diff, axis=1)),
+    }
+
+
+def position_rmse_cm(estimated: np.ndarray, truth: np.ndarray) -> float:
+    """RMSE of 3-D positions in cm, ``sqrt(mean_t |x̂ − x|²)``, over frames finite in both."""
+    est = np.asarray(estimated, dtype=np.float64)
+    tru = np.asarray(truth, dtype=np.float64)
+    if est.shape != tru.shape:
+        raise ValueError(f"shapes differ: {est.shape} vs {tru.shape}")
+    d2 = np.sum((est - tru) ** 2, axis=-1)
+    d2 = d2[np.isfinite(d2)]
+    return float(np.sqrt(d2.mean()) * 100.0) if d2.size else float("nan")
+
+
+def joint_position_errors(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    truth: GroundTruth,
+    *,
+    fit: bool = True,
+) -> np.ndarray:
+    """(T, S) distance (m) of every segment's distal end from the truth's.
+
+    Forward kinematics from the **true** root positions with the truth's fitted skeleton
+    (:func:`skeleton_from_truth`, unless ``fit=False``), so the error isolates the
+    orientations: wrists for the lower arms, ankles for the lower legs, knees for the upper
+    legs, toes for the feet.  NaN where either side is unknown.  The root's own error is
+    zero by construction.  This is ``eval``'s ``joint_position_error_cm`` (times 100).
+    """
+    fitted = skeleton_from_truth(truth, skeleton) if fit else skeleton
+    root = truth.motion.root_positions
+    if root is None:
+        root = truth.joints[:, skeleton.parents < 0][:, 0]
+    _, ends = forward_kinematics(orientations, fitted, root)
+    with np.errstate(invalid="ignore"):
+        return np.linalg.norm(ends - np.asarray(truth.ends, dtype=np.float64), axis=-1)
