@@ -296,7 +296,21 @@ def _foot_points(
     foot (0 right, 1 left) each belongs to.  A foot segment contributes its contact points
     and its proximal joint (the ankle); without a foot segment the lower leg's end is used.
     """
-    joints, ends = forward_kinematics(orientations, skeleton)
+    # forward kinematics of the chains root → feet only (not arms, head, distal ends)
+    needed: set[int] = set()
+    for side in _SIDES:
+        for name in (f"{side}_foot", f"{side}_lower_leg"):
+            if name in skeleton:
+                i = skeleton.index(name)
+                while i >= 0:
+                    needed.add(i)
+                    i = int(skeleton.parents[i])
+    offsets = skeleton.offsets()
+    joints = np.zeros(orientations.shape[:2] + (3,))
+    for i in sorted(needed):
+        p = skeleton.parents[i]
+        if p >= 0:
+            joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
     pts, names, foot = [], [], []
     for f, side in enumerate(_SIDES):
         foot_name, shank_name = f"{side}_foot", f"{side}_lower_leg"
@@ -308,7 +322,9 @@ def _foot_points(
                 foot.append(f)
             pts.append(joints[:, i])
         elif shank_name in skeleton:
-            pts.append(ends[:, skeleton.index(shank_name)])
+            i = skeleton.index(shank_name)
+            pts.append(joints[:, i] + qt.rotate(orientations[:, i],
+                                                skeleton.bone_axes[i] * skeleton.lengths[i]))
         else:
             raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
         names.append(f"{side}_ankle")
@@ -595,8 +611,14 @@ class _Stance:
         self.blend_len = 0
 
     def height(self, frames: np.ndarray) -> np.ndarray:
+        frames = np.asarray(frames)
         if not self.level:
-            return np.full(np.shape(frames), self.A[1])
+            return np.full(frames.shape, self.A[1])
+        if self.offset == 0.0 or (
+            self.settle_frames is not None and frames.size
+            and frames[0] - self.t_offset >= self.settle_frames
+        ):
+            return np.full(frames.shape, self.floor)  # settled (the common case)
         return self.floor + self.offset * _settle(
             np.asarray(frames) - self.t_offset, self.settle_frames)
 
