@@ -299,6 +299,30 @@ def _bead_frames(
     return shown[picked]
 
 
+def _thin_trajectory(
+    points: np.ndarray, step_deg: float = 0.5, max_points: int = 8000
+) -> tuple[np.ndarray, float]:
+    """Points of the trajectory polyline, at least ``step_deg`` apart along it, and its length.
+
+    A capture at 60 Hz moves a fraction of a degree per frame most of the time; keeping only
+    points that advanced ``step_deg`` along the sphere keeps the drawn line exact to that
+    resolution while the file stays small.  Missing frames (NaN) are kept: they break the line.
+    Beyond ``max_points`` the kept points are thinned evenly.  Returns the points and the
+    travelled length in degrees.
+    """
+    step = np.degrees(np.arccos(np.clip(np.sum(points[1:] * points[:-1], axis=1), -1.0, 1.0)))
+    missing = ~np.all(np.isfinite(points), axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(np.nan_to_num(step))])
+    _, keep = np.unique(np.floor(travelled / step_deg), return_index=True)
+    keep = np.union1d(keep, np.flatnonzero(missing))
+    keep = np.union1d(keep, np.flatnonzero(missing[1:]))  # the points either side of a gap
+    keep = np.union1d(keep, np.flatnonzero(missing[:-1]) + 1)
+    keep = np.union1d(keep, [len(points) - 1])
+    if len(keep) > max_points:
+        keep = keep[np.unique(np.linspace(0, len(keep) - 1, max_points).round().astype(int))]
+    return points[keep], float(travelled[-1])
+
+
 def _nice_limit(twist_deg: np.ndarray) -> float:
     """Symmetric colour limit: max |τ| rounded up to 10°, at least 10°."""
     finite = np.abs(twist_deg[np.isfinite(twist_deg)])
@@ -462,23 +486,17 @@ def plot_sphere(
         )
 
     # --- trajectory (all shown frames; NaN frames break the line)
-    traj = points[shown]
-    if len(traj) > 6000:  # keep vector output light; the beads carry the detail
-        traj = traj[np.unique(np.linspace(0, len(traj) - 1, 6000).round().astype(int))]
+    traj, travelled = _thin_trajectory(points[shown])
+    busy = travelled > 1500.0  # degrees: many passes over the same arc — a thinner line
     vis_runs, hid_runs = _split_polyline(traj * 1.003, v)
-    _add_lines(
-        ax,
-        Line3DCollection(
-            hid_runs,
-            colors=TRAJECTORY_COLOR,
-            linewidths=1.0,
-            linestyles="--",
-            alpha=0.35,
-            zorder=6,
-        ),
-    )
-    line = Line3DCollection(vis_runs, colors=TRAJECTORY_COLOR, linewidths=1.6, zorder=7)
-    line.set_path_effects([pe.withStroke(linewidth=3.4, foreground="white", alpha=0.8)])
+    hidden = Line3DCollection(hid_runs, colors=TRAJECTORY_COLOR, linewidths=0.8 if busy else 1.0,
+                              linestyles="--", alpha=0.35, zorder=6)  # fmt: skip
+    _add_lines(ax, hidden)
+    lw = 0.8 if busy else 1.6
+    line = Line3DCollection(vis_runs, colors=TRAJECTORY_COLOR, linewidths=lw, zorder=7,
+                            alpha=0.8 if busy else 1.0)  # fmt: skip
+    halo = {"linewidth": lw + 1.2, "alpha": 0.45} if busy else {"linewidth": lw + 1.8, "alpha": 0.8}
+    line.set_path_effects([pe.withStroke(foreground="white", **halo)])
     _add_lines(ax, line)
 
     # --- beads coloured by twist
