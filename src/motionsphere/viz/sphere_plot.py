@@ -545,17 +545,28 @@ def plot_sphere(
         )
     finite = shown[np.all(np.isfinite(points[shown]), axis=1)]
     if finite.size:
-        _marker(ax, points[finite[0]], v, "^", 80, "#2ca02c", zorder=12)
-        _marker(ax, points[finite[-1]], v, "s", 52, "#111111", zorder=12)
+        # last under first, so a capture that ends where it started shows both
+        _marker(ax, points[finite[-1]], v, "s", 64, "#111111", zorder=12)
+        _marker(ax, points[finite[0]], v, "^", 70, "#2ca02c", zorder=13)
 
     if title is not None:
         where = f"seen from the {view}"
         ax.set_title(f"{title}\n{where}" if title else where, fontsize=12, pad=0)
     if colorbar:
-        ax.figure.colorbar(mappable, ax=ax, shrink=0.62, pad=0.02, label="twist τ (°)")
+        _twist_colorbar(ax.figure, mappable, ax, shrink=0.62, pad=0.02)
     return SpherePlot(
         view=view, mappable=mappable, twist_limit_deg=limit, constrained=region is not None
     )
+
+
+def _twist_colorbar(fig: Figure, mappable: ScalarMappable, ax: Any, **kw: Any) -> Any:
+    """The twist colour bar: whole-degree ticks, symmetric about 0."""
+    from matplotlib.ticker import MaxNLocator
+
+    bar = fig.colorbar(mappable, ax=ax, label="twist τ (°)", **kw)
+    bar.locator = MaxNLocator(nbins=6, steps=[1, 2, 5, 10], integer=True, symmetric=True)
+    bar.update_ticks()
+    return bar
 
 
 def _add_lines(ax: Axes, collection: Any) -> None:
@@ -716,7 +727,7 @@ def plot_sphere_figure(
             twist_limit_deg=limit,
             colorbar=False,
         )
-    fig.colorbar(result.mappable, ax=axes, shrink=0.6, pad=0.04, aspect=25, label="twist τ (°)")
+    _twist_colorbar(fig, result.mappable, axes, shrink=0.6, pad=0.04, aspect=25)
     fig.suptitle(title or segment_label(skeleton, segment), fontsize=13)
     fig.legend(
         handles=legend_handles(result.constrained),
