@@ -103,8 +103,13 @@ def compare_report(
     ehmd: Motion,
     truth: GroundTruth | None = None,
     constraints: ConstraintSet | None = None,
+    positions: PositionComparison | None = None,
 ) -> dict[str, Any]:
-    """SHMD and EHMD side by side: per-segment statistics, and errors against the truth."""
+    """SHMD and EHMD side by side: per-segment statistics, and errors against the truth.
+
+    ``positions`` may be given when the caller needs the trajectories too (it is computed
+    from ``truth`` otherwise).
+    """
     before = segment_statistics(shmd, constraints)
     after = segment_statistics(ehmd, constraints)
     segments: dict[str, dict[str, Any]] = {}
@@ -117,6 +122,8 @@ def compare_report(
         segments[name] = entry
     report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments}
     if truth is not None:
+        positions = positions if positions is not None else position_report(shmd, ehmd, truth)
+        report.update(positions.summary)
         err_s = np.rad2deg(orientation_errors(shmd, truth.motion))
         err_e = np.rad2deg(orientation_errors(ehmd, truth.motion))
         for i, name in enumerate(shmd.skeleton.names):
@@ -126,3 +133,63 @@ def compare_report(
                     "ehmd": summarize(err_e[:, i]),
                 }
     return report
+
+
+class PositionComparison:
+    """Position errors of SHMD, EHMD and the truth's own orientations (paper §V-B).
+
+    ``summary`` holds the DESIGN §7 keys: ``joint_position_error_cm`` (forward kinematics
+    from the true root with the truth's fitted skeleton: every segment's distal end),
+    ``pelvis_drift_cm`` (horizontal drift of the vector-based estimator after aligning the
+    start position and heading only; ``truth_orientations`` is the estimator's floor),
+    ``pelvis_drift_3d_cm`` and ``foot_position_rmse_cm`` (ankles, 3-D).  ``roots`` keeps the
+    estimated pelvis trajectories for the Fig. 9 plot.
+    """
+
+    def __init__(self, shmd: Motion, ehmd: Motion, truth: GroundTruth) -> None:
+        from .kinematics import (
+            estimate_positions,
+            joint_position_errors,
+            pelvis_drift,
+            position_rmse_cm,
+            skeleton_from_truth,
+        )
+
+        fitted = skeleton_from_truth(truth, shmd.skeleton)
+        sources = {"shmd": shmd, "ehmd": ehmd, "truth_orientations": truth.motion}
+        self.truth_root = truth.motion.root_positions
+        self.roots: dict[str, np.ndarray] = {}
+        drift: dict[str, Any] = {}
+        drift_3d: dict[str, Any] = {}
+        feet: dict[str, Any] = {}
+        initial = None if self.truth_root is None else self.truth_root[0]
+        for key, motion in sources.items():
+            est = estimate_positions(
+                motion.orientations, fitted, motion.fps, initial_root=initial
+            )
+            self.roots[key] = est.root
+            if self.truth_root is None:
+                continue
+            d = pelvis_drift(est.root, self.truth_root, motion.fps)
+            drift[key], drift_3d[key] = d["horizontal"], d["3d"]
+            feet[key] = {
+                side: position_rmse_cm(
+                    est.feet[f"{side}_ankle"], truth.joints[:, fitted.index(f"{side}_foot")]
+                )
+                for side in ("right", "left")
+            }
+        joint = {
+            key: summarize(100.0 * joint_position_errors(m.orientations, fitted, truth,
+                                                         fit=False))
+            for key, m in (("shmd", shmd), ("ehmd", ehmd))
+        }
+        self.summary: dict[str, Any] = {"joint_position_error_cm": joint}
+        if drift:
+            self.summary.update(
+                pelvis_drift_cm=drift, pelvis_drift_3d_cm=drift_3d, foot_position_rmse_cm=feet
+            )
+
+
+def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth) -> PositionComparison:
+    """Joint position error and pelvis drift for SHMD, EHMD and the truth's orientations."""
+    return PositionComparison(shmd, ehmd, truth)
