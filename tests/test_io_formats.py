@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -316,6 +317,11 @@ def test_atomic_write_replaces_only_on_success(tmp_path):
     with pytest.raises(ValueError):
         with atomic_write(target, "a"):
             pass
+    # writers that only take a file name may write to handle.name (the temp file)
+    with atomic_write(tmp_path / "g.bin", "wb") as f:
+        assert Path(f.name).parent == tmp_path and Path(f.name).name.startswith(".g.bin.")
+        Path(f.name).write_bytes(b"by name")
+    assert (tmp_path / "g.bin").read_bytes() == b"by name"
 
 
 def test_failed_sensors_write_leaves_nothing(tmp_path):

@@ -47,7 +47,8 @@ def atomic_write(
 
     Yields
     ------
-    The open file object.  Write to it; do not close it.
+    The open file object.  Write to it; do not close it.  ``handle.name`` is the temporary
+    path, for writers that only accept a file name.
 
     Notes
     -----
@@ -60,14 +61,17 @@ def atomic_write(
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     tmp = Path(tmp_name)
-    fd_open = True
     try:
-        os.chmod(fd, 0o666 & ~_umask())
+        try:
+            os.chmod(fd, 0o666 & ~_umask())
+        finally:
+            os.close(fd)
+        # Reopen by name so ``handle.name`` is the temporary path (callers that can only
+        # write to a path, e.g. savefig, may write to ``handle.name`` instead).
         if mode == "wb":
-            handle: IO[Any] = os.fdopen(fd, "wb")
+            handle: IO[Any] = open(tmp, "wb")
         else:
-            handle = os.fdopen(fd, "w", encoding=encoding, newline=newline)
-        fd_open = False  # the file object owns the descriptor now
+            handle = open(tmp, "w", encoding=encoding, newline=newline)
         with handle:
             yield handle
             handle.flush()
@@ -75,9 +79,6 @@ def atomic_write(
         os.replace(tmp, path)
     except BaseException:
         # BaseException on purpose: KeyboardInterrupt / SystemExit must not leave a temp file.
-        if fd_open:  # fdopen never took ownership
-            with contextlib.suppress(OSError):
-                os.close(fd)
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise

@@ -168,9 +168,6 @@ _CLASS_TABLE[13] = 3
 _BAD_TABLE = np.ones(256, dtype=bool)
 _BAD_TABLE[32:127] = False
 _BAD_TABLE[[9, 10, 11, 12, 13]] = False
-_NUMERIC_TABLE = np.zeros(256, dtype=bool)
-_NUMERIC_TABLE[[ord(c) for c in "0123456789+-.eEnNaAiIfFtTyY"]] = True
-_NUMERIC_TABLE[[9, 10, 11, 12, 13, 32]] = True
 _NUMBER_RE = re.compile(
     rb"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE
 )
@@ -307,14 +304,14 @@ class TextTokens:
             cols = np.arange(width)
             idx = st[:, None] + cols
             buf[idx[cols < ln[:, None]]] = 32
-        values = None
-        if _NUMERIC_TABLE[buf].all():
-            try:
-                values = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
-            except ValueError:
-                values = None
-            if values is not None and values.size != n_expected:
-                values = None
+        # numpy's parser is strict (no hex, no "1_0", no trailing junk), so a failure or a
+        # count mismatch is the only signal needed to go looking for the bad token.
+        try:
+            values = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
+        except ValueError:
+            values = None
+        if values is not None and values.size != n_expected:
+            values = None
         if values is None:
             self._raise_first_bad_number(np.flatnonzero(keep), what)
         return values
