@@ -279,164 +279,235 @@ def raw_from_bone(
 
 
 # ------------------------------------------------------------------------ positions
-@dataclass(slots=True)
-class _Foot:
-    side: str  # "left" / "right"
-    chain: tuple[int, ...]  # segment indices root → foot
-    contacts: tuple[tuple[str, Vec], ...]  # name, point in the foot frame
+_SIDES = ("right", "left")  # foot 0 = right, 1 = left, as in kinematics.estimate_positions
 
 
 class LivePositionEstimator:
     """Causal vector-based pelvis and foot positions (paper §V-B/§V-C), one frame at a time.
 
-    Per frame, with the pelvis joint at the origin, forward kinematics along each leg
-    (:func:`~motionsphere.kinematics.forward_kinematics`'s rule, ``p_s = p_parent +
-    R_parent o_s``) gives the contact points ``r_k`` (heel, toe: the foot segment's
-    ``contacts``) relative to the pelvis.  Rules:
+    The per-frame rules of the batch estimator
+    :func:`motionsphere.kinematics.estimate_positions` (same parameters and defaults), in
+    their causal form.  With the pelvis joint at the origin, forward kinematics of each leg
+    (``p_s = p_parent + R_parent o_s``) gives the contact points ``c_j(t)`` of each foot —
+    its ``contacts`` (heel, toe) and its ankle — relative to the pelvis, in world axes.
 
-    1. *Support*: the foot whose lowest contact point is lowest supports.  It hands over to the
-       other foot only when that one is lower by more than ``hysteresis`` (metres), so support
-       does not chatter; a foot whose chain has a missing segment cannot support.
-    2. *Anchor*: within the supporting foot the lowest contact point is the anchor (switching
-       point only when another is lower by more than ``point_hysteresis``, e.g. heel → toe).
-       The anchor's ground-plane position is held fixed while it anchors; a new anchor (a hand
-       over, or heel → toe) takes its current position, so the pelvis path is continuous.
-    3. *Pelvis*: horizontally ``anchor − r_anchor``; vertically the supporting foot's lowest
-       point is on the ground (``ground`` height), so height does not drift.
-    4. First frame: pelvis above the origin of the ground plane.  No usable foot (missing
-       data): pelvis position NaN, support ``"none"``; the last position is kept for the
-       re-anchoring when data returns.
+    1. **Pivot** of each foot: its lowest contact point, kept until another is lower by
+       ``pivot_margin``.
+    2. **Support** starts on the lower foot and passes to the other one ``o`` at its
+       touch-down — it rose ``swing_height`` above the supporting foot since the last hand-over
+       and is back within ``land_height`` while the two pivots move relative to each other
+       slower than ``land_speed`` — or when ``o`` is lower by more than ``hysteresis``; never
+       within ``min_stance`` s of the last hand-over.
+    3. **Stance**: the pivot's world position ``A`` is fixed, ``r = A − c_a(t)``.  A new pivot
+       ``b`` (heel → toe, or a step) takes ``A' = r(t) + c_b(t)``, so the root is continuous;
+       with ``level_ground`` the new anchor's height above the floor (the first pivot's
+       height) fades to zero over ``settle`` s (cosine), so hand-over offsets do not
+       accumulate.
+    4. **Missing** pelvis/leg/foot orientations: no position (NaN), support ``"none"``;
+       afterwards the last pivot is assumed to have stayed planted.
 
-    There is no batch ``kinematics.estimate_positions`` in this tree to share a per-frame step
-    with yet; these rules are written once, here, and the two should be unified.
+    Where the batch estimator looks ahead it cannot be followed live, and this one differs:
+    heights and the relative pivot speed are raw and a backward difference (the batch smooths
+    them with a centred Savitzky–Golay filter over ``smooth`` s); the first foot is the lower
+    one now (the batch looks 0.25 s ahead); at a step the new anchor is taken at the
+    touch-down frame (the batch averages it over the double-support frames and cross-fades
+    the root over them); no flight phases (the batch finds them from centred second
+    derivatives).  Within a stance the two agree to rounding (``tests/test_stream.py``).  The
+    batch code exposes no per-frame step, so these rules are written twice; they should be
+    unified (e.g. the batch calling a shared step, or this class replaying a window).
+
+    Times are frame numbers; ``fps`` converts the parameters given in seconds.
     """
 
     def __init__(
         self,
         skeleton: Skeleton,
+        fps: float = 60.0,
         *,
-        hysteresis: float = 0.01,
-        point_hysteresis: float = 0.002,
-        ground: float = 0.0,
+        hysteresis: float = 0.02,
+        swing_height: float = 0.03,
+        land_height: float = 0.01,
+        land_speed: float = 0.5,
+        min_stance: float = 0.1,
+        pivot_margin: float = 0.003,
+        level_ground: bool = True,
+        settle: float = 0.15,
     ) -> None:
         self.skeleton = skeleton
+        self.fps = float(fps)
         self.hysteresis = float(hysteresis)
-        self.point_hysteresis = float(point_hysteresis)
-        self.ground = float(ground)
+        self.swing_height = float(swing_height)
+        self.land_height = float(land_height)
+        self.land_speed = float(land_speed)
+        self.refractory = max(int(round(min_stance * fps)), 1)
+        self.pivot_margin = float(pivot_margin)
+        self.settle_frames = settle * fps if level_ground else None
         offsets = skeleton.offsets()
         self._offsets = [tuple(float(x) for x in o) for o in offsets]
         parents = skeleton.parents
-        self.root = int(np.flatnonzero(parents < 0)[0])
-        feet = []
-        for i, seg in enumerate(skeleton.segments):
-            if not seg.contacts:
-                continue
+        # per foot: the chain root → foot segment, its contact points (segment frame), and
+        # the ankle (the foot's proximal joint; without a foot segment the shank's end)
+        self.chains: list[tuple[int, ...]] = []
+        self.locals: list[list[Vec]] = []
+        self.point_names: list[list[str]] = []
+        for side in _SIDES:
+            foot_name, shank = f"{side}_foot", f"{side}_lower_leg"
+            if foot_name in skeleton:
+                i = skeleton.index(foot_name)
+                seg = skeleton.segments[i]
+                pts = [tuple(float(x) for x in v) for v in seg.contacts.values()]
+                names = list(seg.contacts)
+                pts.append((0.0, 0.0, 0.0))
+            elif shank in skeleton:
+                i = skeleton.index(shank)
+                pts = [tuple(float(x) for x in skeleton.bone_axes[i] * skeleton.lengths[i])]
+                names = []
+            else:
+                raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
+            names.append("ankle")
             chain = [i]
             while parents[chain[-1]] >= 0:
                 chain.append(int(parents[chain[-1]]))
-            side = seg.name.removesuffix("_foot")
-            feet.append(_Foot(side, tuple(reversed(chain)),
-                              tuple((k, tuple(float(x) for x in v))
-                                    for k, v in seg.contacts.items())))
-        self.feet = tuple(feet)
+            self.chains.append(tuple(reversed(chain)))
+            self.locals.append(pts)
+            self.point_names.append(names)
+        self._nan_feet = {side: dict.fromkeys(self.point_names[f], _NAN3)
+                          for f, side in enumerate(_SIDES)}
         self.reset()
 
     def reset(self) -> None:
-        """Forget the support state (a new session)."""
-        self.support: int | None = None  # index into self.feet
-        self.anchor: int = 0  # contact index within the supporting foot
-        self.anchor_xz: tuple[float, float] | None = None
-        self.last_pelvis: Vec | None = None
+        """Forget everything (a new session)."""
+        self.floor: float | None = None
+        self.state: int | None = None  # supporting foot, None before the first valid frame
+        self.pivots: list[int | None] = [None, None]  # pivot point index per foot
+        self.anchor_foot = 0
+        self.anchor_point = 0
+        self.A: list[float] = [0.0, 0.0, 0.0]
+        self.offset = 0.0
+        self.t_offset = 0
+        self.t_switch = 0
+        self.swung = False
+        self.prev_rel: Vec | None = None
+        self.prev_t: int | None = None
+        self.in_gap = False
 
-    def _relative_points(self, quats: Sequence[Quat]) -> list[list[Vec] | None]:
-        """Contact points of each foot relative to the pelvis joint (world axes)."""
-        out: list[list[Vec] | None] = []
+    # -------------------------------------------------------------------- geometry
+    def contact_points(self, quats: Sequence[Quat]) -> list[list[Vec]] | None:
+        """``c_j`` of each foot relative to the pelvis joint, or None if any is missing."""
+        out = []
         offsets = self._offsets
-        for foot in self.feet:
-            chain = foot.chain
+        for chain, pts_local in zip(self.chains, self.locals, strict=True):
             units = []
             for i in chain:
                 q = quats[i]
                 if _missing(q):
-                    break
+                    return None
                 units.append(_unit(q))
-            else:
-                px = py = pz = 0.0
-                for k in range(1, len(chain)):
-                    o = _rotate(units[k - 1], offsets[chain[k]])
-                    px, py, pz = px + o[0], py + o[1], pz + o[2]
-                q = units[-1]
-                pts = []
-                for _name, local in foot.contacts:
-                    o = _rotate(q, local)
-                    pts.append((px + o[0], py + o[1], pz + o[2]))
-                out.append(pts)
-                continue
-            out.append(None)
+            px = py = pz = 0.0
+            for k in range(1, len(chain)):
+                o = _rotate(units[k - 1], offsets[chain[k]])
+                px, py, pz = px + o[0], py + o[1], pz + o[2]
+            q = units[-1]
+            pts = []
+            for local in pts_local:
+                o = _rotate(q, local)
+                pts.append((px + o[0], py + o[1], pz + o[2]))
+            out.append(pts)
         return out
 
-    def step(self, quats: Sequence[Quat]) -> tuple[Vec, dict[str, dict[str, Vec]], str]:
-        """One frame of global orientations (skeleton order, NaN where missing).
+    def _anchor_height(self, t: int) -> float:
+        if self.settle_frames is None:
+            return self.A[1]
+        tau = t - self.t_offset
+        if self.settle_frames <= 0:
+            w = 1.0 if tau <= 0 else 0.0
+        else:
+            x = min(max(tau / self.settle_frames, 0.0), 1.0)
+            w = 0.5 * (1.0 + math.cos(math.pi * x))
+        return self.floor + self.offset * w
 
-        Returns ``(pelvis_position, feet, support)``: feet maps side → contact → world
-        position.
+    def _root(self, t: int, pts: list[list[Vec]]) -> Vec:
+        c = pts[self.anchor_foot][self.anchor_point]
+        return (self.A[0] - c[0], self._anchor_height(t) - c[1], self.A[2] - c[2])
+
+    def _place(self, t: int, foot: int, point: int, root: Vec, pts: list[list[Vec]]) -> None:
+        """New anchor at frame ``t`` such that the root there is ``root`` (continuity)."""
+        c = pts[foot][point]
+        self.A = [root[0] + c[0], root[1] + c[1], root[2] + c[2]]
+        self.anchor_foot, self.anchor_point = foot, point
+        self.offset, self.t_offset = self.A[1] - self.floor, t
+
+    # ------------------------------------------------------------------------ step
+    def step(
+        self, quats: Sequence[Quat], t: int | None = None
+    ) -> tuple[Vec, dict[str, dict[str, Vec]], str]:
+        """One frame (global orientations in skeleton order, NaN where missing).
+
+        ``t`` is the frame number (default: the previous one + 1).  Returns
+        ``(pelvis_position, feet, support)``; feet maps side → contact → world position.
         """
-        rel = self._relative_points(quats)
-        # lowest contact point (index, height relative to the pelvis) of each usable foot
-        low: dict[int, tuple[int, float]] = {}
-        for i, pts in enumerate(rel):
-            if pts is not None:
-                k = min(range(len(pts)), key=lambda j, pts=pts: pts[j][1])
-                low[i] = (k, pts[k][1])
-        if not low:
-            self.support = None
-            self.anchor_xz = None
-            return _NAN3, {f.side: {k: _NAN3 for k, _ in f.contacts} for f in self.feet}, "none"
-        sup = self.support
-        if sup is None or sup not in low:
-            sup = min(low, key=lambda i: low[i][1])
-            self._reanchor(sup, low[sup][0], rel)
+        if t is None:
+            t = 0 if self.prev_t is None else self.prev_t + 1
+        pts = self.contact_points(quats)
+        if pts is None:
+            self.in_gap = self.state is not None
+            self.pivots = [None, None]  # the pivots restart at the lowest point after a gap
+            self.prev_rel = None
+            self.prev_t = t
+            return _NAN3, self._nan_feet, "none"
+        heights = [[p[1] for p in f] for f in pts]
+        for f in (0, 1):  # 1. pivots, with hysteresis
+            h = heights[f]
+            k = min(range(len(h)), key=h.__getitem__)
+            j = self.pivots[f]
+            if j is None or h[j] > h[k] + self.pivot_margin:
+                self.pivots[f] = k
+        low = [min(heights[0]), min(heights[1])]
+        pr, pl = pts[0][self.pivots[0]], pts[1][self.pivots[1]]
+        rel = (pr[0] - pl[0], pr[1] - pl[1], pr[2] - pl[2])
+        if self.prev_rel is None or self.prev_t is None or t <= self.prev_t:
+            speed = 0.0 if self.state is None or self.in_gap else math.inf
         else:
-            for other, (k, y) in low.items():
-                if other != sup and y < low[sup][1] - self.hysteresis:
-                    sup = other
-                    self._reanchor(sup, k, rel)
-                    break
-            else:
-                k, y = low[sup]
-                if k != self.anchor and y < rel[sup][self.anchor][1] - self.point_hysteresis:
-                    self._reanchor(sup, k, rel)
-        r = rel[sup][self.anchor]
-        ax, az = self.anchor_xz
-        px, py, pz = ax - r[0], self.ground - low[sup][1], az - r[2]
-        pelvis = (px, py, pz)
-        self.last_pelvis = pelvis
-        feet: dict[str, dict[str, Vec]] = {}
-        for i, foot in enumerate(self.feet):
-            pts = rel[i]
-            if pts is None:
-                feet[foot.side] = {name: _NAN3 for name, _local in foot.contacts}
-            else:
-                feet[foot.side] = {
-                    name: (px + p[0], py + p[1], pz + p[2])
-                    for (name, _local), p in zip(foot.contacts, pts, strict=True)
-                }
-        return pelvis, feet, self.feet[sup].side
+            dt = (t - self.prev_t) / self.fps
+            speed = math.dist(rel, self.prev_rel) / dt
+        self.prev_rel, self.prev_t = rel, t
 
-    def _reanchor(self, sup: int, k: int, rel: list[list[Vec] | None]) -> None:
-        """Make contact ``k`` of foot ``sup`` the anchor where it is now (continuity)."""
-        r = rel[sup][k]
-        if self.last_pelvis is None:
-            base = (0.0, 0.0)
-        elif self.anchor_xz is not None and self.support is not None and \
-                rel[self.support] is not None:
-            # the current pelvis from the old anchor, so the hand-over is seamless
-            old = rel[self.support][self.anchor]
-            base = (self.anchor_xz[0] - old[0], self.anchor_xz[1] - old[2])
-        else:
-            base = (self.last_pelvis[0], self.last_pelvis[2])
-        self.support, self.anchor = sup, k
-        self.anchor_xz = (base[0] + r[0], base[1] + r[2])
+        if self.state is None:  # the first frame
+            self.state = 0 if low[0] <= low[1] else 1
+            self.t_switch, self.swung = t, False
+            a = self.pivots[self.state]
+            self.floor = 0.0
+            c = pts[self.state][a]
+            self._place(t, self.state, a, (0.0, -c[1], 0.0), pts)
+        elif self.in_gap:  # 4. after a gap: the last pivot stayed planted
+            root = self._root(t, pts)
+            self.state = 0 if low[0] <= low[1] else 1
+            self.t_switch, self.swung = t, False
+            self._place(t, self.state, self.pivots[self.state], root, pts)
+        else:  # 2. support
+            s = self.state
+            d = low[1 - s] - low[s]
+            if t >= self.t_switch + self.refractory and (
+                d < -self.hysteresis
+                or (self.swung and d < self.land_height and speed < self.land_speed)
+            ):
+                root = self._root(t, pts)
+                self.state = 1 - s
+                self.t_switch, self.swung = t, False
+                self._place(t, self.state, self.pivots[self.state], root, pts)
+            elif self.pivots[s] != self.anchor_point:  # roll to another point, same foot
+                self._place(t, s, self.pivots[s], self._root(t, pts), pts)
+        if low[1 - self.state] - low[self.state] > self.swing_height:
+            self.swung = True  # the other foot has swung since the last hand-over
+        self.in_gap = False
+        root = self._root(t, pts)  # 3. stance
+        rx, ry, rz = root
+        feet = {
+            side: {name: (rx + p[0], ry + p[1], rz + p[2])
+                   for name, p in zip(self.point_names[f], pts[f], strict=True)}
+            for f, side in enumerate(_SIDES)
+        }
+        return root, feet, _SIDES[self.state]
 
 
 def _unit(q: Sequence[float]) -> Quat:
@@ -494,6 +565,8 @@ class StreamEditor:
         goes through ``edit_orientations``).
     conditioning : the flexion band of the near-extension fade.
     positions : estimate pelvis/foot positions (:class:`LivePositionEstimator`).
+    fps : nominal frame rate, for the estimator's parameters given in seconds (frame
+        numbers are its clock).
     """
 
     def __init__(
@@ -506,6 +579,7 @@ class StreamEditor:
         clamp_rom: bool = False,
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
         positions: bool = True,
+        fps: float = 60.0,
     ) -> None:
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
@@ -524,7 +598,7 @@ class StreamEditor:
         self.calibration = (
             None if calibration is None else calibration_by_segment(calibration, self.skeleton)
         )
-        self.estimator = LivePositionEstimator(self.skeleton) if positions else None
+        self.estimator = LivePositionEstimator(self.skeleton, fps) if positions else None
         self.unknown_sensors = 0  #: sensor entries with a name/id not in the skeleton
 
     def reset(self) -> None:
@@ -604,7 +678,7 @@ class StreamEditor:
                 if hyp:
                     hyper.append(k.child)
         if self.estimator is not None:
-            pelvis, feet, support = self.estimator.step(quats)
+            pelvis, feet, support = self.estimator.step(quats, frame_number)
         else:
             pelvis, feet, support = _NAN3, {}, "none"
         return EditedFrame(

@@ -22,9 +22,9 @@ Two encodings, told apart by the first four bytes:
   time (f64, seconds).  Then ``K`` records of one id byte (the segment's index in the
   skeleton order, :data:`SEGMENT_IDS`) and ``w x y z`` as 4 float32 (17 bytes) or 4 float64
   (33 bytes); a NaN record or an absent id is a missing sample.  An output frame has every
-  segment and then a fixed trailer (121 bytes): support (u8: 0 none, 1 left, 2 right) and
-  15 float64 — pelvis position, left heel, left toe, right heel, right toe (metres, NaN when
-  unknown).
+  segment and then a fixed trailer (169 bytes): support (u8: 0 none, 1 left, 2 right) and
+  21 float64 — pelvis position, left heel, toe, ankle, right heel, toe, ankle (metres, NaN
+  when unknown).
 
 Decoding never raises for bad bytes: :func:`decode` returns a :class:`Frame` or a
 :class:`Rejected` with one of the reasons of :data:`DROP_REASONS`.
@@ -43,11 +43,12 @@ VERSION = 1
 FLAG_FLOAT64 = 0x01
 FLAG_OUTPUT = 0x02
 HEADER = struct.Struct("<4sBBBBId")
-TRAILER = struct.Struct("<B15d")
+TRAILER = struct.Struct("<B21d")
 SUPPORT_CODES = {"none": 0, "left": 1, "right": 2}
 SUPPORT_NAMES = {v: k for k, v in SUPPORT_CODES.items()}
 #: Contact points carried by the binary trailer, in order (side, contact).
-TRAILER_POINTS = (("left", "heel"), ("left", "toe"), ("right", "heel"), ("right", "toe"))
+TRAILER_POINTS = (("left", "heel"), ("left", "toe"), ("left", "ankle"),
+                  ("right", "heel"), ("right", "toe"), ("right", "ankle"))
 
 #: Binary sensor ids: the segment order of ``totalcapture_skeleton()`` (the stream's skeleton
 #: order in general).
