@@ -405,22 +405,26 @@ def _turning_points(
 ) -> list[tuple[float, int, int]]:
     """Turning points of each column: (swing degrees, frame, column), strongest first.
 
-    A turning point is a prominent minimum of the (5-frame smoothed) angular speed where the
+    A turning point is a prominent minimum of the (≈ 0.1 s smoothed) angular speed where the
     segment swings at least :data:`TURNING_MIN_DEG` away on both sides within half a second —
     the extreme poses animators key.  Plateaus of constant speed (as in SLERP) are not minima.
     """
     n, cols = valid.shape
-    if n < 7:
+    if n < 9:
         return []
-    # central-difference angular speed at every interior frame (rad/frame)
+    # central-difference angular speed (rad/frame): raw (±1 frame) to locate, and over ±h frames
+    # smoothed by a moving average (≈ 0.1 s) to detect, so sensor jitter is no turning point
     speed = np.full((n, cols), np.nan)
     speed[1:-1] = 0.5 * qt.angle_between(q[:-2], q[2:])
-    known = np.isfinite(speed)
-    kernel = np.ones(5)
-    num = np.apply_along_axis(np.convolve, 0, np.where(known, speed, 0.0), kernel, "same")
+    h = max(1, int(round(fps / 30.0)))
+    wide = np.full((n, cols), np.nan)
+    wide[h:-h] = qt.angle_between(q[:-2 * h], q[2 * h:]) / (2 * h)
+    known = np.isfinite(wide)
+    kernel = np.ones(2 * max(1, int(round(fps / 20.0))) + 1)
+    num = np.apply_along_axis(np.convolve, 0, np.where(known, wide, 0.0), kernel, "same")
     den = np.apply_along_axis(np.convolve, 0, known.astype(float), kernel, "same")
     with np.errstate(invalid="ignore", divide="ignore"):
-        smooth = np.where(den >= 4, num / den, np.nan)
+        smooth = np.where(den >= 0.75 * kernel.size, num / den, np.nan)
     scale = np.nanmax(np.where(np.isfinite(smooth), smooth, -np.inf), axis=0)
     margin = 1e-6 * np.where(np.isfinite(scale) & (scale > 0), scale, np.inf)
     mid = smooth[2:-2]
@@ -456,35 +460,66 @@ def _turning_points(
     return found
 
 
-#: Candidate positions tried per key when a key is refined (the window is subsampled beyond).
-_REFINE_CANDIDATES = 160
+#: Candidate positions per level of the coarse-to-fine search of :func:`_best_position`.
+_REFINE_CANDIDATES = 24
 
 
 def _window_cost(
-    q: np.ndarray, valid: np.ndarray, a: int, c: int, cand: np.ndarray
+    q: np.ndarray, valid: np.ndarray, a: int, c: int, cand: np.ndarray, stride: int = 1
 ) -> np.ndarray:
     """Largest SLERP-reconstruction error on frames a..c with keys {a, t, c}, for each t in cand.
 
     Vectorized over candidates and frames; segments invalid at a or c are left out (this is
-    only used to choose where a key goes), segments invalid at t interpolate a → c.
+    only used to choose where a key goes), segments invalid at t interpolate a → c.  Frames
+    f ≤ t are reconstructed from a, ``q_a exp(u log(q_a⁻¹ q_t))``, frames after t from c,
+    ``q_c exp((1 − u) log(q_c⁻¹ q_t))``; so the error ∠(q_f, ·) = angle(q_f⁻¹ q_a · exp(…))
+    needs only one exp and one product per (candidate, frame, segment); ``stride`` > 1 looks at
+    every stride-th frame only (for the coarse levels of the search).
     """
-    frames = np.arange(a, c + 1)
-    win, win_valid = q[a:c + 1], valid[a:c + 1]
+    frames = np.arange(a, c + 1, stride)
+    win, win_valid = q[frames], valid[frames]
     use = valid[a] & valid[c]
-    t = cand[:, None, None]                        # (n, 1, 1)
-    f = frames[None, :, None]                      # (1, L, 1)
-    vt = valid[cand][:, None, :]                   # (n, 1, S)
-    left = f <= t
-    lo = np.where(vt, np.where(left, a, t), a)     # (n, L, S)
-    hi = np.where(vt, np.where(left, t, c), c)
-    span = np.maximum(hi - lo, 1)
-    u = np.clip((f - lo) / span, 0.0, 1.0)
-    cols = np.arange(q.shape[1])[None, None, :]
-    with np.errstate(invalid="ignore"):
-        rec = qt.slerp(q[lo, cols], q[hi, cols], u)
-        e = qt.angle_between(win[None], rec)
-    e = np.where((win_valid & use)[None] & np.isfinite(e), e, 0.0)
+    qa, qc = np.where(use[:, None], q[a], qt.IDENTITY), np.where(use[:, None], q[c], qt.IDENTITY)
+    qt_ = np.where(valid[cand][..., None], q[cand], qt.IDENTITY)        # (n, S, 4)
+    vt = valid[cand][:, None, :]                                       # (n, 1, S)
+    from_a = qt.log(qt.multiply(qt.conjugate(qa), qt_))               # (n, S, 3)
+    from_c = qt.log(qt.multiply(qt.conjugate(qc), qt_))
+    across = qt.log(qt.multiply(qt.conjugate(qa), qc))                 # (S, 3)
+    conj_win = qt.conjugate(np.where(win_valid[..., None], win, qt.IDENTITY))
+    pa, pc = qt.multiply(conj_win, qa), qt.multiply(conj_win, qc)      # (L, S, 4)
+    f = frames[None, :, None]
+    t = cand[:, None, None]
+    left = (f <= t) | ~vt                                              # (n, L, S)
+    u_left = np.where(vt, (f - a) / np.maximum(t - a, 1), (f - a) / max(c - a, 1))
+    u_right = (c - f) / np.maximum(c - t, 1)
+    delta = np.where(left[..., None], np.where(vt[..., None], from_a[:, None], across),
+                     from_c[:, None])
+    scale = np.where(left, u_left, u_right)
+    e = qt.angle(qt.multiply(np.where(left[..., None], pa, pc), qt.exp(delta * scale[..., None])))
+    e = np.where((win_valid & use)[None], e, 0.0)
     return e.max(axis=(1, 2)) + 1e-3 * e.mean(axis=(1, 2))
+
+
+def _best_position(
+    q: np.ndarray, valid: np.ndarray, a: int, c: int, t: int
+) -> tuple[int, float, float]:
+    """Frame in (a, c) where one key minimizes :func:`_window_cost`; coarse-to-fine search.
+
+    Returns (best frame, its cost, the cost at ``t``).  Each level tries about
+    :data:`_REFINE_CANDIDATES` frames spread over the current bracket plus ``t`` and its
+    neighbours, then narrows the bracket around the best by the spacing.
+    """
+    lo, hi = a + 1, c - 1
+    while True:
+        step = max(1, int(np.ceil((hi - lo + 1) / _REFINE_CANDIDATES)))
+        cand = np.union1d(np.arange(lo, hi + 1, step), [hi, t])  # t is always compared
+        cand = cand[np.any(valid[cand], axis=1) | (cand == t)]
+        # coarse levels look at every (step // 4)-th frame; the last level at all of them
+        costs = _window_cost(q, valid, a, c, cand, stride=max(1, step // 4))
+        best = int(cand[np.argmin(costs)])
+        if step == 1:
+            return best, float(costs.min()), float(costs[np.searchsorted(cand, t)])
+        lo, hi = max(a + 1, best - step), min(c - 1, best + step)
 
 
 def select_keyframes(
@@ -517,7 +552,8 @@ def select_keyframes(
     errors are well below 180°; far from the keys the angle saturates and the worst frame can sit
     beside a turn.  So each greedy key is then moved, in turn, to the frame between its
     neighbours that minimizes the largest error there (a few passes, until no key moves), and
-    when only a tolerance is given, greedy keys that are no longer needed for it are dropped.
+    when only a tolerance is given, keys no longer needed for it are dropped (smallest score
+    first; turning points included).
     This recovers the key frames of a piecewise-SLERP motion exactly.
 
     Parameters
@@ -584,12 +620,16 @@ def select_keyframes(
     def affected(t: int) -> tuple[int, int, np.ndarray]:
         """Frames whose reconstruction depends on whether t is a key, and the columns."""
         columns = np.flatnonzero(valid[t])
-        lo, hi = t, t
-        for c in columns:
-            keyed = np.flatnonzero(is_key & valid[:, c])
-            before, after = keyed[keyed < t], keyed[keyed > t]
-            lo = min(lo, int(before[-1]) if before.size else 0)
-            hi = max(hi, int(after[0]) if after.size else n - 1)
+        keys_now = np.flatnonzero(is_key)
+        before, after = keys_now[keys_now < t], keys_now[keys_now > t]
+        # per column: the nearest key valid for it on each side (or the ends of the motion)
+        vb, va = valid[before][:, columns], valid[after][:, columns]
+        lo_c = np.where(vb.any(axis=0), before[::-1][np.argmax(vb[::-1], axis=0)]
+                        if before.size else 0, 0)
+        hi_c = np.where(va.any(axis=0), after[np.argmax(va, axis=0)] if after.size else n - 1,
+                        n - 1)
+        lo = int(min(t, lo_c.min())) if columns.size else t
+        hi = int(max(t, hi_c.max())) if columns.size else t
         return lo, hi, columns
 
     def set_key(t: int, on: bool) -> None:
@@ -642,19 +682,13 @@ def select_keyframes(
                 keys_now = np.flatnonzero(is_key)
                 pos = int(np.searchsorted(keys_now, t))
                 a, c = int(keys_now[pos - 1]), int(keys_now[pos + 1])
-                cand = np.arange(a + 1, c)
-                if cand.size > _REFINE_CANDIDATES:
-                    near = np.arange(max(a + 1, t - 16), min(c, t + 17))
-                    spread = np.linspace(a + 1, c - 1, _REFINE_CANDIDATES - near.size)
-                    cand = np.union1d(near, np.round(spread).astype(int))
-                cand = cand[np.any(valid[cand], axis=1)]
-                costs = _window_cost(q, valid, a, c, cand)
-                best = int(cand[np.argmin(costs)])
-                current = float(costs[np.searchsorted(cand, t)]) if t in cand else np.inf
-                if best != t and costs.min() < current - 1e-12:
+                best, best_cost, current = _best_position(q, valid, a, c, t)
+                if best != t and best_cost < current - 1e-12:
                     reason, score, _ = info.pop(t)
                     set_key(t, False)
-                    info[best] = (f"{reason} (refined from frame {t})", score, True)
+                    if "(refined from frame" not in reason:
+                        reason = f"{reason} (refined from frame {t})"
+                    info[best] = (reason, score, True)
                     set_key(best, True)
                     moved = True
             if not moved:
@@ -664,7 +698,9 @@ def select_keyframes(
         greedy()
         if count is None:
             # keys inserted before refinement moved their neighbours may have become redundant
-            for t in sorted((k for k, v in info.items() if v[2]), key=lambda k: info[k][1]):
+            # (turning points too: with only a tolerance asked for, they are where to start)
+            ends = {first, last}
+            for t in sorted((k for k in info if k not in ends), key=lambda k: info[k][1]):
                 set_key(t, False)
                 if np.degrees(err.max()) <= tol:
                     info.pop(t)
