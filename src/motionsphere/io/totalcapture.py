@@ -588,6 +588,26 @@ def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFi
     return sf, tok
 
 
+# The last parses of capture bytes, so writing a capture just read does not parse it again.
+# Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
+# arrays are never handed to callers.
+_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens]] = []
+
+
+def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens]:
+    for cached_data, sf, tok in _PARSE_CACHE:
+        if cached_data is data:
+            return sf, tok
+    sf, tok = _parse_sensors("<source>", data)
+    _remember_parse(data, sf, tok)
+    return sf, tok
+
+
+def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens) -> None:
+    _PARSE_CACHE.insert(0, (data, sf, tok))
+    del _PARSE_CACHE[2:]
+
+
 def _header_int(tok: TextTokens, i: int, what: str) -> int:
     text = tok.text(i)
     if not re.fullmatch(r"\+?\d{1,9}", text):
@@ -710,13 +730,14 @@ def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens, fields: np.ndarr
     )
     which = field_tok[changed]  # C order = file order
     new_text = [s.encode("ascii") for s in format_floats(fields[changed])]
-    starts = tok.starts[which].tolist()
-    ends = tok.ends[which].tolist()
     src = sf.source_text
-    pieces = [src[: starts[0]]]
-    for k in range(len(starts)):
-        pieces.append(new_text[k])
-        pieces.append(src[ends[k] : starts[k + 1]] if k + 1 < len(starts) else src[ends[k] :])
+    # Text kept between replaced tokens: src[0:s0], src[e0:s1], ..., src[e_last:].
+    gap_starts = [0, *tok.ends[which].tolist()]
+    gap_ends = [*tok.starts[which].tolist(), len(src)]
+    gaps = [src[a:b] for a, b in zip(gap_starts, gap_ends, strict=True)]
+    pieces = [None] * (2 * len(new_text) + 1)
+    pieces[0::2] = gaps
+    pieces[1::2] = new_text
     return b"".join(pieces)
 
 
@@ -920,7 +941,7 @@ def read_capture(
     skeleton = skeleton or totalcapture_skeleton()
     path = Path(path)
     data = read_input_bytes(path)
-    sf, _ = _parse_sensors(path, data)
+    sf, tok = _parse_sensors(path, data)
     ref_path, bone_path = calibration_paths(path)
     calib_text: dict[str, bytes] = {}
     calib: dict[str, dict[str, np.ndarray]] = {}
@@ -970,6 +991,7 @@ def read_capture(
         meta["totalcapture"]["unmapped_sensors"] = unmapped
         meta["notes"] = [f"sensors without a segment in the skeleton kept only for writing: "
                          f"{', '.join(unmapped)}"]
+    _remember_parse(data, sf, tok)  # read_capture copies out of sf; the cache stays pristine
     return Motion(orientations, fps=TOTALCAPTURE_FPS, skeleton=skeleton, channels=channels,
                   meta=meta)
 
@@ -1000,10 +1022,12 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
     source_text = tc.get("source_text")
     if isinstance(source_text, np.ndarray):  # came back through NPZ as uint8
         source_text = source_text.tobytes()
+    elif source_text is not None and not isinstance(source_text, bytes):
+        source_text = bytes(source_text)
     old = old_tok = None
     if source_text is not None:
         try:
-            old, old_tok = _parse_sensors("<source>", bytes(source_text))
+            old, old_tok = _parse_sensors_cached(source_text)
         except InputError:
             old = None
         if old is not None and old.n_frames != motion.n_frames:
@@ -1064,7 +1088,7 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
         gyro=gyro,
         mag=mag,
         frame_numbers=old.frame_numbers if old is not None else None,
-        source_text=bytes(source_text) if old is not None else None,
+        source_text=source_text if old is not None else None,
     )
     if old is not None and old.auxfields == sf.auxfields:
         out = {path: _splice(sf, old, old_tok, sf.fields())}  # source already parsed
