@@ -1,0 +1,350 @@
+"""The browser viewer/editor (issue 5), driven in a real headless chromium with Playwright.
+
+The viewer runs as ``motionsphere view`` in a subprocess on a free 127.0.0.1 port when the NPZ
+reader/writer exists (in-process :func:`launch_viewer` otherwise), on a constructed capture with
+lateral swing in knees and elbows.  The page is checked, not the Python objects: the status line
+the server writes, the GUI controls, and screenshots of the WebGL canvas (software rendering,
+SwiftShader).  The last screenshot is kept as ``docs/images/viewer.png``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motionsphere import quaternion as qt
+from motionsphere.motion import Motion
+from motionsphere.skeleton import totalcapture_skeleton
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = Path("/usr/bin/chromium")
+needs_chromium = pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium not installed")
+REPO = Path(__file__).resolve().parents[1]
+SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu",
+    "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--no-first-run", "--disable-dev-shm-usage",
+]
+VIEWPORT = {"width": 1440, "height": 810}
+#: The scene part of the page (left of the floating control panel).
+SCENE = (slice(120, 780), slice(0, 1040))
+
+
+def constructed_capture(n_frames: int = 600, fps: float = 60.0, seed: int = 0) -> Motion:
+    """A walk-like capture: legs and arms swing, knees/elbows flex with lateral swing and twist
+    (so part of every hinge trajectory lies in the KUA), the pelvis moves forward."""
+    skel = totalcapture_skeleton()
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames) / fps
+    phase = 2 * np.pi * 1.0 * t
+    local = np.empty((n_frames, len(skel), 4))
+
+    def rot(axis, angle):
+        return qt.from_axis_angle(np.asarray(axis, float), angle)
+
+    for i, seg in enumerate(skel.segments):
+        q = np.tile(skel.rest_relative(seg.name), (n_frames, 1))
+        shift = np.pi if seg.name.startswith("left") else 0.0
+        if seg.name.endswith("upper_leg"):
+            q = qt.multiply(rot((1, 0, 0), -0.45 * np.sin(phase + shift)), q)
+        elif seg.name.endswith("upper_arm"):
+            q = qt.multiply(rot((1, 0, 0), 0.4 * np.sin(phase + shift + np.pi)), q)
+        elif seg.is_hinge:
+            d0, h, n = skel.hinge_frame(seg.name)
+            flex = 0.7 + 0.55 * np.sin(phase + shift)
+            lateral = np.deg2rad(9) * np.sin(3 * phase) + np.deg2rad(3) * rng.standard_normal(
+                n_frames)
+            twist = np.deg2rad(35) * np.sin(0.5 * phase + shift)
+            q = qt.multiply(qt.multiply(rot(n, lateral), rot(h, flex)), q)
+            q = qt.multiply(q, rot(skel.bone_axes[i], twist))
+        local[:, i] = q
+    root = np.stack([np.zeros(n_frames), 0.95 + 0.02 * np.sin(2 * phase), 1.1 * t], axis=-1)
+    return Motion.from_local(local, skel, fps=fps, root_positions=root,
+                             meta={"path": "walk_constructed.npz"})
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _have_npz_io() -> bool:
+    try:
+        from motionsphere import io as msio
+    except ImportError:
+        return False
+    return callable(getattr(msio, "read", None)) and callable(getattr(msio, "write", None))
+
+
+class _Served:
+    """The viewer under test: a ``motionsphere view`` subprocess, or in-process."""
+
+    def __init__(self, tmp_path: Path, motion: Motion) -> None:
+        self.export_dir = tmp_path / "export"
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}/"
+        self.proc = None
+        self.viewer = None
+        if _have_npz_io():
+            from motionsphere import io as msio
+
+            path = tmp_path / "walk_constructed.npz"
+            msio.write(motion, path)
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "motionsphere", "view", str(path), "--port",
+                 str(self.port), "--export-dir", str(self.export_dir)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+            )
+            self._wait_for_url()
+        else:
+            from motionsphere.viz.viewer import launch_viewer
+
+            self.viewer = launch_viewer(motion, port=self.port, export_dir=self.export_dir)
+
+    def _wait_for_url(self) -> None:
+        deadline = time.monotonic() + 60
+        assert self.proc is not None and self.proc.stdout is not None
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if not line and self.proc.poll() is not None:
+                raise AssertionError(f"view exited: {self.proc.stderr.read()}")
+            if self.url.rstrip("/") in line and "motionsphere view:" in line:
+                return
+        raise AssertionError("motionsphere view did not print its URL")
+
+    def stop(self) -> None:
+        if self.viewer is not None:
+            self.viewer.stop()
+        if self.proc is not None:
+            self.proc.send_signal(2)  # Ctrl-C
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def _row_input(page, label: str):
+    """The text input of the GUI row labelled ``label`` (slider/number rows)."""
+    return page.locator(
+        f"xpath=//label[normalize-space(text())='{label}']/ancestor::div[2]"
+    ).locator("input[type=text]").first
+
+
+def _set_value(page, label: str, value: str) -> None:
+    box = _row_input(page, label)
+    box.fill(value)
+    box.press("Enter")
+
+
+def _click(page, name: str) -> None:
+    """Click a GUI button.  A DOM click event, not a mouse move: Playwright's "stable" check
+    waits on animation frames, which software WebGL makes slow."""
+    page.get_by_role("button", name=name).dispatch_event("click")
+
+
+def _status_frame(page) -> int:
+    text = page.get_by_text(re.compile(r"^Frame \d+$")).first.inner_text()
+    return int(text.split()[1])
+
+
+def _shot(page, path: Path) -> np.ndarray:
+    from PIL import Image
+
+    page.screenshot(path=str(path))
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
+def _scene_stats(img: np.ndarray) -> tuple[int, float]:
+    region = img[SCENE].reshape(-1, 3)
+    distinct = len(np.unique(region, axis=0))
+    non_white = float(np.mean(region.min(axis=1) < 235))
+    return distinct, non_white
+
+
+def _wait_rendered(page, tmp_path: Path, timeout: float = 60.0) -> np.ndarray:
+    """Screenshots until the canvas shows the scene and has settled (two equal in a row)."""
+    deadline = time.monotonic() + timeout
+    prev = None
+    while time.monotonic() < deadline:
+        img = _shot(page, tmp_path / "wait.png")
+        distinct, coverage = _scene_stats(img)
+        if distinct > 500 and coverage > 0.03 and prev is not None and np.array_equal(img, prev):
+            return img
+        prev = img
+        time.sleep(1.0)
+    raise AssertionError(f"scene did not render: {distinct} colours, {coverage:.3f} coverage")
+
+
+def _wait_frame(page, predicate, timeout: float = 20.0) -> int:
+    deadline = time.monotonic() + timeout
+    frame = _status_frame(page)
+    while time.monotonic() < deadline:
+        frame = _status_frame(page)
+        if predicate(frame):
+            return frame
+        time.sleep(0.2)
+    raise AssertionError(f"frame shown stayed at {frame}")
+
+
+def _save_docs_screenshot(img: np.ndarray) -> None:
+    from PIL import Image
+
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    pic = Image.fromarray(img)
+    tmp = SCREENSHOT.with_suffix(".tmp.png")
+    pic.save(tmp, optimize=True)
+    if tmp.stat().st_size > 400_000:  # keep the committed copy small
+        pic.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(tmp, optimize=True)
+    os.replace(tmp, SCREENSHOT)
+
+
+@needs_chromium
+@pytest.mark.timeout(240)
+def test_view_in_real_browser(tmp_path: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    served = _Served(tmp_path, constructed_capture())
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport=VIEWPORT)
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.goto(served.url)
+            page.wait_for_selector("canvas", timeout=60_000)
+            page.get_by_text(re.compile(r"^Frame 0$")).first.wait_for(timeout=60_000)
+            # The "software WebGL" notice covers part of the scene: close it.
+            page.get_by_text("Software WebGL rendering detected").first.wait_for(timeout=5_000)
+            # (its close button races React's mount; hiding it is what a user's click does)
+            page.add_style_tag(content="#webgl-software-rendering{display:none!important}")
+            assert page.evaluate("() => !!document.querySelector('canvas').getContext")
+
+            first = _wait_rendered(page, tmp_path)
+            distinct, coverage = _scene_stats(first)
+            assert distinct > 500, "canvas looks blank"
+            # Scene labels are drawn in WebGL, not the DOM; the GUI says what is shown.
+            assert page.get_by_text(re.compile(r"In KUA: ")).count() >= 1
+            assert page.get_by_text("Twist τ of the bead", exact=False).count() == 1
+
+            # Move the timeline from the page: the server's frame follows, the picture too.
+            _set_value(page, "Frame", "150")
+            assert _wait_frame(page, lambda f: f == 150) == 150
+            if served.viewer is not None:
+                assert served.viewer.frame == 150
+            moved = _wait_rendered(page, tmp_path)
+            changed = np.mean(np.any(moved[SCENE] != first[SCENE], axis=-1))
+            assert changed > 0.002, f"picture did not change with the frame ({changed:.4f})"
+
+            # Play, then pause: the frame advances by itself.
+            _click(page, "Play")
+            playing_at = _wait_frame(page, lambda f: f > 160)
+            _click(page, "Pause")
+            assert playing_at > 150
+
+            # Edit: α = 0.5, apply; the EHMD avatar and spheres appear.
+            _set_value(page, "α (pose preservation)", "0.5")
+            _click(page, "Apply edit")
+            page.get_by_text(re.compile(r"α = 0\.50")).first.wait_for(timeout=60_000)
+            report = re.compile(r"right lower leg: KUA [\d.]+% → [\d.]+%")
+            page.get_by_text(report).first.wait_for()
+            _set_value(page, "Frame", "200")
+            _wait_frame(page, lambda f: f == 200)
+            edited = _wait_rendered(page, tmp_path)
+            distinct_e, coverage_e = _scene_stats(edited)
+            assert coverage_e > coverage, "EHMD avatar and spheres did not add to the picture"
+            assert distinct_e > 500
+
+            # Export the edit and a PNG of the view into the export directory only.
+            _click(page, "Save PNG of current view")
+            page.get_by_text(re.compile(r"^Saved ")).first.wait_for(timeout=60_000)
+            pngs = list(served.export_dir.glob("*.png"))
+            assert len(pngs) == 1 and pngs[0].stat().st_size > 10_000
+            from PIL import Image
+
+            rendered = np.asarray(Image.open(pngs[0]))
+            assert rendered.ndim == 3 and len(np.unique(rendered.reshape(-1, rendered.shape[-1]),
+                                                        axis=0)) > 200
+            if _have_npz_io():
+                _click(page, "Export edited")
+                page.get_by_text(re.compile(r"^Exported ")).first.wait_for(timeout=60_000)
+                out = served.export_dir / "walk_constructed_edited.npz"
+                assert out.exists()
+            assert not errors, errors
+            _save_docs_screenshot(edited)
+            browser.close()
+    finally:
+        served.stop()
+    assert SCREENSHOT.exists() and SCREENSHOT.stat().st_size < 400_000
+
+
+def test_export_path_stays_in_export_dir(tmp_path: Path) -> None:
+    from motionsphere.viz.viewer import launch_viewer
+
+    export = tmp_path / "exports"
+    export.mkdir()
+    outside = tmp_path / "secret.npz"
+    (export / "link.npz").symlink_to(outside)
+    viewer = launch_viewer(constructed_capture(60), port=_free_port(), export_dir=export)
+    try:
+        assert viewer._export_path("edited.npz") == export.resolve() / "edited.npz"
+        for bad in ("../x.npz", "/etc/passwd", "a/b.npz", ".hidden", "", "x\0.npz", "..",
+                    "link.npz", "sub\\x.npz"):
+            with pytest.raises(ValueError):
+                viewer._export_path(bad)
+        with pytest.raises(ValueError, match="apply the edit"):
+            viewer.export_edited("edited.npz")
+    finally:
+        viewer.stop()
+    assert not outside.exists()
+
+
+def test_timeline_violations_and_edit_in_process(tmp_path: Path) -> None:
+    from motionsphere.viz.viewer import launch_viewer
+
+    motion = constructed_capture(300)
+    viewer = launch_viewer(motion, port=_free_port(), export_dir=tmp_path)
+    try:
+        assert viewer.shown_segments == ("right_lower_arm", "left_lower_arm",
+                                         "right_lower_leg", "left_lower_leg")
+        viewer.frame = 10_000
+        assert viewer.frame == motion.n_frames - 1
+        viewer.frame = 0
+        kua = viewer.kua_frames("right_lower_leg")
+        assert 0 < kua.mean() < 1
+        hit = viewer.next_violation()
+        assert hit is not None and hit == viewer.frame
+        assert any(viewer.kua_frames(n)[hit] for n in viewer.shown_segments)
+        # A wider lateral tolerance shrinks the KUA fraction.
+        viewer.set_region("right_lower_leg", lateral_tolerance=40.0, flexion_min=0.0,
+                          flexion_max=150.0)
+        assert viewer.kua_frames("right_lower_leg").mean() < kua.mean()
+        edited = viewer.apply_edit(alpha=1.0)
+        assert edited.n_frames == motion.n_frames
+        assert viewer.kua_frames("right_lower_arm", "EHMD").mean() < viewer.kua_frames(
+            "right_lower_arm").mean()
+    finally:
+        viewer.stop()
+
+
+def test_view_command_help_and_host_warning() -> None:
+    from motionsphere.cli import view_cmd
+
+    assert view_cmd._is_loopback("127.0.0.1") and view_cmd._is_loopback("::1")
+    assert view_cmd._is_loopback("localhost")
+    assert not view_cmd._is_loopback("0.0.0.0") and not view_cmd._is_loopback("192.168.1.2")
+    out = subprocess.run([sys.executable, "-m", "motionsphere", "view", "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--export-dir" in out.stdout and "127.0.0.1" in out.stdout
