@@ -1,0 +1,94 @@
+"""``motionsphere demo``: the main job on the built-in sample, end to end.
+
+Synthesize a walk with ground truth (TotalCapture layout), read it back through the real
+reader, edit it, compare SHMD and EHMD against the truth, and write the edited capture, the
+pelvis trajectory figure (paper Fig. 9) and a Motion-sphere figure into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="synthesize a walk, edit it, compare with ground truth, write figures",
+        description="Run the main job on a built-in synthetic sample: a walk with ground truth "
+        "is written in the TotalCapture layout, read back, edited (α = 1), evaluated against "
+        "the truth (SHMD vs EHMD table), and the edited capture, the pelvis trajectory plot "
+        "and a Motion-sphere figure are written to the output folder.",
+    )
+    p.add_argument("-o", "--output", default="demo-output", metavar="DIR",
+                   help="output folder (default: demo-output)")
+    p.add_argument("--motion", choices=("walk", "rom", "mixed"), default="walk")
+    p.add_argument("--seconds", type=float, default=30.0, help="length of the sample")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--alpha", type=float, default=1.0, help="edit parameter α (default 1)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import io
+    from ..edit import edit_motion
+    from ..errors import InputError
+    from ..metrics import compare_report, position_report
+    from ..synth import synthesize, write_capture
+    from ..viz.sphere_plot import plot_sphere_figure
+    from ..viz.trajectory import plot_pelvis_trajectories
+    from ._common import stderr_console
+    from .eval_cmd import _print_table
+
+    if not args.seconds > 0:
+        raise InputError(None, f"--seconds must be positive, got {args.seconds}")
+    if not 0.0 <= args.alpha <= 1.0:
+        raise InputError(None, f"--alpha must be between 0 and 1, got {args.alpha}")
+    console = stderr_console()
+    out = Path(args.output)
+    capture_dir = out / "capture"
+    console.print(f"synthesizing a {args.seconds:g} s {args.motion} (seed {args.seed}) …")
+    capture = synthesize(args.motion, seconds=args.seconds, seed=args.seed)
+    files = write_capture(capture, capture_dir)
+    sensors_path = next(p for p in files if p.suffix == ".sensors")
+
+    shmd = io.read(sensors_path)  # through the real TotalCapture reader and calibration
+    truth = io.read_truth(capture_dir, skeleton=shmd.skeleton)
+    result = edit_motion(shmd, alpha=args.alpha)
+    edited_path = out / "edited" / sensors_path.name
+    edited_path.parent.mkdir(parents=True, exist_ok=True)
+    edited_files = io.write(result.motion, edited_path)
+
+    positions = position_report(shmd, result.motion, truth)
+    report = compare_report(shmd, result.motion, truth, positions=positions)
+    report["alpha"] = args.alpha
+    _print_table(str(sensors_path), report)
+    drift = report.get("pelvis_drift_cm", {})
+    if drift:
+        console.print(
+            "pelvis drift (horizontal, mean / max cm): "
+            + ", ".join(f"{k} {v['mean']:.1f} / {v['max']:.1f}" for k, v in drift.items())
+        )
+    joint = report["joint_position_error_cm"]
+    console.print(
+        f"joint position error median: SHMD {joint['shmd']['median']:.2f} cm, "
+        f"EHMD {joint['ehmd']['median']:.2f} cm"
+    )
+
+    trajectory_png = out / "pelvis_trajectory.png"
+    plot_pelvis_trajectories(
+        truth.motion.root_positions,
+        {"SHMD": positions.roots["shmd"], f"EHMD (α = {args.alpha:g})": positions.roots["ehmd"],
+         "truth orientations": positions.roots["truth_orientations"]},
+        trajectory_png, fps=shmd.fps,
+    )
+    sphere_png = out / "sphere_right_lower_leg.png"
+    plot_sphere_figure(
+        shmd, shmd.skeleton, "right_lower_leg", sphere_png, edited=result.motion,
+        frames=slice(0, min(shmd.n_frames, int(10 * shmd.fps))),
+    )
+    print(f"capture with ground truth: {capture_dir}/")
+    print(f"edited capture (EHMD):     {', '.join(str(p) for p in edited_files)}")
+    print(f"pelvis trajectory (Fig. 9): {trajectory_png}")
+    print(f"Motion-sphere figure:      {sphere_png}")
+    return 0
