@@ -279,6 +279,8 @@ CSV_CASES = [
     ("unknown-column", lambda t: t.replace("head_w", "hat_w"), 1, "hat_w", "unknown column"),
     ("bad-header", lambda t: t.replace("frame,time", "time,frame"), 1, None, "header"),
     ("inf", lambda t: re.sub(r"\n2,[^,]*,", "\n2,inf,", t, count=1), 4, "time", "infinite"),
+    ("1e308-root", lambda t: re.sub(r"\n2,([^,]*),[^,]*,", r"\n2,\1,1e308,", t, count=1), 4,
+     "root_x", "implausibly large"),
     ("non-integer-frame", lambda t: t.replace("\n2,", "\n2.5,", 1), 4, "frame", "integer"),
     ("empty-time", lambda t: re.sub(r"\n2,[^,]*,", "\n2,,", t, count=1), 4, "time", "empty"),
     ("non-unit", lambda t: t.replace("\n1,0.016666666666666666,0.0,0.0,0.0,1.0",
@@ -395,6 +397,8 @@ BVH_CASES = [
     ("short-frame-line", lambda t: t.rstrip("\n").rsplit(" ", 1)[0] + "\n", "channels"),
     ("non-numeric-value", lambda t: t.rstrip("\n").rsplit(" ", 1)[0] + " x\n", "non-numeric"),
     ("inf-value", lambda t: t.rstrip("\n").rsplit(" ", 1)[0] + " inf\n", "infinite"),
+    ("1e308-value", lambda t: t.rstrip("\n").rsplit(" ", 1)[0] + " 1e308\n", "large"),
+    ("1e308-offset", lambda t: t.replace("OFFSET 0.0", "OFFSET 1e308", 1), "below"),
     ("empty", lambda t: "", "empty"),
 ]
 
@@ -426,6 +430,7 @@ GT_CASES = [
     ("short-line", "gt_skel_gbl_pos.txt", lambda t: t.replace("\t", "  ", 0).rsplit(" ", 1)[0]
      + "\n", 3),
     ("inf", "gt_skel_gbl_pos.txt", lambda t: t.replace("0.0", "inf", 1), 2),
+    ("1e308", "gt_skel_gbl_pos.txt", lambda t: t.replace("0.0", "1e308", 1), 2),
     ("non-unit", "gt_skel_gbl_ori.txt", lambda t: t.replace("1.0", "1.5", 1), 2),
     ("frames-differ", "gt_skel_gbl_ori.txt", lambda t: t.rsplit("\n", 2)[0] + "\n", None),
 ]
@@ -541,5 +546,70 @@ def _npz_bytes() -> bytes:
 @given(data=mutated(_npz_bytes()))
 def test_fuzz_npz(tmp_path, data):
     path = tmp_path / "f.npz"
+    path.write_bytes(data)
+    _only_input_errors(io.read, path)
+
+
+def _gt_bytes() -> dict[str, bytes]:
+    from motionsphere.motion import GroundTruth
+
+    truth = GroundTruth(_REST, np.zeros((2, 13, 3)), np.zeros((2, 13, 3)))
+    return tc.ground_truth_bytes(truth)
+
+
+@fuzz
+@given(data=mutated(_gt_bytes()["gt_skel_gbl_ori.txt"]))
+def test_fuzz_ground_truth(tmp_path, data):
+    for name, good in _gt_bytes().items():
+        (tmp_path / name).write_bytes(good)
+    (tmp_path / "gt_skel_gbl_ori.txt").write_bytes(data)
+    try:
+        io.read_truth(tmp_path)
+    except InputError as exc:
+        assert "gt_skel_gbl_ori.txt" in str(exc)
+
+
+VOCAB = ["0", "1", "-1", "7", "13", "2.5", "nan", "inf", "-inf", "1e308", "1e-400", "Head",
+         "Pelvis", "{", "}", "JOINT", "ROOT", "End", "Site", "OFFSET", "CHANNELS", "MOTION",
+         "Frames:", "Frame", "Time:", "Xrotation", "Zposition", "", "\n", ",", ",,", "x"]
+
+
+@st.composite
+def token_mutated(draw, base: bytes):
+    """Mutations at the token level (keeps most of the structure, so parsers get deeper)."""
+    parts = re.split(rb"(\s+|,)", base)
+    for _ in range(draw(st.integers(1, 4))):
+        k = draw(st.integers(0, len(parts) - 1))
+        op = draw(st.sampled_from(["replace", "insert", "delete", "duplicate"]))
+        word = draw(st.sampled_from(VOCAB)).encode()
+        if op == "replace":
+            parts[k] = word
+        elif op == "insert":
+            parts[k:k] = [word, b" "]
+        elif op == "delete":
+            del parts[k]
+        else:
+            parts[k:k] = [parts[k]]
+    return b"".join(parts)
+
+
+@fuzz
+@given(data=token_mutated(SMALL.encode()))
+def test_token_fuzz_sensors(tmp_path, data):
+    _only_input_errors(io.read, write_capture(tmp_path, data))
+
+
+@fuzz
+@given(data=token_mutated(_text_of(".bvh")))
+def test_token_fuzz_bvh(tmp_path, data):
+    path = tmp_path / "f.bvh"
+    path.write_bytes(data)
+    _only_input_errors(io.read, path)
+
+
+@fuzz
+@given(data=token_mutated(_text_of(".csv")))
+def test_token_fuzz_csv(tmp_path, data):
+    path = tmp_path / "f.csv"
     path.write_bytes(data)
     _only_input_errors(io.read, path)

@@ -342,3 +342,35 @@ def test_npz_meta_with_bytes_survives(tmp_path):
 def test_bvh_text_is_deterministic():
     m = random_motion(3, 2)
     assert bvh.bvh_text(m) == bvh.bvh_text(m)
+
+
+def test_sigint_during_write_leaves_no_file(tmp_path):
+    """A real Ctrl-C (SIGINT) in the middle of a write leaves neither target nor temp file."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    target = tmp_path / "big.bin"
+    script = (
+        "import sys, time\n"
+        "from motionsphere.io.atomic import atomic_write\n"
+        f"with atomic_write({str(target)!r}, 'wb') as f:\n"
+        "    f.write(b'x' * 1000)\n"
+        "    f.flush()\n"
+        "    print('writing', flush=True)\n"
+        "    time.sleep(30)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "writing"
+        assert len(list(tmp_path.iterdir())) == 1  # the temporary file exists meanwhile
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0 and "KeyboardInterrupt" in proc.stderr.read()
+    time.sleep(0.05)
+    assert list(tmp_path.iterdir()) == []

@@ -67,6 +67,8 @@ _POS_CHANNELS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 _ROOT_CHANNELS = "Xposition Yposition Zposition Zrotation Xrotation Yrotation"
 _JOINT_CHANNELS = "Zrotation Xrotation Yrotation"
 _CORRECTION_THRESHOLD = np.deg2rad(1.0)
+#: Offsets and channel values beyond this are garbage (overflow), not motion.
+_MAX_VALUE = 1e9
 
 
 # ================================================================== export
@@ -224,8 +226,8 @@ class _HierarchyParser:
             value = float(text)
         except ValueError:
             raise self.error(f"{what} {text[:30]!r} is not a number", self.i - 1) from None
-        if not np.isfinite(value):
-            raise self.error(f"{what} must be finite", self.i - 1)
+        if not np.isfinite(value) or abs(value) > _MAX_VALUE:
+            raise self.error(f"{what} must be finite and below {_MAX_VALUE:g}", self.i - 1)
         return value
 
     def parse(self) -> int:
@@ -370,9 +372,12 @@ def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
                          line=where)
     values = tok.numbers(skip=np.arange(data_start), what="channel value")
     values = values.reshape(n_frames, width)
-    if np.isinf(values).any():
-        t = int(np.argmax(np.isinf(values).any(axis=1)))
-        raise InputError(path, "infinite channel value", line=int(data_lines[t]) + 1)
+    with np.errstate(invalid="ignore"):
+        huge = np.isinf(values) | (np.abs(values) > _MAX_VALUE)
+    if huge.any():
+        t = int(np.argmax(huge.any(axis=1)))
+        raise InputError(path, "infinite or implausibly large channel value",
+                         line=int(data_lines[t]) + 1)
 
     # Units from the zero-pose height.
     rest_pos = np.zeros((len(joints), 3))

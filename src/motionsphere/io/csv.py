@@ -41,6 +41,8 @@ __all__ = ["columns", "read_csv", "write_csv"]
 
 _FIXED = ("frame", "time", "root_x", "root_y", "root_z")
 DEFAULT_FPS = 60.0
+#: Cells beyond this magnitude are overflow garbage (metres, seconds, quaternion parts).
+_MAX_VALUE = 1e9
 
 
 def columns(skeleton: Skeleton) -> list[str]:
@@ -162,9 +164,12 @@ def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
                 raise InputError(path, f"non-numeric cell {cells[t, c][:40]!r}", line=t + 2,
                                  field=header[c]) from None
         raise InputError(path, "could not parse the cells as numbers") from None
-    if np.isinf(values).any():
-        t, c = np.argwhere(np.isinf(values))[0]
-        raise InputError(path, "infinite value", line=int(t) + 2, field=header[c])
+    with np.errstate(invalid="ignore"):
+        huge = np.isinf(values) | (np.abs(values) > _MAX_VALUE)
+    if huge.any():
+        t, c = np.argwhere(huge)[0]
+        raise InputError(path, "infinite or implausibly large value", line=int(t) + 2,
+                         field=header[c])
     frames, times = values[:, 0], values[:, 1]
     if empty[:, :2].any():
         t, c = np.argwhere(empty[:, :2])[0]

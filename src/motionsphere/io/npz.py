@@ -237,6 +237,9 @@ def _open(path: str | os.PathLike[str]):
         return np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(path, f"not a readable NPZ archive ({exc})") from None
+    except Exception as exc:  # zipfile/zlib raise assorted types on a damaged archive
+        raise InputError(path, f"not a readable NPZ archive ({type(exc).__name__}: {exc})") \
+            from None
 
 
 def _get(npz: Any, key: str, path: Path, required: bool = True) -> np.ndarray | None:
@@ -248,8 +251,9 @@ def _get(npz: Any, key: str, path: Path, required: bool = True) -> np.ndarray | 
         return npz[key]
     except ValueError as exc:  # object arrays need pickle, which is refused
         raise InputError(path, f"cannot be loaded without pickle ({exc})", field=key) from None
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise InputError(path, f"corrupt entry ({exc})", field=key) from None
+    except Exception as exc:  # zlib.error, NotImplementedError, struct.error, ... on damage
+        raise InputError(path, f"corrupt entry ({type(exc).__name__}: {exc})",
+                         field=key) from None
 
 
 def _json(npz: Any, key: str, path: Path) -> Any:

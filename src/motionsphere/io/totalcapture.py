@@ -1213,9 +1213,12 @@ def read_ground_truth(
     if ori.shape[0] != pos.shape[0]:
         raise InputError(pos_path, f"{pos.shape[0]} frames but {_GT_ORI} has {ori.shape[0]}",
                          line=int(pos_tok.line_of[-1]) + 1 if len(pos_tok) else 1)
-    if np.isinf(pos).any():
-        k = int(np.argmax(np.isinf(pos).reshape(-1)))
-        raise InputError(pos_path, "infinite position", line=pos_tok.line(len(pos_names) + k))
+    with np.errstate(invalid="ignore"):
+        huge = np.isinf(pos) | (np.abs(pos) > _MAX_CHANNEL)
+    if huge.any():
+        k = int(np.argmax(huge.reshape(-1)))
+        raise InputError(pos_path, "infinite or implausibly large position",
+                         line=pos_tok.line(len(pos_names) + k))
     quats = qt.from_xyzw(ori)  # (T, 21, 4) in file joint order
     if np.isinf(quats).any():
         frame = int(np.argmax(np.isinf(quats).any(axis=(1, 2))))
