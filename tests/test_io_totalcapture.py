@@ -373,3 +373,18 @@ def test_ground_truth_frame_mismatch(tmp_path):
     p.write_text("\n".join(p.read_text().splitlines()[:-1]) + "\n")
     with pytest.raises(InputError, match="gt_skel_gbl_pos.txt:"):
         io.read_truth(tmp_path)
+
+
+def test_ground_truth_header_in_another_order(tmp_path):
+    ori, pos = _write_gt(tmp_path, n_frames=2)
+    order = list(range(21))[::-1]
+    header = "\t".join(tc.VICON_JOINTS[k] for k in order)
+    for name, values, fmt in (("gt_skel_gbl_ori.txt", ori, "{:.6f}"),
+                              ("gt_skel_gbl_pos.txt", pos, "{:.4f}")):
+        body = "".join("\t".join(" ".join(fmt.format(x) for x in frame[k]) for k in order)
+                       + "\n" for frame in values)
+        (tmp_path / name).write_text(header + "\n" + body)
+    truth = io.read_truth(tmp_path)
+    j = tc.VICON_JOINTS.index("LeftLeg")
+    np.testing.assert_allclose(truth.joints[:, truth.motion.skeleton.index("left_lower_leg")],
+                               pos[:, j] * tc.INCH, atol=1e-15)
