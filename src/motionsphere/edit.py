@@ -124,7 +124,7 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def edit_pair(
+def edit_pair_reference(
     parent_q: np.ndarray,
     child_q: np.ndarray,
     skeleton: Skeleton,
@@ -134,7 +134,11 @@ def edit_pair(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
-    """Edit one limb pair; global orientations ``(..., 4)`` in, edited ones out.
+    """Edit one limb pair: the readable definition of the edit (module docstring, steps 1–4).
+
+    Whole-array numpy, one line per step of the maths.  :func:`edit_pair` computes the same
+    thing blockwise with fused component arithmetic (:func:`_edit_block`); the tests compare
+    the two to 1e-12 on random and adversarial input.
 
     Parameters
     ----------
@@ -218,6 +222,356 @@ def edit_pair(
     return p_out, c_out, report
 
 
+# ---------------------------------------------------------------------------- the fast path
+#
+# The same edit as :func:`edit_pair_reference`, computed on blocks of frames with every
+# quaternion held as four contiguous component arrays (docs/performance.md has the figures):
+#
+# * Fused component arithmetic: no ``np.stack``/``moveaxis``/``concatenate`` per operation;
+#   products with constant quaternions and axes (the rest offset Q_rest, axis-aligned bone and
+#   hinge axes) drop the terms that are exactly zero (:func:`_mul`, :func:`_lin`).
+# * No normalization pass: ψ, φ_s, θ and the flexion are atan2 of ratios, unchanged when q_rel
+#   is scaled; only β (an arcsin) and the outputs need the true scale, applied as factors.
+# * No sin/cos (numpy's are ~5× slower than its SIMD tan/atan2 here): rotations by γ and the
+#   remainder use the tangent half-angle identities cos x = (1 − t²)/(1 + t²),
+#   sin x = 2t/(1 + t²) with t = tan(x/2); the hinge rotation by φ' = atan2(Y, X) uses
+#   (cos φ'/2, sin φ'/2) ∝ (ρ + X, Y) and the forearm twist (cos τ/2, sin τ/2) ∝ (|r_w|,
+#   sign(r_w) r·v̂_c), so neither angle is formed.  Only clamped or limited frames (rare) take
+#   cos/sin of the limit.
+# * Blocks of :data:`BLOCK` frames keep the temporaries in the L2 cache; they also bound the
+#   extra memory to the output array, the report and a few MB.
+
+#: Frames per block of the fast path (temporaries stay in cache; see docs/performance.md).
+BLOCK = 16384
+
+_Comp = float | np.ndarray  # one component: a constant (0.0 terms are skipped) or per-frame values
+
+
+def _mul(a: _Comp, b: _Comp) -> _Comp:
+    """a·b, where a constant 0 or ±1 saves the multiplication."""
+    if isinstance(a, float):
+        if isinstance(b, float):
+            return a * b
+        a, b = b, a
+    if isinstance(b, float):
+        if b == 0.0:
+            return 0.0
+        if b == 1.0:
+            return a
+        if b == -1.0:
+            return -a
+    return a * b
+
+
+def _lin(*terms: tuple[float, _Comp]) -> _Comp:
+    """Σ sign·value over ``(±1, value)`` terms, skipping constant zeros; accumulates in place."""
+    const = 0.0
+    acc: np.ndarray | None = None
+    owned = False
+    for sign, value in terms:
+        if isinstance(value, float):
+            const += sign * value
+        elif acc is None:
+            acc, owned = (value, False) if sign > 0 else (-value, True)
+        elif owned:
+            if sign > 0:
+                acc += value
+            else:
+                acc -= value
+        else:
+            acc, owned = (acc + value if sign > 0 else acc - value), True
+    if acc is None:
+        return const
+    return acc + const if const != 0.0 else acc
+
+
+def _qmul(p: tuple[_Comp, ...], q: tuple[_Comp, ...],
+          parts: tuple[int, ...] = (0, 1, 2, 3)) -> tuple[_Comp, ...]:
+    """Hamilton product ``p q`` on components (constants allowed); only the ``parts`` asked."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    m = _mul
+    rows = (
+        lambda: _lin((1, m(pw, qw)), (-1, m(px, qx)), (-1, m(py, qy)), (-1, m(pz, qz))),
+        lambda: _lin((1, m(pw, qx)), (1, m(px, qw)), (1, m(py, qz)), (-1, m(pz, qy))),
+        lambda: _lin((1, m(pw, qy)), (-1, m(px, qz)), (1, m(py, qw)), (1, m(pz, qx))),
+        lambda: _lin((1, m(pw, qz)), (1, m(px, qy)), (-1, m(py, qx)), (1, m(pz, qw))),
+    )
+    return tuple(rows[k]() for k in parts)
+
+
+def _axis_quat(c: _Comp, s: _Comp, axis: tuple[float, float, float]) -> tuple[_Comp, ...]:
+    """(c, s · axis): a rotation about a constant axis from its half-angle cosine and sine."""
+    return (c, *(_mul(s, a) for a in axis))
+
+
+def _conj(q: tuple[_Comp, ...]) -> tuple[_Comp, ...]:
+    return (q[0], *(_mul(-1.0, x) for x in q[1:]))
+
+
+def _half_angle(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cos x, sin x) from t = tan(x/2)."""
+    t2 = t * t
+    d = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * d, (t + t) * d
+
+
+def _consts(v: np.ndarray) -> tuple[float, ...]:
+    """A constant vector as floats, rounding noise (|x| < 1e-15) made exact zeros so that the
+    terms it multiplies vanish."""
+    return tuple(0.0 if abs(x) < 1e-15 else float(x) for x in np.asarray(v, dtype=np.float64))
+
+
+# ŵ = q v̂ q⁻¹ = M(q) v̂ / |q|² with M homogeneous quadratic in q (so an unnormalized q_rel can be
+# used): monomials q_a q_b and the coefficients K[i, j, m] of M_ij over them.
+_MONOMIALS = ((0, 0), (1, 1), (2, 2), (3, 3), (0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+_K = np.zeros((3, 3, 10))
+for (_i, _j), _terms in {
+    (0, 0): {0: 1, 1: 1, 2: -1, 3: -1}, (1, 1): {0: 1, 1: -1, 2: 1, 3: -1},
+    (2, 2): {0: 1, 1: -1, 2: -1, 3: 1}, (0, 1): {7: 2, 6: -2}, (0, 2): {8: 2, 5: 2},
+    (1, 0): {7: 2, 6: 2}, (1, 2): {9: 2, 4: -2}, (2, 0): {8: 2, 5: -2}, (2, 1): {9: 2, 4: 2},
+}.items():
+    for _m, _v in _terms.items():
+        _K[_i, _j, _m] = _v
+
+
+@dataclass(frozen=True)
+class _Hinge:
+    """Constants of one limb pair for the fast path (names as in :func:`edit_pair_reference`)."""
+
+    v_p: tuple[float, float, float]
+    v_c: tuple[float, float, float]
+    h: tuple[float, float, float]
+    q_rest: tuple[float, float, float, float]
+    #: ŵ·d0, ŵ·ĥ, ŵ·n̂ times |q_rel|²: per row, the (monomial, coefficient) terms
+    w_terms: tuple[tuple[tuple[int, float], ...], ...]
+    lo: float
+    hi: float
+    c_lo: float
+    c_scale: float
+    alpha: float
+    twist: bool
+    t_lo: float
+    t_hi: float
+
+    @classmethod
+    def of(cls, skeleton: Skeleton, parent: str, child: str, alpha: float,
+           conditioning: tuple[float, float]) -> _Hinge:
+        seg_c = skeleton[child]
+        i_p, i_c = skeleton.index(parent), skeleton.index(child)
+        v_p, v_c = skeleton.bone_axes[i_p], skeleton.bone_axes[i_c]
+        d0, h, n = skeleton.hinge_frame(child)
+        if abs(float(np.dot(d0, v_p))) < 1.0 - 1e-9:
+            raise ValueError(
+                f"hinge {child!r}: its rest direction must lie along the parent's bone axis"
+            )
+        coef = np.einsum("ai,j,ijm->am", np.stack([d0, h, n]), v_c, _K)
+        w_terms = tuple(
+            tuple((m, c) for m, c in enumerate(_consts(row)) if c != 0.0) for row in coef
+        )
+        lo_c, hi_c = conditioning
+        t_lo, t_hi = seg_c.twist_range
+        return cls(
+            v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h),
+            q_rest=_consts(skeleton.rest_relative(child)), w_terms=w_terms,
+            lo=float(seg_c.flexion_range[0]), hi=float(seg_c.flexion_range[1]),
+            c_lo=float(lo_c), c_scale=1.0 / (hi_c - lo_c), alpha=float(alpha),
+            twist=seg_c.kind == JointKind.HINGE_TWIST, t_lo=float(t_lo), t_hi=float(t_hi),
+        )
+
+
+def _edit_block(
+    g: _Hinge,
+    p: tuple[np.ndarray, ...],
+    c: tuple[np.ndarray, ...],
+    rep: dict[str, np.ndarray],
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """The edit of one pair on one block: component arrays in, component arrays out.
+
+    ``p``/``c`` are the four components of R_p, R_c (contiguous, any positive scale); ``rep``
+    holds the block's slices of the report arrays, filled in place.  Steps as in the module
+    docstring; each has its line in :func:`edit_pair_reference`.
+    """
+    p0, p1, p2, p3 = p
+    c0, c1, c2, c3 = c
+    np2 = p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3
+    nc2 = c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3
+    k2 = np2 * nc2  # |q_rel|²: NaN for a NaN sample, 0 for an all-zero one
+    missing = np.less_equal(k2, 0.0, out=rep["missing"])
+    np.logical_or(missing, np.isnan(k2), out=missing)
+    # q_rel = R_p⁻¹ R_c, unnormalized (scale |R_p||R_c|); ŵ·d0, ŵ·ĥ, ŵ·n̂ times |q_rel|² (eq. 1)
+    r = (
+        p0 * c0 + p1 * c1 + p2 * c2 + p3 * c3,
+        p0 * c1 - p1 * c0 - p2 * c3 + p3 * c2,
+        p0 * c2 + p1 * c3 - p2 * c0 - p3 * c1,
+        p0 * c3 - p1 * c2 + p2 * c1 - p3 * c0,
+    )
+    mono: dict[int, np.ndarray] = {}
+    for row in g.w_terms:
+        for m, _ in row:
+            if m not in mono:
+                a, b = _MONOMIALS[m]
+                mono[m] = r[a] * r[b]
+    wd, wh, wn = (
+        np.broadcast_to(np.asarray(x, dtype=np.float64), p0.shape) if isinstance(x, float) else x
+        for x in (_lin(*((1, _mul(mono[m], k)) for m, k in row)) for row in g.w_terms)
+    )
+    np.arcsin(np.clip(wh / k2, -1.0, 1.0), out=rep["lateral_before"])  # β
+    rperp = np.sqrt(wh * wh + wn * wn)  # sin θ (times |q_rel|²)
+    # step 1 and the conditioning weight α_eff = α smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
+    psi = np.arctan2(wh, wn)
+    x = np.arctan2(wn, wd)
+    x -= g.c_lo
+    x *= g.c_scale
+    np.clip(x, 0.0, 1.0, out=x)
+    weight = rep["weight"]
+    np.multiply(x * x, 3.0 - (x + x), out=weight)
+    if g.alpha != 1.0:
+        weight *= g.alpha
+    # step 2: γ = α_eff ψ and rot(v̂_p, γ) = (cg, sg v̂_p)
+    gamma = rep["parent_twist"]
+    np.multiply(weight, psi, out=gamma)
+    cg, sg = _half_angle(np.tan(0.25 * gamma))
+    # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range
+    t = np.tan(0.5 * (psi - gamma))
+    t *= t
+    y = rperp * (1.0 - t)
+    y /= 1.0 + t  # sin θ cos(ψ − γ)
+    flexion = np.arctan2(y, wd)
+    hyper = flexion < g.lo
+    np.logical_and(hyper, rperp > 1e-9 * wd, out=rep["hyperextended"])  # and θ > 1e-9
+    over = np.greater(flexion, g.hi, out=rep["flexion_clamped"])
+    # step 4: hinge = rot(ĥ, φ') Q_rest with (cos φ'/2, sin φ'/2) ∝ (ρ + wd, y)
+    ch = np.sqrt(y * y + wd * wd)
+    ch += wd
+    n2 = ch * ch + y * y
+    inv = 1.0 / np.sqrt(n2)
+    ch *= inv
+    sh = y * inv
+    fix = np.flatnonzero(hyper | over | (n2 == 0.0))
+    if fix.size:  # at a limit; or ŵ = ±ĥ exactly, where φ' = atan2(0, 0) = 0
+        half = np.where(hyper[fix], 0.5 * g.lo, np.where(over[fix], 0.5 * g.hi, 0.0))
+        ch[fix] = np.cos(half)
+        sh[fix] = np.sin(half)
+    hinge = _qmul(_axis_quat(ch, sh, g.h), g.q_rest)
+    if g.twist:
+        # forearm twist τ about v̂_c of rot(ĥ, φ')⁻¹ rot(v̂_p, γ)⁻¹ q_rel, limited to its range
+        need = (0,) + tuple(k + 1 for k in range(3) if g.v_c[k] != 0.0)
+        res = dict(zip(need, _qmul(_conj(hinge), _qmul(_conj(_axis_quat(cg, sg, g.v_p)), r),
+                                   parts=need), strict=True))
+        rw = res[0]
+        rs = _lin(*((1, _mul(res[k], g.v_c[k - 1])) for k in need[1:]))
+        b = np.where(rw < 0.0, -rs, rs)  # (a, b) ∝ (cos τ/2, sin τ/2), a ≥ 0
+        a = np.abs(rw)
+        nt = np.sqrt(a * a + b * b)
+        lo2, hi2 = 0.5 * g.t_lo, 0.5 * g.t_hi
+        below = b * np.cos(lo2) < a * np.sin(lo2)  # τ/2 < τ_lo/2, both in [−90°, 90°]
+        above = b * np.cos(hi2) > a * np.sin(hi2)
+        limited = np.logical_or(below, above, out=rep["twist_limited"])
+        inv = 1.0 / nt
+        a *= inv
+        b *= inv
+        fix = np.flatnonzero(limited | (nt == 0.0))
+        if fix.size:  # limited; or no twist defined (τ = atan2(0, 0) = 0)
+            tau = np.where(below[fix], g.t_lo, np.where(above[fix], g.t_hi, 0.0))
+            a[fix] = np.cos(0.5 * tau)
+            b[fix] = np.sin(0.5 * tau)
+        child_rel = _qmul(hinge, _axis_quat(a, b, g.v_c))
+    else:
+        rep["twist_limited"][...] = False
+        child_rel = hinge
+    # R_p' = R_p rot(v̂_p, γ)/|R_p|, except that γ = 0 keeps the input bits (factor exactly 1);
+    # R_c' = R_p' child_rel, rescaled to unit where R_p' kept the input's scale
+    ip = 1.0 / np.sqrt(np2)
+    straight = gamma == 0.0
+    p_new = _qmul(p, _axis_quat(np.where(straight, 1.0, cg * ip), sg * ip, g.v_p))
+    scale = np.where(straight, ip, 1.0)
+    c_new = _qmul(p_new, tuple(_mul(x, scale) for x in child_rel))
+    # R_p'·R_p = cos(γ/2)|R_p| ≥ 0 always; R_c' takes the input's hemisphere
+    flip = np.where(c_new[0] * c0 + c_new[1] * c1 + c_new[2] * c2 + c_new[3] * c3 < 0.0,
+                    -1.0, 1.0)
+    c_new = tuple(x * flip for x in c_new)
+    bad = np.flatnonzero(missing | (k2 == np.inf))
+    if bad.size:
+        # missing samples pass through; non-finite ones come out NaN, as in the reference
+        p_new = tuple(np.array(x, dtype=np.float64) for x in p_new)
+        keep, nan = bad[missing[bad]], bad[~missing[bad]]
+        for k in range(4):
+            p_new[k][keep], c_new[k][keep] = p[k][keep], c[k][keep]
+            p_new[k][nan] = c_new[k][nan] = np.nan
+        gamma[keep] = weight[keep] = 0.0
+        gamma[nan] = weight[nan] = np.nan
+        rep["lateral_before"][bad] = np.nan
+        for key in ("hyperextended", "flexion_clamped", "twist_limited"):
+            rep[key][bad] = False
+    return p_new, c_new
+
+
+def _new_report_arrays(n: int) -> dict[str, np.ndarray]:
+    return {
+        "parent_twist": np.empty(n), "lateral_before": np.empty(n), "weight": np.empty(n),
+        "hyperextended": np.empty(n, dtype=bool), "flexion_clamped": np.empty(n, dtype=bool),
+        "twist_limited": np.empty(n, dtype=bool), "missing": np.empty(n, dtype=bool),
+    }
+
+
+def _edit_columns(
+    out: np.ndarray,
+    pairs: Sequence[tuple[int, int, _Hinge]],
+    reports: Sequence[dict[str, np.ndarray]],
+    start: int,
+    stop: int,
+) -> None:
+    """Edit frames ``start:stop`` of ``out`` (T, S, 4) in place, pair after pair."""
+    block = out[start:stop]
+    for (i_p, i_c, g), rep in zip(pairs, reports, strict=True):
+        p = tuple(np.ascontiguousarray(block[:, i_p, k]) for k in range(4))
+        c = tuple(np.ascontiguousarray(block[:, i_c, k]) for k in range(4))
+        with np.errstate(all="ignore"):  # NaN/inf samples are dealt with explicitly
+            p_new, c_new = _edit_block(g, p, c, {k: v[start:stop] for k, v in rep.items()})
+        for k in range(4):
+            block[:, i_p, k] = p_new[k]
+            block[:, i_c, k] = c_new[k]
+
+
+def edit_pair(
+    parent_q: np.ndarray,
+    child_q: np.ndarray,
+    skeleton: Skeleton,
+    parent: str,
+    child: str,
+    *,
+    alpha: float = 1.0,
+    conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+) -> tuple[np.ndarray, np.ndarray, PairReport]:
+    """Edit one limb pair; global orientations ``(..., 4)`` in, edited ones out.
+
+    The fast path: same parameters and results (to rounding) as :func:`edit_pair_reference`.
+
+    Parameters
+    ----------
+    parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
+    alpha : split of the correction between parent twist (1: pose preserving) and negation of
+        the child's lateral swing (0), see the module docstring.
+    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in.
+
+    Returns
+    -------
+    parent_new, child_new, report
+    """
+    parent_q = np.asarray(parent_q, dtype=np.float64)
+    child_q = np.asarray(child_q, dtype=np.float64)
+    shape = np.broadcast_shapes(parent_q.shape, child_q.shape)
+    both = np.stack(np.broadcast_arrays(parent_q, child_q), axis=-2).reshape(-1, 2, 4)
+    g = _Hinge.of(skeleton, parent, child, alpha, conditioning)
+    rep = _new_report_arrays(both.shape[0])
+    for start in range(0, both.shape[0], BLOCK):
+        _edit_columns(both, [(0, 1, g)], [rep], start, start + BLOCK)
+    report = PairReport(parent=parent, child=child,
+                        **{k: v.reshape(shape[:-1]) for k, v in rep.items()})
+    return both[:, 0].reshape(shape), both[:, 1].reshape(shape), report
+
+
 def edit_orientations(
     orientations: np.ndarray,
     skeleton: Skeleton,
@@ -227,25 +581,40 @@ def edit_orientations(
     constraints: ConstraintSet | None = None,
     clamp_rom: bool = False,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    block: int = BLOCK,
 ) -> tuple[np.ndarray, EditReport]:
     """Edit global orientations (T, S, 4); returns a new array and the report.
 
     Only the segments of the edited pairs (and, with ``clamp_rom``, the ball-joint segments
-    clamped into their KCA) change; every other column is returned bit-identical.
+    clamped into their KCA) change; every other column is returned bit-identical.  Frames are
+    processed in blocks of ``block`` (copy, then edit every pair in cache); the edit is per
+    frame, so the result does not depend on ``block``.  Extra memory: the output array, the
+    report (29 bytes per frame and pair) and a few MB of temporaries.
     """
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-    out = np.array(orientations, dtype=np.float64, copy=True)
-    report = EditReport(alpha=float(alpha))
+    src = np.asarray(orientations, dtype=np.float64)
+    if src.ndim != 3 or src.shape[-1] != 4:
+        raise ValueError(f"orientations must have shape (T, S, 4), got {src.shape}")
+    block = max(1, int(block))
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
+    hinges = [
+        (skeleton.index(p), skeleton.index(c), _Hinge.of(skeleton, p, c, alpha, conditioning))
+        for p, c in pairs
+    ]
+    n = src.shape[0]
+    reports = [_new_report_arrays(n) for _ in pairs]
+    out = np.empty(src.shape)
+    report = EditReport(alpha=float(alpha))
     if clamp_rom:
+        out[...] = src
         report.rom_clamped = _clamp_ball_joints(out, skeleton, constraints, pairs)
-    for parent, child in pairs:
-        i_p, i_c = skeleton.index(parent), skeleton.index(child)
-        out[:, i_p], out[:, i_c], report.pairs[child] = edit_pair(
-            out[:, i_p], out[:, i_c], skeleton, parent, child,
-            alpha=alpha, conditioning=conditioning,
-        )
+    for start in range(0, n, block):
+        if not clamp_rom:
+            out[start:start + block] = src[start:start + block]
+        _edit_columns(out, hinges, reports, start, start + block)
+    for (parent, child), rep in zip(pairs, reports, strict=True):
+        report.pairs[child] = PairReport(parent=parent, child=child, **rep)
     return out, report
 
 
