@@ -1,0 +1,53 @@
+"""``motionsphere synth``: write a synthetic capture with ground truth (TotalCapture layout)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..errors import InputError
+
+MOTIONS = ("walk", "rom", "mixed")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="write a synthetic capture (IMU data with realistic errors + ground truth)",
+        description="Synthesize a capture whose ground truth is kinematically admissible (hinge "
+        "knees, hinge + pronation elbows, feet fixed while they support) and whose sensor data "
+        "carries the IMU errors of real captures (misalignment, soft-tissue twist, heading "
+        "drift, noise; DESIGN §6). Writes s1_<motion>_Xsens.sensors with its two calibration "
+        "files, gt_skel_gbl_ori.txt / gt_skel_gbl_pos.txt, truth.npz and <motion>.npz into "
+        "DIR and prints the paths written, one per line.",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="directory to write into (created if needed)")
+    p.add_argument("--motion", choices=MOTIONS, default="walk",
+                   help="walk (several metres, turning), rom (range-of-motion sequences of the "
+                   "paper's Figs. 4-8) or mixed (both, with a turn on the spot and a jump); "
+                   "default walk")
+    p.add_argument("--seconds", type=float, default=30.0, metavar="S",
+                   help="length in seconds (default 30)")
+    p.add_argument("--fps", type=float, default=60.0, metavar="F",
+                   help="frames per second (default 60)")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="random seed; the same seed gives the same files (default 0)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    for name in ("seconds", "fps"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"--{name}", f"must be a positive number, got {value:g}")
+    if args.seconds * args.fps < 2:
+        raise InputError("--seconds", "--seconds × --fps must give at least 2 frames")
+    if args.seed < 0:
+        raise InputError("--seed", f"must be ≥ 0, got {args.seed}")
+    from ..synth import synthesize, write_capture
+
+    capture = synthesize(args.motion, args.seconds, args.fps, args.seed)
+    for path in write_capture(capture, args.output, args.motion):
+        print(path)
+    return 0

@@ -1,0 +1,263 @@
+"""Synthetic captures: admissible truth, feet that do not slide, DESIGN §6 error statistics."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from motionsphere import io, synth
+from motionsphere import quaternion as qt
+from motionsphere.cli import main
+from motionsphere.sphere import segment_angles
+
+DEG = np.pi / 180.0
+KNEES = ("right_lower_leg", "left_lower_leg")
+ELBOWS = ("right_lower_arm", "left_lower_arm")
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return synth.synthesize("walk", 30.0, seed=0)
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    return synth.synthesize("mixed", 75.0, seed=0)
+
+
+@pytest.fixture(scope="module")
+def rom():
+    return synth.synthesize("rom", 60.0, seed=0)
+
+
+def _all(walk, mixed, rom):
+    return {"walk": walk, "mixed": mixed, "rom": rom}
+
+
+# ----------------------------------------------------------------------------- truth
+@pytest.mark.parametrize("name", ["walk", "mixed", "rom"])
+def test_truth_is_admissible(name, walk, mixed, rom):
+    cap = _all(walk, mixed, rom)[name]
+    truth = cap.truth.motion
+    sk = truth.skeleton
+    assert not np.isnan(truth.orientations).any()
+    assert not np.isnan(cap.truth.joints).any() and not np.isnan(cap.truth.ends).any()
+    np.testing.assert_allclose(qt.norm(truth.orientations), 1.0, atol=1e-12)
+    local = truth.local()
+    for knee in KNEES:
+        a = segment_angles(local, sk, knee)
+        assert np.abs(a.lateral).max() <= 1e-9
+        assert np.abs(a.twist).max() <= 1e-9
+        assert a.flexion.min() >= -1e-9 and a.flexion.max() <= 150 * DEG
+    for elbow in ELBOWS:
+        a = segment_angles(local, sk, elbow)
+        assert np.abs(a.lateral).max() <= 1e-9
+        assert np.abs(a.twist).max() <= 90 * DEG + 1e-9
+        assert a.flexion.min() >= -1e-9 and a.flexion.max() <= 150 * DEG
+    # ball joints inside a human range
+    for hip in ("right_upper_leg", "left_upper_leg"):
+        a = segment_angles(local, sk, hip)
+        assert -35 * DEG < a.flexion.min() and a.flexion.max() < 120 * DEG
+        assert np.abs(a.lateral).max() < 50 * DEG
+        assert np.abs(a.twist).max() < 45 * DEG
+    for shoulder in ("right_upper_arm", "left_upper_arm"):
+        assert np.abs(segment_angles(local, sk, shoulder).twist).max() <= 90 * DEG + 1e-9
+    for seg in ("chest", "head"):
+        assert qt.angle(local[:, sk.index(seg)]).max() < 20 * DEG
+    # the truth is smooth: no segment turns by more than 15° between frames
+    step = qt.angle_between(truth.orientations[1:], truth.orientations[:-1])
+    assert step.max() < 15 * DEG
+
+
+@pytest.mark.parametrize("name", ["walk", "mixed", "rom"])
+def test_feet_do_not_slide_or_sink(name, walk, mixed, rom):
+    cap = _all(walk, mixed, rom)[name]
+    truth = cap.truth.motion
+    fps = truth.fps
+    contact = truth.channels["contact"].astype(bool)
+    support = truth.channels["support"]
+    assert support.shape == (truth.n_frames,) and set(np.unique(support)) <= {-1, 0, 1}
+    for i, side in enumerate(("right", "left")):
+        assert np.all(contact[support == i, i])  # the supporting foot touches the floor
+        lowest = None
+        for point in ("heel", "toe"):
+            p = cap.truth.extra_joints[f"{side}_{point}"]
+            assert p[:, 1].min() > -1e-9  # never below the floor
+            on = (p[1:, 1] < 1e-6) & (p[:-1, 1] < 1e-6) & contact[1:, i] & contact[:-1, i]
+            speed = np.linalg.norm(np.diff(p, axis=0), axis=1) * fps
+            assert on.sum() > 0.1 * truth.n_frames
+            assert speed[on].max() < 1e-3, f"{side} {point} slides"
+            low = p[:, 1]
+            lowest = low if lowest is None else np.minimum(lowest, low)
+        # a foot in contact has a point on the floor
+        assert np.abs(lowest[contact[:, i]]).max() < 1e-6
+    # the pelvis hangs on the supporting leg: FK from the root reproduces the feet exactly
+    joints = cap.truth.joints
+    np.testing.assert_allclose(joints[:, truth.skeleton.index("pelvis")], truth.root_positions)
+
+
+def test_walk_covers_metres_with_a_realistic_gait(walk):
+    truth = walk.truth.motion
+    root = truth.root_positions
+    path = np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=1).sum()
+    assert path > 25.0  # 30 s at ≈ 1.2–1.4 m/s
+    heading = np.arctan2(np.diff(root[:, 0]), np.diff(root[:, 2]))
+    assert np.ptp(np.unwrap(heading[60:-60])) > 20 * DEG  # it turns
+    sk = truth.skeleton
+    local = truth.local()
+    knee = np.rad2deg(segment_angles(local, sk, "right_lower_leg").flexion)
+    hip = np.rad2deg(segment_angles(local, sk, "right_upper_leg").flexion)
+    elbow = np.rad2deg(segment_angles(local, sk, "right_lower_arm").flexion)
+    assert 50 < knee.max() < 75 and knee.min() < 8
+    assert -25 < hip.min() < -10 and 20 < hip.max() < 38
+    assert 8 < elbow.min() and elbow.max() < 42
+    support = truth.channels["support"]
+    assert abs((support == 0).mean() - 0.5) < 0.05  # alternating feet
+    assert (truth.channels["contact"].all(axis=1)).mean() > 0.1  # double support exists
+    # pelvis bob of a few centimetres
+    assert 0.02 < np.ptp(root[120:-120, 1]) < 0.08
+
+
+def test_mixed_has_a_flight_phase(mixed):
+    support = mixed.truth.motion.channels["support"]
+    assert 5 < (support == -1).sum() < 40  # a short jump, ≈ 0.3 s at 60 Hz
+
+
+# ----------------------------------------------------------------------- determinism
+def test_same_seed_same_arrays_other_seed_differs():
+    a = synth.synthesize("mixed", 6.0, seed=3)
+    b = synth.synthesize("mixed", 6.0, seed=3)
+    c = synth.synthesize("mixed", 6.0, seed=4)
+    for x, y in ((a.sensors.orientations, b.sensors.orientations),
+                 (a.truth.motion.orientations, b.truth.motion.orientations),
+                 (a.truth.motion.root_positions, b.truth.motion.root_positions),
+                 (a.imu_acc, b.imu_acc)):
+        np.testing.assert_array_equal(x, y)
+    for k in a.calibration["ref"]:
+        np.testing.assert_array_equal(a.calibration["ref"][k], b.calibration["ref"][k])
+    assert not np.allclose(a.sensors.orientations, c.sensors.orientations)
+    assert not np.allclose(a.truth.motion.orientations, c.truth.motion.orientations)
+
+
+def test_shape_fps_and_bad_arguments():
+    cap = synth.synthesize("rom", 2.0, fps=100.0, seed=1)
+    assert cap.n_frames == 200 and cap.sensors.fps == 100.0
+    assert cap.sensors.root_positions is None
+    assert cap.imu_acc.shape == (200, 13, 3)
+    assert set(cap.calibration) == {"ref", "bone"} and len(cap.calibration["bone"]) == 13
+    for q in list(cap.calibration["ref"].values()) + list(cap.calibration["bone"].values()):
+        assert abs(np.linalg.norm(q) - 1) < 1e-12 and qt.angle(q) > 5 * DEG
+    with pytest.raises(ValueError):
+        synth.synthesize("run")
+    with pytest.raises(ValueError):
+        synth.synthesize("walk", seconds=-1.0)
+
+
+def test_accelerometer_sees_gravity(walk):
+    # in the world frame (IMU frame → world by truth · bone calibration, up to the small
+    # mounting errors) the specific force averages to +g: the body's own acceleration
+    # averages out over 30 s because its velocity stays bounded
+    pelvis = walk.truth.motion.skeleton.index("pelvis")
+    bone = walk.calibration["bone"]["Pelvis"]
+    frame = qt.multiply(walk.truth.motion.orientations[:, pelvis], bone)
+    world = qt.rotate(frame, walk.imu_acc[:, pelvis])
+    assert abs(world[:, 1].mean() - synth.GRAVITY) < 0.2
+    assert np.abs(world[:, [0, 2]].mean(axis=0)).max() < 0.6  # mounting tilt ≤ 3°
+    # walking shakes the pelvis by a few m/s² vertically
+    assert 1.0 < world[:, 1].std() < 5.0
+
+
+# ------------------------------------------------------------------------ statistics
+#: DESIGN §6 (real TotalCapture data): the ranges the walk must reproduce.
+RANGES = {
+    ("lateral", "knee", "median"): (1.5, 3.0),
+    ("lateral", "knee", "p95"): (8.0, 11.0),
+    ("lateral", "elbow", "median"): (2.0, 4.0),  # "≈ 3°"
+    ("lateral", "elbow", "p95"): (11.0, 13.0),
+    ("twist", "knee", "p95"): (13.0, 21.0),
+    ("twist", "elbow", "p95"): (44.0, 54.0),
+}
+
+
+def _check_ranges(stats, widen=0.0):
+    bad = []
+    for (kind, joint, stat), (lo, hi) in RANGES.items():
+        value = stats[kind][joint][stat]
+        if not (lo - widen <= value <= hi + widen):
+            bad.append(f"{kind} {joint} {stat} = {value:.2f} not in [{lo}, {hi}]")
+    errs = [v["median"] for v in stats["orientation"].values()]
+    if not (2.0 - widen / 4 <= min(errs) and max(errs) <= 10.0 + widen):
+        bad.append(f"orientation error medians {min(errs):.1f}–{max(errs):.1f}")
+    return bad
+
+
+def test_walk_statistics_match_real_data_default_seed(walk):
+    stats = synth.error_statistics(walk.sensors, walk.truth.motion, pooled=True)
+    assert _check_ranges(stats) == []
+    # each side on its own is close too
+    for knee in KNEES:
+        assert 1.2 < stats["lateral"][knee]["median"] < 3.5
+        assert 7.0 < stats["lateral"][knee]["p95"] < 12.0
+    # the truth itself shows none of it
+    truth = synth.error_statistics(walk.truth.motion, pooled=True)
+    assert truth["lateral"]["knee"]["max"] < 1e-6 and truth["twist"]["knee"]["max"] < 1e-6
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_walk_statistics_other_seeds(seed):
+    cap = synth.synthesize("walk", 30.0, seed=seed)
+    stats = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
+    # same ranges, with 0.6° of slack: a 30 s capture holds few independent samples of the
+    # slow error terms (drift, misalignment), so its p95 varies by about that much
+    assert _check_ranges(stats, widen=0.6) == []
+
+
+# ------------------------------------------------------------------------ files / CLI
+def test_written_capture_reads_back_with_the_same_statistics(tmp_path):
+    cap = synth.synthesize("walk", 20.0, seed=0)
+    paths = synth.write_capture(cap, tmp_path)
+    names = {p.name for p in paths}
+    assert names == {"s1_walk_Xsens.sensors", "s1_walk_calib_imu_ref.txt",
+                     "s1_walk_calib_imu_bone.txt", "gt_skel_gbl_ori.txt", "gt_skel_gbl_pos.txt",
+                     "truth.npz", "walk.npz"}
+    motion = io.read(tmp_path / "s1_walk_Xsens.sensors")
+    # the IMU file holds R_imu = R_ref⁻¹ R_bone R_bone_calib, not the bone orientations
+    raw = (tmp_path / "s1_walk_Xsens.sensors").read_text().splitlines()
+    assert raw[0].split() == ["13", str(cap.n_frames)]
+    assert qt.angle_between(motion.orientations, cap.sensors.orientations).max() < 1e-9
+    np.testing.assert_allclose(motion.channels["acc"], cap.imu_acc, atol=1e-9)
+    truth = io.read_truth(tmp_path)
+    np.testing.assert_allclose(truth.motion.root_positions, cap.truth.motion.root_positions,
+                               atol=1e-6)
+    a = synth.error_statistics(motion, truth.motion, pooled=True)
+    b = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
+    for kind in ("lateral", "twist"):
+        for joint in ("knee", "elbow"):
+            assert a[kind][joint]["p95"] == pytest.approx(b[kind][joint]["p95"], abs=1e-6)
+    assert 7.5 < a["lateral"]["knee"]["p95"] < 11.5
+    native = io.read(tmp_path / "walk.npz")
+    np.testing.assert_array_equal(native.orientations, cap.sensors.orientations)
+
+
+def test_cli_writes_the_files(tmp_path, capsys):
+    assert main(["synth", "-o", str(tmp_path / "out"), "--motion", "mixed", "--seconds", "4",
+                 "--seed", "2", "--fps", "30"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 7 and all((tmp_path / "out").joinpath(p.split("/")[-1]).is_file()
+                                   for p in lines)
+    motion = io.read(tmp_path / "out" / "s1_mixed_Xsens.sensors")
+    assert motion.n_frames == 120
+
+
+def test_cli_bad_arguments_exit_2_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionsphere", "synth", "-o", str(tmp_path), "--seconds", "-2"],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "seconds" in proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    assert not any(tmp_path.iterdir())
