@@ -68,7 +68,7 @@ def _stats(us: np.ndarray) -> dict[str, float | int]:
             "p99": float(np.percentile(us, 99)), "max": float(us.max())}
 
 
-def bench_inprocess(frames: int = 20000, seed: int = 0) -> dict[str, dict]:
+def bench_inprocess(frames: int = 20000, seed: int = 0, realtime: bool = False) -> dict[str, dict]:
     """Latency of ``StreamEditor.push`` per 13-sensor frame, bone and raw+calibration input."""
     motion = synthetic_motion(frames, 120.0, seed)
     skel = motion.skeleton
@@ -92,6 +92,8 @@ def bench_inprocess(frames: int = 20000, seed: int = 0) -> dict[str, dict]:
         editor.reset()
         lat = np.empty(len(rows))
         cpu = np.empty(len(rows))
+        if realtime:
+            _set_realtime(True)
         clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
         for i, row in enumerate(rows):
             c0, t0 = cpu_clock(), clock()
@@ -99,6 +101,8 @@ def bench_inprocess(frames: int = 20000, seed: int = 0) -> dict[str, dict]:
             t1, c1 = clock(), cpu_clock()
             lat[i] = (t1 - t0) / 1e3
             cpu[i] = (c1 - c0) / 1e3
+        if realtime:
+            _set_realtime(False)
         out[label] = _stats(lat)
         # CPU time of the thread per push: the code's own cost, without the time the process
         # was preempted on a busy machine (wall-clock figures above include that)
@@ -114,7 +118,17 @@ def _cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _sender(address, n_frames, rate, fmt, send_times, done, seed) -> None:
+def _set_realtime(enabled: bool) -> None:
+    """SCHED_FIFO priority 10 for this process (needs privileges), or back to SCHED_OTHER."""
+    if enabled:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    else:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def _sender(address, n_frames, rate, fmt, send_times, done, seed, realtime=False) -> None:
+    if realtime:
+        _set_realtime(True)
     motion = synthetic_motion(n_frames, float(rate), seed)
     msgs = replay_messages(motion, binary=fmt == "binary")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -125,12 +139,15 @@ def _sender(address, n_frames, rate, fmt, send_times, done, seed) -> None:
     done.put(report)
 
 
-def _start_stream(rx_port: int, stats: Path, seconds: float) -> tuple[subprocess.Popen, int]:
+def _start_stream(
+    rx_port: int, stats: Path, seconds: float, realtime: bool = False
+) -> tuple[subprocess.Popen, int]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "motionsphere", "stream", "--listen", "127.0.0.1:0",
          "--forward", f"127.0.0.1:{rx_port}", "--stats-json", str(stats),
          "--max-seconds", str(seconds + 30), "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=(lambda: _set_realtime(True)) if realtime else None,
     )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -145,8 +162,15 @@ def _start_stream(rx_port: int, stats: Path, seconds: float) -> tuple[subprocess
     raise RuntimeError("motionsphere stream did not start")
 
 
-def bench_loopback(rate: float, seconds: float, fmt: str = "json", seed: int = 0) -> dict:
-    """replay → stream → receiver over 127.0.0.1 at ``rate`` Hz for ``seconds``."""
+def bench_loopback(
+    rate: float, seconds: float, fmt: str = "json", seed: int = 0, realtime: bool = False
+) -> dict:
+    """replay → stream → receiver over 127.0.0.1 at ``rate`` Hz for ``seconds``.
+
+    ``realtime`` runs the three processes under SCHED_FIFO (as a live deployment would,
+    e.g. ``chrt -f 10 motionsphere stream …``), so other load on the machine does not preempt
+    them; it needs the privilege to do so.
+    """
     n = int(round(rate * seconds))
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
@@ -154,12 +178,15 @@ def bench_loopback(rate: float, seconds: float, fmt: str = "json", seed: int = 0
     recv_times = np.full(n, np.nan)
     with tempfile.TemporaryDirectory() as tmp:
         stats_path = Path(tmp) / "stats.json"
-        proc, port = _start_stream(rx.getsockname()[1], stats_path, seconds)
+        proc, port = _start_stream(rx.getsockname()[1], stats_path, seconds, realtime)
         ctx = mp.get_context("fork")
         send_times = ctx.RawArray("d", n)
         done = ctx.Queue()
         sender = ctx.Process(target=_sender,
-                             args=(("127.0.0.1", port), n, rate, fmt, send_times, done, seed))
+                             args=(("127.0.0.1", port), n, rate, fmt, send_times, done, seed,
+                                   realtime))
+        if realtime:
+            _set_realtime(True)
         cpu0, wall0 = _cpu_seconds(proc.pid), time.perf_counter()
         sender.start()
         received = duplicates = 0
@@ -185,6 +212,8 @@ def bench_loopback(rate: float, seconds: float, fmt: str = "json", seed: int = 0
                 else:
                     duplicates += 1
         cpu1, wall1 = _cpu_seconds(proc.pid), time.perf_counter()
+        if realtime:
+            _set_realtime(False)
         sender.join(10)
         report = done.get(timeout=10) if sender.exitcode == 0 else {}
         proc.send_signal(signal.SIGTERM)
@@ -201,6 +230,7 @@ def bench_loopback(rate: float, seconds: float, fmt: str = "json", seed: int = 0
     return {
         "rate_hz": rate,
         "seconds": seconds,
+        "realtime": realtime,
         "format": fmt,
         "frames_sent": int(report.get("sent", 0)),
         "frames_received": int(received),
@@ -222,11 +252,14 @@ def run_benchmark(
     rates: tuple[float, ...] = (60.0, 120.0),
     frames: int = 20000,
     fmt: str = "json",
+    realtime: bool = False,
 ) -> dict:
     """All stream figures as one dict (``inprocess`` and ``loopback`` per rate, ``targets``)."""
     result: dict = {"load_average_before": os.getloadavg()[0], "cores": os.cpu_count(),
-                    "inprocess_us": bench_inprocess(frames)}
-    result["loopback"] = {f"{r:g}hz": bench_loopback(r, seconds, fmt) for r in rates}
+                    "realtime": realtime,
+                    "inprocess_us": bench_inprocess(frames, realtime=realtime)}
+    result["loopback"] = {f"{r:g}hz": bench_loopback(r, seconds, fmt, realtime=realtime)
+                          for r in rates}
     p99 = result["inprocess_us"]["bone"]["p99"]
     checks = {"inprocess_p99_le_200us": p99 is not None and p99 <= 200.0}
     for key, lb in result["loopback"].items():
@@ -246,9 +279,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rates", type=float, nargs="+", default=[60.0, 120.0])
     ap.add_argument("--frames", type=int, default=20000, help="in-process frames")
     ap.add_argument("--format", choices=("json", "binary"), default="json")
+    ap.add_argument("--realtime", action="store_true",
+                    help="run sender, stream and receiver under SCHED_FIFO (needs privileges)")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)
-    res = run_benchmark(args.seconds, tuple(args.rates), args.frames, args.format)
+    res = run_benchmark(args.seconds, tuple(args.rates), args.frames, args.format,
+                        args.realtime)
     if args.json:
         json.dump(res, sys.stdout, indent=2)
         sys.stdout.write("\n")

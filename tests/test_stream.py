@@ -648,3 +648,53 @@ def test_binary_header_layout_is_as_documented():
     assert b[:4] == b"MSPH" and b[4] == 1 and b[5] == 0 and b[6] == 1 and b[7] == 0
     assert struct.unpack_from("<Id", b, 8) == (0x01020304, 1.5)
     assert len(b) == 20 + 17 and b[20] == 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_view_draws_the_stream_in_a_real_viser_server():
+    import urllib.request
+
+    from motionsphere import sphere
+    from motionsphere.stream import LiveView
+    from motionsphere.viz import viewer_geometry as vg
+
+    q = admissible_plus_noise(5, seed=17)
+    view = LiveView(SKEL, port=_free_port(), rate=50.0)
+    try:
+        ed = StreamEditor(SKEL)
+        frames_in = [ed.push(i, i / 60, q[i]) for i in range(len(q))]
+        for f in frames_in:
+            view.update(f)
+        deadline = time.monotonic() + 10
+        while view.frames_rendered == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.2)
+        assert view.frames_rendered >= 1
+        with urllib.request.urlopen(view.url, timeout=10) as r:
+            assert r.status == 200
+        last = frames_in[-1]
+        local = Motion(last.orientations[None], skeleton=SKEL).local()
+        for name in view.segments:
+            w = sphere.direction(local, SKEL, name)[0]
+            expected = view._centres[name] + view.radius * vg.to_display(
+                w, vg.display_matrix(SKEL, name))
+            assert np.allclose(view.last_points[name], expected, atol=1e-9)
+    finally:
+        view.stop()
+
+
+def test_stream_cli_view_starts_the_viewer_and_ends(tmp_path):
+    port = _free_port()
+    r = subprocess.run(
+        [sys.executable, "-m", "motionsphere", "stream", "--listen", "127.0.0.1:0", "--view",
+         "--view-port", str(port), "--max-seconds", "1", "--stats-json",
+         str(tmp_path / "s.json")], capture_output=True, text=True, timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    assert f"viewer at http://127.0.0.1:{port}/" in r.stderr
+    assert json.loads((tmp_path / "s.json").read_text())["stopped_by"] == "max_seconds"

@@ -52,6 +52,7 @@ _NAN3: Vec = (math.nan, math.nan, math.nan)
 __all__ = [
     "EditedFrame",
     "LatencyWindow",
+    "LiveView",
     "LivePositionEstimator",
     "PairKernel",
     "StreamEditor",
@@ -60,7 +61,10 @@ __all__ = [
     "bone_from_raw",
     "calibration_by_segment",
     "raw_from_bone",
+    "replay_messages",
+    "send_scheduled",
     "sensor_names",
+    "wait_until",
 ]
 
 
@@ -1076,3 +1080,154 @@ def send_scheduled(
             on_sent(i, now)
     return {"sent": sent, "frames": i + 1, "send_errors": errors, "late": late,
             "max_late_us": max_late * 1e6, "seconds": time.perf_counter() - t0}
+
+
+# ------------------------------------------------------------------------- live view
+class LiveView:
+    """The live avatar and Motion-spheres of a stream in the browser (``stream --view``).
+
+    A viser page (the same geometry as :mod:`motionsphere.viz.viewer`: ellipsoid avatar
+    from :func:`~motionsphere.viz.viewer_geometry.avatar_geometry`, spheres in the
+    attention-pose display frame with the 10°×10° grid and Front/Back/Left/Right labels) showing
+    the *edited* stream: the avatar at the estimated pelvis position, and on each sphere the
+    current point ŵ (eq. 1) with a trail of the last ``trail`` frames.  The recorded-capture
+    viewer (:func:`~motionsphere.viz.viewer.launch_viewer`) precomputes a whole capture, so it
+    cannot follow a live stream; this class draws frame by frame instead.
+
+    :meth:`update` only stores the latest frame (O(1), called from the server loop, so the
+    viewer never slows the stream); a background thread renders at most ``rate`` Hz.  Memory
+    is one frame plus the fixed-length trails.
+    """
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        segments: Sequence[str] = ("right_lower_arm", "left_lower_arm", "right_lower_leg",
+                                   "left_lower_leg"),
+        trail: int = 120,
+        rate: float = 20.0,
+    ) -> None:
+        import collections
+        import threading
+
+        import viser
+
+        from .viz import viewer_geometry as vg
+
+        self._vg = vg
+        self.skeleton = skeleton
+        self.segments = [skeleton.resolve(s) for s in segments]
+        self.radius = 0.3
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.host, self.port = host, self.server.get_port()
+        scene = self.server.scene
+        scene.set_up_direction("+y")
+        scene.add_grid("/floor", width=6.0, height=6.0, plane="xz", cell_size=0.25,
+                       section_size=1.0)
+        verts, faces = vg.uv_sphere(12, 24)
+        geo = vg.avatar_geometry(skeleton.rest[None], skeleton, None)
+        self._radii = np.asarray(geo.radii, dtype=np.float32)
+        self._avatar = scene.add_batched_meshes_simple(
+            "/live/avatar", verts, faces, batched_wxyzs=np.asarray(geo.rotations[0], np.float32),
+            batched_positions=np.asarray(geo.centers[0], np.float32),
+            batched_scales=self._radii, batched_colors=(235, 140, 55), lod="off")
+        grid = vg.grid_lines(10.0)
+        self._centres = {}
+        self._markers = {}
+        self._matrices = {}
+        self._trails = {name: collections.deque(maxlen=int(trail)) for name in self.segments}
+        for k, name in enumerate(self.segments):
+            centre = np.array([-1.6 + 0.7 * (k % 2), 1.6 - 0.7 * (k // 2), 0.0])
+            self._centres[name] = centre
+            self._matrices[name] = vg.display_matrix(skeleton, name)
+            base = f"/live/spheres/{name}"
+            scene.add_line_segments(f"{base}/grid", grid * self.radius, (175, 175, 185),
+                                    thickness=1.0, thickness_units="screen", position=centre)
+            for text, pos in (("Front", (0, 0, 1.2)), ("Back", (0, 0, -1.2)),
+                              ("Left", (1.2, 0, 0)), ("Right", (-1.2, 0, 0))):
+                scene.add_label(f"{base}/lbl_{text}", text,
+                                position=centre + np.multiply(pos, self.radius))
+            scene.add_label(f"{base}/title", name.replace("_", " "),
+                            position=centre + (0.0, 1.15 * self.radius, 0.0))
+            self._markers[name] = scene.add_icosphere(
+                f"{base}/marker", radius=0.025, color=(200, 30, 30), position=centre)
+        self._status = self.server.gui.add_markdown("waiting for frames…")
+        self._latest: EditedFrame | None = None
+        self._shown: EditedFrame | None = None
+        self.frames_rendered = 0
+        self.last_points: dict[str, np.ndarray] = {}
+        self._period = 1.0 / float(rate)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="live-view", daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/"
+
+    def update(self, frame: EditedFrame) -> None:
+        """Show ``frame`` at the next render (only the latest frame is kept)."""
+        self._latest = frame
+
+    def sphere_point(self, frame: EditedFrame, name: str) -> np.ndarray:
+        """Display position of ŵ = q_rel v̂ q_rel⁻¹ (eq. 1) of ``name`` on its sphere."""
+        skel = self.skeleton
+        i = skel.index(name)
+        p = skel.parents[i]
+        q_c, q_p = frame.quats[i], frame.quats[p]
+        if _missing(q_c) or _missing(q_p):
+            return np.full(3, np.nan)
+        rel = _qmul((q_p[0], -q_p[1], -q_p[2], -q_p[3]), _unit(q_c))
+        w = np.asarray(_rotate(_unit(rel), tuple(skel.bone_axes[i])))
+        return self._centres[name] + self.radius * self._vg.to_display(w, self._matrices[name])
+
+    def render(self, frame: EditedFrame) -> None:
+        """Draw one frame now (the background thread calls this)."""
+        orient = frame.orientations
+        root = np.asarray(frame.pelvis_position, dtype=np.float64)
+        root = np.where(np.isfinite(root), root, 0.0)
+        geo = self._vg.avatar_geometry(orient[None], self.skeleton, root[None])
+        centres = np.asarray(geo.centers[0], np.float64)
+        rot = np.asarray(geo.rotations[0], np.float64)
+        ok = np.isfinite(centres).all(axis=1) & np.isfinite(rot).all(axis=1)
+        with self.server.atomic():
+            self._avatar.batched_positions = np.where(ok[:, None], centres, -1e3).astype(
+                np.float32)
+            self._avatar.batched_wxyzs = np.where(ok[:, None], rot, qt.IDENTITY).astype(
+                np.float32)
+            for name in self.segments:
+                pt = self.sphere_point(frame, name)
+                self.last_points[name] = pt
+                if np.isfinite(pt).all():
+                    self._markers[name].position = pt
+                    self._trails[name].append(pt)
+                if len(self._trails[name]) > 1:
+                    pts = np.array(self._trails[name], dtype=np.float32)
+                    self.server.scene.add_line_segments(
+                        f"/live/spheres/{name}/trail", np.stack([pts[:-1], pts[1:]], axis=1),
+                        (40, 90, 170), thickness=2.0, thickness_units="screen")
+            pos = ", ".join(f"{v:.2f}" for v in frame.pelvis_position)
+            self._status.content = (f"**frame {frame.frame}** · t = {frame.time:.2f} s  \n"
+                                    f"pelvis ({pos}) m · support {frame.support}")
+        self.frames_rendered += 1
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self._period):
+            frame = self._latest
+            if frame is None or frame is self._shown:
+                continue
+            self._shown = frame
+            try:
+                self.render(frame)
+            except Exception:  # noqa: BLE001 - a closed page must never stop the stream
+                if self._stop.is_set():
+                    return
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.server.stop()

@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(None, f"--listen {args.listen}: {exc.strerror or exc}") from None
     try:
         if args.view:
-            from ..viz.live import LiveView
+            from ..stream import LiveView
 
             viewer = LiveView(skeleton, port=args.view_port)
             server.on_frame = viewer.update
