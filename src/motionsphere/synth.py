@@ -39,13 +39,17 @@ For every segment s the simulated calibrated IMU reports ::
 * ``ε_s`` soft-tissue twist of a limb sensor about its bone axis that grows with the flexion of
   the adjacent joint (thigh and shank with the knee, upper arm and forearm with the elbow; the
   forearm sensor also lags part of the pronation), ``W_s`` a small soft-tissue wobble;
-* ``δ_s`` magnetic heading drift about the world vertical: a slow random walk, one per sensor;
+* ``δ_s`` magnetic heading drift about the world vertical: low-frequency (≈ 0.03 Hz) noise
+  common to all sensors plus a smaller part and an offset of each sensor's own;
 * ``N_s`` white plus low-pass noise.
 
-The magnitudes were tuned so that :func:`error_statistics` on the walk gives knee lateral
-swing median 1.5–3° / p95 8–11°, elbow lateral swing median ≈ 3° / p95 11–13°, knee relative
-twist p95 13–21°, forearm relative twist p95 44–54° and per-segment orientation errors with a
-median of 2–10°, the numbers measured on real TotalCapture data (DESIGN §6).
+The magnitudes (:data:`ERROR_MODEL`) were tuned so that :func:`error_statistics` on the walk
+gives knee lateral swing median 1.5–3° / p95 8–11°, elbow lateral swing median ≈ 3° / p95
+11–13°, knee relative twist p95 13–21°, forearm relative twist p95 44–54° (it includes the true
+pronation) and per-segment orientation errors with a median of 2–10°, the numbers measured on
+real TotalCapture data (DESIGN §6).  The range-of-motion pieces bend knees and elbows much
+further (to 120–140°), where the same soft-tissue model gives far larger lateral swing, as in
+the paper's ROM figures (Fig. 8: ≈ 35° in the lower leg).
 """
 
 from __future__ import annotations
@@ -66,6 +70,8 @@ from .sphere import segment_angles
 __all__ = [
     "MOTIONS",
     "IMU_NAMES",
+    "ERROR_MODEL",
+    "GRAVITY",
     "Capture",
     "synthesize",
     "write_capture",
@@ -935,7 +941,7 @@ def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generat
         pieces.append(_gait_piece(body, fps, dur, speed, _walk_heading(rng, dur), cadence,
                                   style))
     elif motion == "rom":
-        k = float(np.clip(seconds_f / 57.0, 0.6, 1.0))
+        k = float(np.clip(seconds_f / 58.2, 0.6, 1.0))  # 58.2 s: the pieces at k = 1
         total = 0.0
         while total < seconds_f:
             for p in _rom_pieces(body, fps, k):
@@ -956,7 +962,9 @@ def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generat
         walk_s = max((seconds_f - fixed_s) / 2.0, 6.0)
         w1 = _gait_piece(body, fps, walk_s, speed, _walk_heading(rng, walk_s), cadence, style)
         w2 = _gait_piece(body, fps, walk_s, speed, _walk_heading(rng, walk_s), cadence, style)
-        pieces = [w1, fixed[0], fixed[1], fixed[2], w2, fixed[3], fixed[4], fixed[5], fixed[6]]
+        # knee bend, turn on the spot and jump come first so that a short capture has them
+        knee_r, elbows, turn_p, lunge, jump, knee_l, arms = fixed
+        pieces = [w1, knee_r, turn_p, jump, w2, lunge, elbows, knee_l, arms]
     else:  # pragma: no cover - checked by synthesize
         raise ValueError(motion)
     local, root, grounded, weight = _compose(pieces, body)
