@@ -139,7 +139,21 @@ def skeleton_from_dict(data: Any) -> Skeleton:
     for s in segments:
         if np.linalg.norm(s.bone_axis) == 0 or np.linalg.norm(s.rest) == 0:
             raise ValueError(f"segment {s.name!r}: zero bone axis or rest quaternion")
-    return Skeleton(segments, name=str(data.get("name", "custom")))
+    skeleton = Skeleton(segments, name=str(data.get("name", "custom")))
+    for s in skeleton.segments:
+        if s.hinge_axis is None or s.parent is None:
+            continue
+        # The hinge frame (d0, ĥ, n̂) needs ĥ well away from the bone; the rule of subject
+        # profiles (docs/profiles.md: at least 45°).  An axis along the bone has no frame at
+        # all (the edit would write NaN), one a few degrees off a meaningless one.
+        h = np.asarray(s.hinge_axis, dtype=np.float64)
+        d0 = skeleton.rest_direction(s.name)
+        n = float(np.linalg.norm(h))
+        off = 0.0 if n == 0 else float(np.rad2deg(np.arccos(min(1.0, abs(h @ d0) / n))))
+        if off < 45.0:
+            raise ValueError(f"segment {s.name!r}: hinge axis {off:.1f}° from the bone's rest "
+                             "direction (it must be at least 45° away)")
+    return skeleton
 
 
 # ------------------------------------------------------------------ meta <-> JSON
@@ -308,7 +322,8 @@ def _read_motion_entries(npz: Any, path: Path, skeleton: Skeleton | None) -> Mot
     orientations = _float_array(npz, "orientations", path, (None, len(names), 4))
     n_frames = orientations.shape[0]
     present = ~qt.is_missing(orientations)
-    norms = np.linalg.norm(orientations[present], axis=-1)
+    with np.errstate(over="ignore"):  # a 1e308 component: norm inf, rejected below, no warning
+        norms = np.linalg.norm(orientations[present], axis=-1)
     if norms.size and not np.all(np.abs(norms - 1.0) <= NORM_TOLERANCE):
         raise InputError(path, "non-unit quaternion (norm "
                          f"{norms[np.argmax(np.abs(norms - 1.0))]:.9g})", field="orientations")
