@@ -1089,8 +1089,9 @@ class LiveView:
     A viser page (the same geometry as :mod:`motionsphere.viz.viewer`: ellipsoid avatar
     from :func:`~motionsphere.viz.viewer_geometry.avatar_geometry`, spheres in the
     attention-pose display frame with the 10°×10° grid and Front/Back/Left/Right labels) showing
-    the *edited* stream: the avatar at the estimated pelvis position, and on each sphere the
-    current point ŵ (eq. 1) with a trail of the last ``trail`` frames.  The recorded-capture
+    the *edited* stream: the avatar walking in place at the estimated pelvis height (the
+    estimated position and support in the status panel), and on each sphere the current point
+    ŵ (eq. 1) with a trail of the last ``trail`` frames.  The recorded-capture
     viewer (:func:`~motionsphere.viz.viewer.launch_viewer`) precomputes a whole capture, so it
     cannot follow a live stream; this class draws frame by frame instead.
 
@@ -1125,6 +1126,8 @@ class LiveView:
         self.host, self.port = host, self.server.get_port()
         scene = self.server.scene
         scene.set_up_direction("+y")
+        self.server.initial_camera.position = (-0.7, 1.5, 3.6)
+        self.server.initial_camera.look_at = (-0.7, 0.9, 0.0)
         scene.add_grid("/floor", width=6.0, height=6.0, plane="xz", cell_size=0.25,
                        section_size=1.0)
         verts, faces = vg.uv_sphere(12, 24)
@@ -1140,7 +1143,8 @@ class LiveView:
         self._matrices = {}
         self._trails = {name: collections.deque(maxlen=int(trail)) for name in self.segments}
         for k, name in enumerate(self.segments):
-            centre = np.array([-1.6 + 0.7 * (k % 2), 1.6 - 0.7 * (k // 2), 0.0])
+            # a 2-column grid left of the avatar (the subject's right limbs on the left)
+            centre = np.array([-1.9 + 0.8 * (k % 2), 1.45 - 0.8 * (k // 2), 0.0])
             self._centres[name] = centre
             self._matrices[name] = vg.display_matrix(skeleton, name)
             base = f"/live/spheres/{name}"
@@ -1188,8 +1192,9 @@ class LiveView:
     def render(self, frame: EditedFrame) -> None:
         """Draw one frame now (the background thread calls this)."""
         orient = frame.orientations
-        root = np.asarray(frame.pelvis_position, dtype=np.float64)
-        root = np.where(np.isfinite(root), root, 0.0)
+        # the avatar walks in place (its height kept); the position is in the status line
+        root = np.asarray(frame.pelvis_position, dtype=np.float64) * (0.0, 1.0, 0.0)
+        root = np.where(np.isfinite(root), root, (0.0, 1.0, 0.0))
         geo = self._vg.avatar_geometry(orient[None], self.skeleton, root[None])
         centres = np.asarray(geo.centers[0], np.float64)
         rot = np.asarray(geo.rotations[0], np.float64)
