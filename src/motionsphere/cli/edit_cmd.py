@@ -6,7 +6,15 @@ import argparse
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument, load_capture, print_json, stderr_console
+from ._batch import add_batch_arguments, is_batch
+from ._common import (
+    add_profile_argument,
+    expand_inputs,
+    fmt,
+    load_capture,
+    print_json,
+    stderr_console,
+)
 
 #: Formats ``io.write`` produces, by suffix.
 OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh"})
@@ -41,13 +49,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Negate the lateral swing of the lower arms/legs and compensate it by twist "
         "of the upper segment, so the pose is kept (paper §IV). No frame is clipped, dropped or "
         "added; other segments and channels are kept bit-for-bit. OUTPUT format by extension: "
-        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh.",
+        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh. "
+        "Several INPUTs or globs (quoted: \"captures/**/*.sensors\") edit a whole dataset: "
+        "OUTPUT is then a directory (created) and each edited file keeps its input's name (and "
+        "format, unless --format); --jobs N in parallel, a progress bar, a summary table; a file "
+        "that fails is reported and the others go on (exit code 1).",
     )
-    p.add_argument("input", metavar="INPUT", help="capture to edit (never modified)")
-    p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="edited capture")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="capture(s) to edit, or glob(s) (never modified)")
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                   help="edited capture; with several inputs, the output directory")
+    p.add_argument("--format", choices=sorted(s.lstrip(".") for s in OUTPUT_SUFFIXES),
+                   help="with several inputs: write every output in this format (default: the "
+                   "input's)")
     add_edit_arguments(p)
-    p.add_argument("--force", action="store_true", help="overwrite an existing OUTPUT")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--json", action="store_true", help="print the edit report as JSON")
+    add_batch_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -123,32 +141,93 @@ def _concatenate_reports(reports):
     return first
 
 
-def run(args: argparse.Namespace) -> int:
+def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
+              progress: bool = True) -> dict:
+    """Edit one capture into ``output``; returns the JSON report (``input``, ``written``, …)."""
     from .. import io
 
-    input_path, output = Path(args.input), Path(args.output)
     check_output(input_path, output, args.force)
     motion, constraints = load_capture(input_path, args.profile)
-    result = edit_capture(motion, args, constraints)
+    result = edit_capture(motion, args, constraints, progress=progress)
     written = io.write(result.motion, output)
+    return {"input": str(input_path), "written": [str(p) for p in written],
+            "frames": motion.n_frames, **result.report.summary()}
+
+
+def _edit_into_directory(input_path: Path, args: argparse.Namespace) -> dict:
+    """The batch worker: edit ``input_path`` into the output directory ``args.output``."""
+    return edit_file(input_path, output_path(input_path, Path(args.output), args.format), args,
+                     progress=False)
+
+
+def output_path(input_path: Path, directory: Path, fmt_name: str | None) -> Path:
+    """Where a batch edit writes ``input_path``: same base name, in ``directory``."""
+    return directory / (input_path.name if fmt_name is None
+                        else input_path.with_suffix("." + fmt_name).name)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import _batch
+
+    paths = expand_inputs(args.inputs)
+    if not is_batch(args.inputs):
+        if args.format is not None:
+            raise InputError(None, "--format is for several inputs; with one, OUTPUT's "
+                             "extension names the format")
+        report = edit_file(paths[0], Path(args.output), args)
+        _print_single(report, args.json)
+        return 0
+    directory = Path(args.output)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(directory, "with several inputs OUTPUT must be a directory")
+    _check_batch_outputs(paths, directory, args.format)
+    directory.mkdir(parents=True, exist_ok=True)
+    outcomes = _batch.run_batch(paths, _edit_into_directory, args, jobs=args.jobs,
+                                label="editing")
     if args.json:
-        print_json({"input": str(input_path), "written": [str(p) for p in written],
-                    **result.report.summary()})
-    else:
-        for path in written:
-            print(path)
-        console = stderr_console()
-        for child, pair in result.report.pairs.items():
-            s = pair.summary()
-            console.print(
-                f"{child}: parent twist median {s['parent_twist_deg_median']:.1f}°, "
-                f"max {s['parent_twist_deg_max']:.1f}°; hyperextended {s['hyperextended_frames']}, "
-                f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
-                f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
-            )
-        for child, info in result.report.hinge_axes.items():
-            console.print(
-                f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "
-                f"skeleton's ({info['frames_used']} frames)"
-            )
-    return 0
+        print_json(_batch.json_object(outcomes))
+    _batch.print_summary(
+        outcomes, f"edit → {directory}", ("frames", "written", "parent twist max °"),
+        _summary_cells, stderr=args.json,
+    )
+    return _batch.exit_code(outcomes)
+
+
+def _check_batch_outputs(paths: list[Path], directory: Path, fmt_name: str | None) -> None:
+    """Two inputs with one output name would overwrite each other: refuse before starting."""
+    seen: dict[Path, Path] = {}
+    for path in paths:
+        out = output_path(path, directory, fmt_name)
+        if out.suffix.lower() not in OUTPUT_SUFFIXES:
+            raise InputError(path, f"cannot write {out.suffix!r} files; pass --format")
+        if out in seen and seen[out] != path:
+            raise InputError(path, f"same output name as {seen[out]} ({out.name}); edit them "
+                             "into different directories")
+        seen[out] = path
+
+
+def _summary_cells(report: dict) -> list[str]:
+    twist = [p["parent_twist_deg_max"] for p in report["pairs"].values()]
+    return [str(report["frames"]), Path(report["written"][0]).name,
+            fmt(max(twist) if twist else None)]
+
+
+def _print_single(report: dict, as_json: bool) -> None:
+    if as_json:
+        print_json(report)
+        return
+    for path in report["written"]:
+        print(path)
+    console = stderr_console()
+    for child, s in report["pairs"].items():
+        console.print(
+            f"{child}: parent twist median {s['parent_twist_deg_median']:.1f}°, "
+            f"max {s['parent_twist_deg_max']:.1f}°; hyperextended {s['hyperextended_frames']}, "
+            f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
+            f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
+        )
+    for child, info in report["hinge_axes"].items():
+        console.print(
+            f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "
+            f"skeleton's ({info['frames_used']} frames)"
+        )

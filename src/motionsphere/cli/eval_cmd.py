@@ -5,8 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import fmt, load_capture, print_json, stdout_console
+from ..errors import InputError
+from ._batch import add_batch_arguments, is_batch
+from ._common import expand_inputs, fmt, load_capture, print_json, stdout_console
 from .edit_cmd import add_edit_arguments, edit_capture
+
+#: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
+TRUTH_BESIDE = "beside"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,17 +21,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Edit the capture and report, side by side for the sensor data (SHMD) and "
         "the edited data (EHMD): lateral swing, relative twist and KUA fraction per segment, "
         "and with --truth the orientation error, the joint position error of forward kinematics "
-        "and the pelvis drift of the vector-based position estimator.",
+        "and the pelvis drift of the vector-based position estimator. Several INPUTs or globs "
+        "(quoted: \"captures/**/*.sensors\") evaluate a whole dataset: --jobs N in parallel, a "
+        "progress bar, a summary table; a file that fails is reported and the others go on "
+        "(exit code 1).",
     )
-    p.add_argument("input", metavar="INPUT", help="capture to evaluate")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="capture(s) to evaluate, or globs")
     p.add_argument(
         "--truth", metavar="DIR",
         help="ground truth: folder with gt_skel_gbl_ori.txt/gt_skel_gbl_pos.txt or truth.npz, "
-        "or a truth .npz file",
+        f"or a truth .npz file; '{TRUTH_BESIDE}': each capture's own folder (for datasets)",
     )
     add_edit_arguments(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
+                   'several files: {"files": {path: report}, "failed": {path: error}}')
     p.add_argument("--plot", metavar="FILE", help="write the pelvis trajectory figure (png/svg)")
+    add_batch_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -45,14 +55,65 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
     return report
 
 
+def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
+    """The eval report of one capture file (the batch worker); ``--truth beside`` resolves to
+    the capture's folder."""
+    if args.truth == TRUTH_BESIDE:
+        args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
+    motion, constraints = load_capture(path, args.profile)
+    return evaluate(motion, args, constraints)
+
+
 def run(args: argparse.Namespace) -> int:
-    motion, constraints = load_capture(Path(args.input), args.profile)
-    report = evaluate(motion, args, constraints)
+    from . import _batch
+
+    paths = expand_inputs(args.inputs)
+    if not is_batch(args.inputs):
+        report = evaluate_file(paths[0], args)
+        if args.json:
+            print_json(report)
+        else:
+            _print_table(str(paths[0]), report)
+        return 0
+    if args.plot:
+        raise InputError(None, "--plot takes one INPUT")
+    outcomes = _batch.run_batch(paths, evaluate_file, args, jobs=args.jobs, label="evaluating")
     if args.json:
-        print_json(report)
+        print_json(_batch.json_object(outcomes))
     else:
-        _print_table(args.input, report)
-    return 0
+        for o in outcomes:
+            if o.ok:
+                _print_table(str(o.path), o.result)
+    _batch.print_summary(
+        outcomes, "eval", ("frames", "knee/elbow lateral swing p95 ° (worst) SHMD → EHMD",
+                           "knee/elbow orientation error median ° (mean) SHMD → EHMD"),
+        _summary_cells, stderr=args.json,
+    )
+    return _batch.exit_code(outcomes)
+
+
+def _summary_cells(report: dict) -> list[str]:
+    from ..skeleton import LIMB_PAIRS
+
+    hinges = {child for _parent, child in LIMB_PAIRS}
+    segs = [s for name, s in report["segments"].items() if name in hinges]
+
+    def worst(key: str, side: str, stat: str) -> float | None:
+        vals = [s[key][side][stat] for s in segs
+                if key in s and s[key][side][stat] is not None]
+        return max(vals) if vals else None
+
+    def mean(key: str, side: str, stat: str) -> float | None:
+        vals = [s[key][side][stat] for s in segs
+                if key in s and s[key][side][stat] is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    err = (f"{fmt(mean('orientation_error_deg', 'shmd', 'median'))} → "
+           f"{fmt(mean('orientation_error_deg', 'ehmd', 'median'))}")
+    return [str(report["frames"]),
+            f"{fmt(worst('lateral_swing_deg', 'shmd', 'p95'))} → "
+            f"{fmt(worst('lateral_swing_deg', 'ehmd', 'p95'))}",
+            err if any("orientation_error_deg" in s for s in segs) else "–"]
 
 
 def _print_table(path: str, report: dict) -> None:

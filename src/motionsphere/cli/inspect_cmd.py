@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from ._batch import add_batch_arguments, is_batch
 from ._common import add_profile_argument, expand_inputs, fmt, load_capture, print_json
 
 
@@ -14,28 +16,61 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Describe a capture as it is: for every segment the lateral swing, relative "
         "twist and flexion (degrees: median, p95, max of absolute values), the fraction of frames "
         "in the kinematically unconstrained area (KUA) and the missing frames. INPUT is a "
-        "TotalCapture .sensors file (calibration found beside it), .npz, .csv or .bvh.",
+        "TotalCapture .sensors file (calibration found beside it), .npz, .csv or .bvh. "
+        "Several INPUTs or globs (quoted: \"captures/**/*.sensors\") inspect a whole dataset: "
+        "--jobs N in parallel, a progress bar, a summary table; a file that fails is reported "
+        "and the others go on (exit code 1).",
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="capture file(s) or glob(s)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
+                   'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
+    add_batch_arguments(p)
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def inspect_file(path: Path, args: argparse.Namespace) -> dict:
+    """The ``inspect`` report of one file (the batch worker)."""
     from ..metrics import inspect_report
 
+    motion, constraints = load_capture(path, args.profile)
+    return inspect_report(motion, constraints)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import _batch
+
     paths = expand_inputs(args.inputs)
-    reports = {}
-    for path in paths:
-        motion, constraints = load_capture(path, args.profile)
-        reports[str(path)] = inspect_report(motion, constraints)
-    if args.json:
-        print_json(next(iter(reports.values())) if len(reports) == 1 else {"files": reports})
+    if not is_batch(args.inputs):
+        report = inspect_file(paths[0], args)
+        if args.json:
+            print_json(report)
+        else:
+            _print_table(str(paths[0]), report)
         return 0
-    for path, report in reports.items():
-        _print_table(path, report)
-    return 0
+    outcomes = _batch.run_batch(paths, inspect_file, args, jobs=args.jobs, label="inspecting")
+    if args.json:
+        print_json(_batch.json_object(outcomes))
+    else:
+        for o in outcomes:
+            if o.ok:
+                _print_table(str(o.path), o.result)
+    _batch.print_summary(
+        outcomes, "inspect", ("frames", "knee/elbow lateral swing p95 ° (worst)", "missing"),
+        _summary_cells, stderr=args.json,
+    )
+    return _batch.exit_code(outcomes)
+
+
+def _summary_cells(report: dict) -> list[str]:
+    from ..skeleton import LIMB_PAIRS
+
+    hinges = {child for _parent, child in LIMB_PAIRS}
+    segs = report["segments"]
+    p95 = [s["lateral_swing_deg"]["p95"] for name, s in segs.items()
+           if name in hinges and s["lateral_swing_deg"]["p95"] is not None]
+    return [str(report["frames"]), fmt(max(p95) if p95 else None),
+            str(sum(s["missing_frames"] for s in segs.values()))]
 
 
 def _print_table(path: str, report: dict) -> None:

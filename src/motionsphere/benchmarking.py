@@ -1,0 +1,281 @@
+"""Measured performance: what ``motionsphere bench`` and ``benchmarks/*.py`` report.
+
+Everything here runs from an installed package (no files of the source tree are needed):
+
+* :func:`bench_edit`: throughput of :func:`~motionsphere.edit.edit_orientations` (13 segments,
+  the four limb pairs, α = 1) on a realistic capture — a synthetic 60 s walk
+  (:func:`motionsphere.synth.synthesize`) tiled to the number of frames asked — as the median
+  of several runs; side by side the straightforward per-frame implementation of the same edit
+  with scipy ``Rotation`` objects (:func:`baseline_edit_orientations`), run on a slice and
+  scaled, checked to agree with the fast edit to 1e-9 on that slice;
+* :func:`peak_memory_ratio`: the peak of the memory allocated while editing (``tracemalloc``,
+  which numpy reports to) relative to the size of the orientation array;
+* :func:`bench_io`: TotalCapture ``.sensors`` read (parse + calibration), parse only, write,
+  and NPZ read throughput (MB/s of the files), best of a few runs;
+* :func:`bench_eval`: the time ``eval`` spends on a 10-minute capture (edit + the full
+  report against ground truth; the synthesis is not timed).
+
+Timings are wall clock (``time.perf_counter``).  The machine may be shared: the report
+records the load average before and after so that a figure can be judged.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import quaternion as qt
+from .edit import DEFAULT_CONDITIONING, edit_orientations
+from .skeleton import JointKind, Skeleton, totalcapture_skeleton
+
+#: Tolerance of the baseline/fast agreement check (radians of quaternion difference).
+AGREEMENT_TOL = 1e-9
+
+
+# ----------------------------------------------------------------------------- input data
+def walk_orientations(frames: int, seconds: float = 60.0, seed: int = 0) -> np.ndarray:
+    """(frames, 13, 4) sensor orientations: a synthetic walk of ``seconds``, tiled."""
+    from .synth import synthesize
+
+    walk = synthesize("walk", seconds=seconds, seed=seed).sensors.orientations
+    return np.resize(walk, (frames,) + walk.shape[1:])
+
+
+# ------------------------------------------------------------------- the per-frame baseline
+def baseline_edit_orientations(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    *,
+    alpha: float = 1.0,
+    conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+) -> np.ndarray:
+    """The edit written the straightforward way: a Python loop over frames and pairs, one
+    scipy ``Rotation`` object per rotation (edit module docstring, steps 1–4).
+
+    Only a yardstick for the benchmark (DESIGN §3 forbids per-frame loops in the product); it
+    computes what :func:`~motionsphere.edit.edit_orientations` computes, including the
+    near-extension fade, the flexion clamp, the forearm twist limit, the input's hemisphere and
+    untouched missing samples.
+    """
+    from scipy.spatial.transform import Rotation as R
+
+    out = np.array(orientations, dtype=np.float64, copy=True)
+    lo_c, hi_c = conditioning
+    pairs = []
+    for parent, child in skeleton.limb_pairs:
+        seg = skeleton[child]
+        i_p, i_c = skeleton.index(parent), skeleton.index(child)
+        d0, h, n = skeleton.hinge_frame(child)
+        pairs.append((
+            i_p, i_c, skeleton.bone_axes[i_p], skeleton.bone_axes[i_c], d0, h, n,
+            R.from_quat(skeleton.rest_relative(child), scalar_first=True), seg.flexion_range,
+            seg.twist_range if seg.kind == JointKind.HINGE_TWIST else None,
+        ))
+    for t in range(out.shape[0]):
+        for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist in pairs:
+            pq, cq = out[t, i_p], out[t, i_c]
+            if not (np.all(np.isfinite(pq)) and pq.any() and np.all(np.isfinite(cq)) and cq.any()):
+                continue  # missing (NaN / all-zero) samples pass through
+            rp = R.from_quat(pq, scalar_first=True)
+            rc = R.from_quat(cq, scalar_first=True)
+            w = (rp.inv() * rc).apply(v_c)
+            wd, wh, wn = float(w @ d0), float(w @ h), float(w @ n)
+            psi = math.atan2(wh, wn)
+            theta = math.atan2(math.hypot(wh, wn), wd)
+            x = min(max((math.atan2(wn, wd) - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+            gamma = alpha * x * x * (3.0 - 2.0 * x) * psi
+            rp_new = rp * R.from_rotvec(gamma * v_p)
+            flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
+            child_rel = R.from_rotvec(min(max(flexion, lo), hi) * h) * q_rest
+            if twist is not None:
+                residual = (child_rel.inv() * rp_new.inv() * rc).as_quat(scalar_first=True)
+                tau = 2.0 * math.atan2(float(residual[1:] @ v_c), residual[0])
+                tau = math.atan2(math.sin(tau), math.cos(tau))
+                child_rel = child_rel * R.from_rotvec(min(max(tau, twist[0]), twist[1]) * v_c)
+            p_new = rp_new.as_quat(scalar_first=True)
+            c_new = (rp_new * child_rel).as_quat(scalar_first=True)
+            if gamma != 0.0:
+                out[t, i_p] = p_new if p_new @ pq >= 0 else -p_new
+            out[t, i_c] = c_new if c_new @ cq >= 0 else -c_new
+    return out
+
+
+def quaternion_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a − b| over valid samples, sign-insensitive (q and −q are one rotation)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    valid = ~(qt.is_missing(a) | qt.is_missing(b))
+    d = np.minimum(np.abs(a - b).max(axis=-1), np.abs(a + b).max(axis=-1))
+    return float(d[valid].max(initial=0.0))
+
+
+# --------------------------------------------------------------------------- measurements
+def _median_time(fn: Callable[[], object], repeats: int) -> tuple[float, list[float]]:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
+
+
+def bench_edit(
+    frames: int = 1_000_000,
+    repeats: int = 5,
+    baseline_frames: int = 1000,
+    orientations: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """Edit throughput (median of ``repeats``) and the per-frame scipy baseline.
+
+    Returns ``edit_frames`` and ``edit_frames_per_s``, ``edit_runs_s``, ``baseline_frames``,
+    ``baseline_frames_per_s`` (the baseline on the first ``baseline_frames`` frames, scaled),
+    ``speedup_vs_baseline`` and ``baseline_max_difference`` (sign-insensitive, ≤ 1e-9 or
+    ValueError).
+    """
+    skeleton = totalcapture_skeleton()
+    q = walk_orientations(frames) if orientations is None else orientations
+    edit_orientations(q[:1000], skeleton)  # warm up (imports, allocator)
+    median, runs = _median_time(lambda: edit_orientations(q, skeleton), repeats)
+    part = q[:baseline_frames]
+    t0 = time.perf_counter()
+    slow = baseline_edit_orientations(part, skeleton)
+    baseline_s = time.perf_counter() - t0
+    fast, _ = edit_orientations(part, skeleton)
+    diff = quaternion_difference(slow, fast)
+    if not diff <= AGREEMENT_TOL:
+        raise ValueError(f"baseline and fast edit disagree by {diff:g} (> {AGREEMENT_TOL:g})")
+    edit_fps = len(q) / median
+    base_fps = len(part) / baseline_s
+    return {
+        "edit_frames": len(q),
+        "edit_frames_per_s": edit_fps,
+        "edit_runs_s": runs,
+        "baseline_frames": len(part),
+        "baseline_frames_per_s": base_fps,
+        "speedup_vs_baseline": edit_fps / base_fps,
+        "baseline_max_difference": diff,
+    }
+
+
+def peak_memory_ratio(frames: int = 1_000_000, orientations: np.ndarray | None = None) -> dict:
+    """Peak memory allocated by the edit of ``frames`` frames / bytes of its orientations.
+
+    Measured with ``tracemalloc`` (numpy reports its allocations to it); the input array
+    exists before and is not counted; the output array (1×) and the report are.
+    """
+    skeleton = totalcapture_skeleton()
+    q = walk_orientations(frames) if orientations is None else orientations
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        base, _ = tracemalloc.get_traced_memory()
+        out, report = edit_orientations(q, skeleton)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    del out, report
+    return {"peak_memory_bytes": peak - base, "orientation_bytes": q.nbytes,
+            "peak_memory_ratio": (peak - base) / q.nbytes}
+
+
+def bench_io(seconds: float = 60.0, repeats: int = 3) -> dict[str, float]:
+    """TotalCapture ``.sensors`` read/parse/write and NPZ read throughput of a synthetic walk.
+
+    The capture (13 IMUs, quaternions and accelerations, 60 Hz) is written by
+    :func:`motionsphere.synth.write_capture`; figures are MB of the file per second, best of
+    ``repeats``.  Write = ``io.write`` of the edited capture (every number re-formatted).
+    """
+    from . import io
+    from .edit import edit_motion
+    from .io import totalcapture
+    from .synth import synthesize, write_capture
+
+    def best(fn: Callable[[], object]) -> float:
+        return min(_median_time(fn, 1)[0] for _ in range(repeats))
+
+    capture = synthesize("walk", seconds=seconds, seed=1)
+    with tempfile.TemporaryDirectory(prefix="motionsphere-bench-") as tmp:
+        d = Path(tmp)
+        written = write_capture(capture, d / "in", name="bench")
+        sensors = next(p for p in written if p.suffix == ".sensors")
+        npz = next(p for p in written if p.name == "bench.npz")
+        mb = sensors.stat().st_size / 1e6
+        read_s = best(lambda: io.read(sensors))
+        parse_s = best(lambda: totalcapture.read_sensors(sensors))
+        edited = edit_motion(io.read(sensors)).motion
+        out = d / "out"
+        out.mkdir()
+        write_s = best(lambda: io.write(edited, out / sensors.name))
+        out_mb = (out / sensors.name).stat().st_size / 1e6
+        npz_mb = npz.stat().st_size / 1e6
+        npz_s = best(lambda: io.read(npz))
+    return {
+        "sensors_frames": capture.sensors.n_frames,
+        "sensors_mb": mb,
+        "read_mb_per_s": mb / read_s,
+        "parse_mb_per_s": mb / parse_s,
+        "write_mb_per_s": out_mb / write_s,
+        "npz_mb": npz_mb,
+        "npz_read_mb_per_s": npz_mb / npz_s,
+    }
+
+
+def bench_eval(seconds: float = 600.0, repeats: int = 1) -> dict[str, float]:
+    """Seconds that ``eval`` needs for a capture of ``seconds`` (edit + report with truth).
+
+    What :func:`motionsphere.cli.eval_cmd.evaluate` computes, on the capture in memory:
+    :func:`~motionsphere.cli.edit_cmd.edit_capture` then
+    :func:`~motionsphere.metrics.compare_report` against the ground truth.
+    """
+    import argparse
+
+    from .cli.edit_cmd import edit_capture
+    from .metrics import compare_report
+    from .synth import synthesize
+
+    capture = synthesize("walk", seconds=seconds, seed=2)
+    args = argparse.Namespace(alpha=None, clamp_rom=False, estimate_axes=False, profile=None)
+
+    def run() -> None:
+        result = edit_capture(capture.sensors, args, None, progress=False)
+        compare_report(capture.sensors, result.motion, capture.truth)
+
+    run_s, runs = _median_time(run, repeats)
+    return {"eval_frames": capture.sensors.n_frames, "eval_10min_s": run_s}
+
+
+def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict:
+    """Every figure of ``motionsphere bench`` (``--quick``: 10⁵ instead of 10⁶ edit frames).
+
+    Keys (DESIGN §7 and more): ``edit_frames_per_s``, ``baseline_frames_per_s``,
+    ``speedup_vs_baseline``, ``parse_mb_per_s``, ``read_mb_per_s``, ``write_mb_per_s``,
+    ``npz_read_mb_per_s``, ``peak_memory_ratio``, ``eval_10min_s`` and the details.
+    """
+    say = progress or (lambda _msg: None)
+    frames = 100_000 if quick else 1_000_000
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    say(f"preparing {frames:,} frames of walking")
+    q = walk_orientations(frames)
+    say("edit throughput and the per-frame scipy baseline")
+    figures: dict[str, Any] = {"quick": quick}
+    figures.update(bench_edit(frames, repeats=3 if quick else 5,
+                              baseline_frames=300 if quick else 1000, orientations=q))
+    say("peak memory of the edit")
+    figures.update(peak_memory_ratio(frames, orientations=q))
+    del q
+    say("TotalCapture .sensors and NPZ I/O")
+    figures.update(bench_io(seconds=20.0 if quick else 60.0, repeats=2 if quick else 3))
+    say("eval of a 10-minute capture")
+    figures.update(bench_eval(600.0))
+    figures["load_average"] = [load_before, os.getloadavg()[0] if load_before is not None
+                               else None]
+    figures["cpu_count"] = os.cpu_count()
+    return figures
