@@ -189,7 +189,12 @@ class Skeleton:
         d0 = self.rest_direction(name)
         h = np.asarray(seg.hinge_axis, dtype=np.float64)
         h = h - np.dot(h, d0) * d0  # exact orthogonality even for a slightly off profile axis
-        h /= np.linalg.norm(h)
+        length = float(np.linalg.norm(h))
+        if not length > 1e-9:  # along the bone (or zero / NaN): no hinge frame exists
+            raise ValueError(
+                f"segment {seg.name!r}: hinge axis {seg.hinge_axis} lies along the bone"
+            )
+        h /= length
         return d0, h, np.cross(h, d0)
 
     def sphere_basis(self, name: str) -> np.ndarray:
