@@ -159,8 +159,7 @@ def print_summary(
 
     ok = sum(o.ok for o in outcomes)
     total_s = sum(o.seconds for o in outcomes)
-    table = Table(title=f"{title}: {ok} of {len(outcomes)} files done, "
-                  f"{len(outcomes) - ok} failed ({total_s:.1f} s of work)", title_justify="left")
+    table = Table(title=escape(title), title_justify="left")
     table.add_column("file", overflow="fold")
     table.add_column("status")
     for name in columns:
@@ -177,4 +176,7 @@ def print_summary(
     console.print(table)
     for o in outcomes:
         if not o.ok:
-            console.print(f"[red]failed[/] {escape(str(o.path))}: {escape(o.error or '')}")
+            console.print(f"[red]failed[/] {escape(str(o.path))}: {escape(o.error or '')}",
+                          soft_wrap=True)
+    console.print(f"{ok} of {len(outcomes)} files done, {len(outcomes) - ok} failed "
+                  f"({total_s:.1f} s of work)", soft_wrap=True)

@@ -1,0 +1,156 @@
+"""Performance machinery: the fast edit equals its readable definition, the per-frame baseline
+agrees with both, and ``motionsphere bench`` reports its figures.  No timing is asserted: speed
+is measured by ``motionsphere bench`` and ``benchmarks/``, never by tests."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from builders import random_local_motion
+from motionsphere import Motion, totalcapture_skeleton
+from motionsphere import quaternion as qt
+from motionsphere.benchmarking import (
+    baseline_edit_orientations,
+    quaternion_difference,
+    walk_orientations,
+)
+from motionsphere.cli import main
+from motionsphere.edit import PairReport, edit_orientations, edit_pair, edit_pair_reference
+
+SKEL = totalcapture_skeleton()
+
+
+def reference_orientations(q, skeleton, **kwargs):
+    """edit_orientations spelled with the readable whole-array definition."""
+    out = np.array(q, dtype=np.float64, copy=True)
+    reports = {}
+    for parent, child in skeleton.limb_pairs:
+        i, j = skeleton.index(parent), skeleton.index(child)
+        out[:, i], out[:, j], reports[child] = edit_pair_reference(
+            out[:, i], out[:, j], skeleton, parent, child, **kwargs)
+    return out, reports
+
+
+def assert_reports_equal(fast: PairReport, ref: PairReport, tol: float = 1e-12) -> None:
+    for f in fields(PairReport):
+        a, b = getattr(fast, f.name), getattr(ref, f.name)
+        if isinstance(a, str):
+            assert a == b
+        elif a.dtype == bool:
+            assert np.array_equal(a, b), f.name
+        else:
+            assert np.array_equal(np.isnan(a), np.isnan(b)), f.name
+            with np.errstate(invalid="ignore"):  # inf − inf where both are inf
+                assert np.nanmax(np.abs(a - b), initial=0.0) <= tol, f.name
+
+
+def assert_same(a, b, tol=1e-12):
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    assert np.nanmax(np.abs(a - b), initial=0.0) <= tol
+
+
+@st.composite
+def adversarial(draw):
+    """Random poses with sign flips, non-unit scale, missing and non-finite samples, straight
+    and hyperextended limbs, any α."""
+    n = draw(st.integers(1, 300))
+    seed = draw(st.integers(0, 2**32 - 1))
+    scale = draw(st.sampled_from([0.05, 0.4, 1.5, 3.0]))
+    q = random_local_motion(n, seed=seed % 10_000, scale=scale).orientations
+    rng = np.random.default_rng(seed)
+    q = q * rng.choice([-1.0, 1.0], size=q.shape[:2] + (1,))
+    q = q * rng.uniform(0.2, 5.0, size=q.shape[:2] + (1,))
+    kinds = rng.random(q.shape[:2])
+    q[kinds < 0.03] = np.nan
+    q[(kinds >= 0.03) & (kinds < 0.05)] = 0.0
+    if draw(st.booleans()):
+        q[rng.integers(n), rng.integers(13), rng.integers(4)] = np.inf
+    if draw(st.booleans()):  # straight limbs: child = parent exactly
+        for parent, child in SKEL.limb_pairs:
+            q[::3, SKEL.index(child)] = q[::3, SKEL.index(parent)]
+    alpha = draw(st.sampled_from([1.0, 0.0, 0.5, draw(st.floats(0.0, 1.0))]))
+    block = draw(st.sampled_from([1, 7, 64, 16384]))
+    return q, alpha, block
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(adversarial())
+def test_fast_edit_equals_reference(case):
+    q, alpha, block = case
+    ref, ref_reports = reference_orientations(q, SKEL, alpha=alpha)
+    fast, report = edit_orientations(q, SKEL, alpha=alpha, block=block)
+    assert_same(fast, ref)
+    for child, r in ref_reports.items():
+        assert_reports_equal(report.pairs[child], r)
+    # frames whose parent is not twisted keep the input bits, like the reference
+    untwisted = ~np.isnan(ref) & (ref == q)
+    assert np.array_equal(fast[untwisted], q[untwisted])
+
+
+def test_fast_edit_equals_reference_with_profile_axes_and_conditioning():
+    """A skeleton with tilted hinge axes (profiles, estimated axes) and another fade band:
+    none of the zero-term shortcuts apply."""
+    tilt = {"right_lower_leg": (1.0, 0.2, 0.0), "left_lower_leg": (1.0, -0.1, 0.0),
+            "right_lower_arm": (0.1, -1.0, 0.05), "left_lower_arm": (-0.2, 1.0, 0.0)}
+    skel = SKEL.with_segments(replace(SKEL[n], hinge_axis=a) for n, a in tilt.items())
+    q = random_local_motion(3000, seed=11, scale=0.8).orientations
+    conditioning = (np.deg2rad(5.0), np.deg2rad(40.0))
+    for alpha in (1.0, 0.3):
+        ref, ref_reports = reference_orientations(q, skel, alpha=alpha, conditioning=conditioning)
+        fast, report = edit_orientations(q, skel, alpha=alpha, conditioning=conditioning)
+        assert_same(fast, ref)
+        for child, r in ref_reports.items():
+            assert_reports_equal(report.pairs[child], r)
+
+
+def test_edit_pair_any_leading_shape():
+    q = random_local_motion(60, seed=2).orientations
+    p, c = q[:, 6].reshape(3, 20, 4), q[:, 7].reshape(3, 20, 4)
+    fp, fc, fr = edit_pair(p, c, SKEL, "right_upper_leg", "right_lower_leg")
+    rp, rc, rr = edit_pair_reference(p, c, SKEL, "right_upper_leg", "right_lower_leg")
+    assert fp.shape == fc.shape == (3, 20, 4) and fr.weight.shape == (3, 20)
+    assert_same(fp, rp)
+    assert_same(fc, rc)
+    assert_reports_equal(fr, rr)
+
+
+def test_block_size_does_not_change_the_result():
+    q = walk_orientations(5000, seconds=10.0)
+    whole, _ = edit_orientations(q, SKEL, block=len(q))
+    for block in (1000, 4096, 16384):
+        part, _ = edit_orientations(q, SKEL, block=block)
+        assert np.array_equal(part, whole)
+
+
+def test_per_frame_scipy_baseline_agrees_with_the_fast_edit():
+    q = walk_orientations(400, seconds=10.0)
+    q[5:8, SKEL.index("left_lower_arm")] = np.nan
+    slow = baseline_edit_orientations(q, SKEL)
+    fast, _ = edit_orientations(q, SKEL)
+    assert quaternion_difference(slow, fast) <= 1e-9
+    assert np.array_equal(np.isnan(slow), np.isnan(fast))
+    # the baseline really edits (the fast edit is not the identity on this data)
+    assert qt.angle_between(fast, q)[~qt.is_missing(q)].max() > np.deg2rad(1.0)
+    motion = Motion(q, skeleton=SKEL)
+    assert motion.n_frames == 400
+
+
+@pytest.mark.timeout(300)
+def test_bench_quick_json(capsys):
+    assert main(["bench", "--quick", "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    for key in ("edit_frames_per_s", "baseline_frames_per_s", "parse_mb_per_s",
+                "speedup_vs_baseline", "write_mb_per_s", "npz_read_mb_per_s",
+                "peak_memory_ratio", "eval_10min_s", "read_mb_per_s"):
+        assert isinstance(figures[key], float) and figures[key] > 0, key
+    assert figures["edit_frames"] == 100_000
+    assert figures["eval_frames"] == 36_000  # 10 minutes at 60 Hz
+    assert figures["baseline_max_difference"] <= 1e-9
+    assert figures["speedup_vs_baseline"] == pytest.approx(
+        figures["edit_frames_per_s"] / figures["baseline_frames_per_s"])
