@@ -7,6 +7,7 @@ import ipaddress
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 from ._common import add_profile_argument, load_capture
 
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     viewer = launch_viewer(motion, edited=edited, host=args.host, port=args.port,
                            export_dir=args.export_dir, constraints=constraints,
-                           title=str(args.input))
+                           title=Path(args.input).name)
     print(f"motionsphere view: {viewer.url} (loaded {motion.n_frames} frames in "
           f"{viewer.load_seconds:.2f} s; exports go to {viewer.export_dir}; Ctrl-C to stop)",
           flush=True)

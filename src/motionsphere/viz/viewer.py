@@ -57,13 +57,13 @@ DEFAULT_SEGMENTS: tuple[str, ...] = (
 DEFAULT_EXPORT_DIR = Path("motionsphere-export")
 
 SPHERE_RADIUS = 0.38  #: metres on screen
-_SPACING = 0.98
+_SPACING = 1.06
 _AVATAR_GAP = 1.0  #: EHMD avatar offset (+x, the viewer's right) in side-by-side layout
 _SPEEDS = ("0.1x", "0.25x", "0.5x", "1x", "2x", "4x")
 _SHMD_RGB = (110, 150, 215)
 _EHMD_RGB = (235, 140, 55)
-_KCA_RGB = (120, 200, 130)
-_KUA_RGB = (55, 55, 68)
+_KCA_RGB = (105, 205, 120)
+_KUA_RGB = (95, 95, 112)
 _TRAJ_OK = (30, 50, 120)
 _TRAJ_KUA = (220, 30, 30)
 _FILE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
@@ -195,10 +195,11 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host, self.port = host, self.server.get_port()
         self.server.scene.set_up_direction("+y")
-        self.server.gui.configure_theme(control_width="large", show_logo=False,
+        self.server.gui.configure_theme(control_width="medium", show_logo=False,
                                         show_share_button=False, brand_color=(40, 90, 170))
-        self.server.initial_camera.position = (1.1, 1.8, 3.9)
-        self.server.initial_camera.look_at = (1.05, 0.9, 0.0)
+        self.server.gui.main_panel.dock_right()  # the panel must not cover the scene
+        self.server.initial_camera.position = (0.55, 1.5, 3.55)
+        self.server.initial_camera.look_at = (0.55, 0.92, 0.0)
         self._build_scene()
         self._build_gui()
         self._render(0)
@@ -392,9 +393,9 @@ class Viewer:
         for k, name in enumerate(self._shown):
             row, col = divmod(k, 2)
             y = 0.58 + (n_rows - 1 - row) * (_SPACING + 0.06)
-            out[("SHMD", name)] = np.array([-2.05 + col * _SPACING, y, 0.0])
+            out[("SHMD", name)] = np.array([-1.95 + col * _SPACING, y, 0.0])
             ex = out[("SHMD", name)] if self._overlay else np.array(
-                [_AVATAR_GAP + 1.25 + col * _SPACING, y, 0.0])
+                [_AVATAR_GAP + 0.9 + col * _SPACING, y, 0.0])
             out[("EHMD", name)] = ex
         return out
 
@@ -403,8 +404,6 @@ class Viewer:
         scene.add_grid("/floor", width=9.0, height=5.0, plane="xz", position=(0.5, 0.0, 0.0),
                        cell_size=0.25, section_size=1.0, cell_color=(215, 215, 220),
                        section_color=(170, 170, 180), shadow_opacity=0.15)
-        scene.add_light_directional("/sun", color=(255, 255, 255), intensity=1.4,
-                                    position=(2.0, 5.0, 4.0))
         self._unit_sphere = vg.uv_sphere(18, 36)
         self._mesh_sphere = vg.uv_sphere(36, 72)
         self._centroids = vg.face_centroids(*self._mesh_sphere)
@@ -482,18 +481,18 @@ class Viewer:
             f_in, f_out = vg.split_faces(verts, faces, inside)
             if len(f_in):
                 scene.add_mesh_simple(f"{base}/kca", verts * r, f_in, color=_KCA_RGB,
-                                      opacity=0.45, side="double", cast_shadow=False,
+                                      opacity=0.6, side="double", cast_shadow=False,
                                       receive_shadow=False)
             if len(f_out):
                 scene.add_mesh_simple(f"{base}/kua", verts * (0.998 * r), f_out,
-                                      color=_KUA_RGB, opacity=0.5, side="double",
+                                      color=_KUA_RGB, opacity=0.4, side="double",
                                       cast_shadow=False, receive_shadow=False)
             scene.add_line_segments(f"{base}/grid", self._grid * r, (175, 175, 185),
                                     thickness=1.0, thickness_units="screen")
             for text, pos in (("Front", (0, 0, 1.22)), ("Back", (0, 0, -1.22)),
                               ("Left", (1.22, 0, 0)), ("Right", (-1.22, 0, 0))):
                 scene.add_label(f"{base}/lbl_{text}", text, position=np.multiply(pos, r),
-                                anchor="center-center", font_screen_scale=0.6)
+                                anchor="center-center", font_screen_scale=0.55)
             scene.add_label(f"{base}/title", f"{pretty(name)} · {variant}",
                             position=(0, 1.12 * r, 0), anchor="bottom-center",
                             font_screen_scale=0.85)
