@@ -287,48 +287,81 @@ def avatar_ellipsoids(
 
 
 # ====================================================================== support detection
+# The per-frame rules of the vector method live here once.  The batch estimator
+# (detect_support, estimate_positions) applies them vectorized over frames; the causal live
+# estimator (motionsphere.stream.LivePositionEstimator) calls the same functions on one frame
+# of plain floats: the predicates below work on floats and on arrays alike.
+@dataclass(frozen=True)
+class _FootChain:
+    """Where one foot's contact points are: the kinematic chain and points in its last frame.
+
+    ``chain`` runs root → ``segment``; ``locals`` are the points in ``segment``'s frame
+    relative to its proximal joint, named ``names``: a foot segment's ``contacts`` (heel,
+    toe) and its proximal joint (the ankle, ``(0, 0, 0)``), or, without a foot segment, the
+    lower leg's distal end (also called the ankle).
+    """
+
+    foot: int  # 0 right, 1 left
+    side: str
+    chain: tuple[int, ...]
+    segment: int
+    locals: tuple[tuple[float, float, float], ...]
+    names: tuple[str, ...]
+
+
+def _foot_chains(skeleton: Skeleton) -> tuple[_FootChain, ...]:
+    """The contact point layout of both feet (right first), see :class:`_FootChain`."""
+    out = []
+    for f, side in enumerate(_SIDES):
+        foot_name, shank_name = f"{side}_foot", f"{side}_lower_leg"
+        if foot_name in skeleton:
+            i = skeleton.index(foot_name)
+            seg = skeleton.segments[i]
+            pts = [tuple(float(x) for x in v) for v in seg.contacts.values()]
+            names = list(seg.contacts)
+            pts.append((0.0, 0.0, 0.0))
+        elif shank_name in skeleton:
+            i = skeleton.index(shank_name)
+            pts = [tuple(float(x) for x in skeleton.bone_axes[i] * skeleton.lengths[i])]
+            names = []
+        else:
+            raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
+        names.append("ankle")
+        chain = [i]
+        while skeleton.parents[chain[-1]] >= 0:
+            chain.append(int(skeleton.parents[chain[-1]]))
+        out.append(_FootChain(f, side, tuple(reversed(chain)), i, tuple(pts), tuple(names)))
+    return tuple(out)
+
+
 def _foot_points(
     orientations: np.ndarray, skeleton: Skeleton
 ) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
     """Contact points of both feet relative to the root joint (root at the origin).
 
     Returns ``points (T, P, 3)``, their names (``"right_heel"``, …, ``"left_ankle"``) and the
-    foot (0 right, 1 left) each belongs to.  A foot segment contributes its contact points
-    and its proximal joint (the ankle); without a foot segment the lower leg's end is used.
+    foot (0 right, 1 left) each belongs to, laid out by :func:`_foot_chains`: forward
+    kinematics ``p_s = p_parent + R_parent o_s`` down each chain, then
+    ``c_j = p_s + R_s l_j`` for the local points ``l_j`` of the chain's last segment.
     """
+    chains = _foot_chains(skeleton)
     # forward kinematics of the chains root → feet only (not arms, head, distal ends)
-    needed: set[int] = set()
-    for side in _SIDES:
-        for name in (f"{side}_foot", f"{side}_lower_leg"):
-            if name in skeleton:
-                i = skeleton.index(name)
-                while i >= 0:
-                    needed.add(i)
-                    i = int(skeleton.parents[i])
+    needed = sorted({i for c in chains for i in c.chain})
     offsets = skeleton.offsets()
     joints = np.zeros(orientations.shape[:2] + (3,))
-    for i in sorted(needed):
+    for i in needed:
         p = skeleton.parents[i]
         if p >= 0:
             joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
     pts, names, foot = [], [], []
-    for f, side in enumerate(_SIDES):
-        foot_name, shank_name = f"{side}_foot", f"{side}_lower_leg"
-        if foot_name in skeleton:
-            i = skeleton.index(foot_name)
-            for n, p in contact_points(orientations, skeleton, joints, foot_name).items():
-                pts.append(p)
-                names.append(f"{side}_{n}")
-                foot.append(f)
-            pts.append(joints[:, i])
-        elif shank_name in skeleton:
-            i = skeleton.index(shank_name)
-            pts.append(joints[:, i] + qt.rotate(orientations[:, i],
-                                                skeleton.bone_axes[i] * skeleton.lengths[i]))
-        else:
-            raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
-        names.append(f"{side}_ankle")
-        foot.append(f)
+    for c in chains:
+        i = c.segment
+        for name, local in zip(c.names, c.locals, strict=True):
+            # the ankle of a foot segment is its proximal joint itself (no rotation needed)
+            pts.append(joints[:, i] if not any(local) and name == "ankle" else
+                       joints[:, i] + qt.rotate(orientations[:, i], np.asarray(local)))
+            names.append(f"{c.side}_{name}")
+            foot.append(c.foot)
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
 
 

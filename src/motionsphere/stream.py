@@ -42,6 +42,7 @@ import numpy as np
 from . import quaternion as qt
 from . import stream_protocol as proto
 from .edit import DEFAULT_CONDITIONING, edit_orientations
+from .kinematics import _foot_chains
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 Quat = tuple[float, float, float, float]
@@ -346,35 +347,13 @@ class LivePositionEstimator:
         self.refractory = max(int(round(min_stance * fps)), 1)
         self.pivot_margin = float(pivot_margin)
         self.settle_frames = settle * fps if level_ground else None
-        offsets = skeleton.offsets()
-        self._offsets = [tuple(float(x) for x in o) for o in offsets]
-        parents = skeleton.parents
+        self._offsets = [tuple(float(x) for x in o) for o in skeleton.offsets()]
         # per foot: the chain root → foot segment, its contact points (segment frame), and
-        # the ankle (the foot's proximal joint; without a foot segment the shank's end)
-        self.chains: list[tuple[int, ...]] = []
-        self.locals: list[list[Vec]] = []
-        self.point_names: list[list[str]] = []
-        for side in _SIDES:
-            foot_name, shank = f"{side}_foot", f"{side}_lower_leg"
-            if foot_name in skeleton:
-                i = skeleton.index(foot_name)
-                seg = skeleton.segments[i]
-                pts = [tuple(float(x) for x in v) for v in seg.contacts.values()]
-                names = list(seg.contacts)
-                pts.append((0.0, 0.0, 0.0))
-            elif shank in skeleton:
-                i = skeleton.index(shank)
-                pts = [tuple(float(x) for x in skeleton.bone_axes[i] * skeleton.lengths[i])]
-                names = []
-            else:
-                raise ValueError(f"skeleton {skeleton.name!r} has no {side} foot or lower leg")
-            names.append("ankle")
-            chain = [i]
-            while parents[chain[-1]] >= 0:
-                chain.append(int(parents[chain[-1]]))
-            self.chains.append(tuple(reversed(chain)))
-            self.locals.append(pts)
-            self.point_names.append(names)
+        # the ankle: the layout the batch estimator uses (kinematics._foot_chains)
+        layout = _foot_chains(skeleton)
+        self.chains: list[tuple[int, ...]] = [c.chain for c in layout]
+        self.locals: list[list[Vec]] = [list(c.locals) for c in layout]
+        self.point_names: list[list[str]] = [list(c.names) for c in layout]
         self._nan_feet = {side: dict.fromkeys(self.point_names[f], _NAN3)
                           for f, side in enumerate(_SIDES)}
         self.reset()
