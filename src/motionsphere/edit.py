@@ -242,7 +242,7 @@ def edit_pair_reference(
 #   extra memory to the output array, the report and a few MB.
 
 #: Frames per block of the fast path (temporaries stay in cache; see docs/performance.md).
-BLOCK = 16384
+BLOCK = 8192
 
 _Comp = float | np.ndarray  # one component: a constant (0.0 terms are skipped) or per-frame values
 
@@ -525,13 +525,18 @@ def _edit_columns(
     """Edit frames ``start:stop`` of ``out`` (T, S, 4) in place, pair after pair."""
     block = out[start:stop]
     for (i_p, i_c, g), rep in zip(pairs, reports, strict=True):
-        p = tuple(np.ascontiguousarray(block[:, i_p, k]) for k in range(4))
-        c = tuple(np.ascontiguousarray(block[:, i_c, k]) for k in range(4))
+        # One pass reads both segments (adjacent in a frame: one cache line) into a compact
+        # (2, 4, n) component array; eight strided column reads of the block would each touch
+        # every cache line of it again.
+        columns = slice(i_p, i_p + 2) if i_c == i_p + 1 else [i_p, i_c]
+        comps = block[:, columns].transpose(1, 2, 0).copy()
         with np.errstate(all="ignore"):  # NaN/inf samples are dealt with explicitly
-            p_new, c_new = _edit_block(g, p, c, {k: v[start:stop] for k, v in rep.items()})
+            p_new, c_new = _edit_block(g, tuple(comps[0]), tuple(comps[1]),
+                                       {k: v[start:stop] for k, v in rep.items()})
         for k in range(4):
-            block[:, i_p, k] = p_new[k]
-            block[:, i_c, k] = c_new[k]
+            comps[0, k] = p_new[k]
+            comps[1, k] = c_new[k]
+        block[:, columns] = comps.transpose(2, 0, 1)
 
 
 def edit_pair(
