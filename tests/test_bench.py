@@ -52,7 +52,8 @@ def assert_reports_equal(fast: PairReport, ref: PairReport, tol: float = 1e-12) 
 
 def assert_same(a, b, tol=1e-12):
     assert np.array_equal(np.isnan(a), np.isnan(b))
-    assert np.nanmax(np.abs(a - b), initial=0.0) <= tol
+    with np.errstate(invalid="ignore"):  # an inf sample passes through both (missing pair)
+        assert np.nanmax(np.abs(a - b), initial=0.0) <= tol
 
 
 @st.composite
