@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -365,6 +366,43 @@ def _foot_points(
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
 
 
+def _pivot_beaten(h_pivot: Any, h_low: Any, margin: float) -> Any:
+    """Pivot rule: the current pivot gives way when it is above the lowest point by ``margin``."""
+    return h_pivot > h_low + margin
+
+
+def _swung(d: Any, swing_height: float) -> Any:
+    """The other foot, ``d`` m above the supporting one, has swung (risen ``swing_height``)."""
+    return d > swing_height
+
+
+def _touched_down(d: Any, speed: Any, land_height: float, land_speed: float) -> Any:
+    """Touch-down of the other foot: back within ``land_height`` and planted.
+
+    Planted: the two feet's pivots move relative to each other slower than ``land_speed``.
+    """
+    return (d < land_height) & (speed < land_speed)
+
+
+def _below(d: Any, hysteresis: float) -> Any:
+    """The other foot is lower than the supporting one by more than ``hysteresis``."""
+    return d < -hysteresis
+
+
+def _refractory_frames(min_stance: float, fps: float) -> int:
+    """Frames after a hand-over in which support may not change again (at least one)."""
+    return max(int(round(min_stance * fps)), 1)
+
+
+def _first_support(h: np.ndarray) -> int:
+    """The foot that starts a support run: lower on average over the rows of ``h`` (n, 2).
+
+    Ties go to the right foot (0).  The batch estimator passes the next quarter second
+    (look-ahead), the live one the current frame only.
+    """
+    return int(np.argmin(np.asarray(h, dtype=np.float64).mean(axis=0)))
+
+
 def _hysteretic_argmin(values: np.ndarray, margin: float) -> np.ndarray:
     """Index of the lowest column per row, switching only when beaten by ``margin``.
 
@@ -383,7 +421,7 @@ def _hysteretic_argmin(values: np.ndarray, margin: float) -> np.ndarray:
     filled = np.where(valid[:, None], values, np.inf)
     amin = np.argmin(filled, axis=1)
     low = filled[np.arange(n_frames), amin]
-    drop = (filled > low[:, None] + margin) | ~valid[:, None]
+    drop = _pivot_beaten(filled, low[:, None], margin) | ~valid[:, None]
     drop_frames = [np.flatnonzero(drop[:, j]) for j in range(n)]
     valid_frames = np.flatnonzero(valid)
     t = int(valid_frames[0])
@@ -480,21 +518,20 @@ def _support_states(
         d = h[:, 1 - s] - h[:, s]  # other foot's height above the supporting one
         with np.errstate(invalid="ignore"):
             events[s] = (
-                np.flatnonzero(d > swing_height),
-                np.flatnonzero((d < land_height) & (speed < land_speed)),
-                np.flatnonzero(d < -hysteresis),
+                np.flatnonzero(_swung(d, swing_height)),
+                np.flatnonzero(_touched_down(d, speed, land_height, land_speed)),
+                np.flatnonzero(_below(d, hysteresis)),
             )
     invalid = np.flatnonzero(~valid)
     valid_frames = np.flatnonzero(valid)
-    refractory = int(round(min_stance * fps))
+    refractory = _refractory_frames(min_stance, fps)
     ahead = max(int(round(0.25 * fps)), 1)
 
     def first_state(t0: int) -> int:
         # at a start both feet may be down with one about to lift: take the foot that stays
         # lower over the next quarter second
         seg = h[t0:t0 + ahead]
-        seg = seg[np.all(np.isfinite(seg), axis=1)]
-        return int(np.argmin(seg.mean(axis=0)))
+        return _first_support(seg[np.all(np.isfinite(seg), axis=1)])
 
     t = int(valid_frames[0])
     state = first_state(t)
@@ -503,7 +540,7 @@ def _support_states(
         gap = _next(invalid, t, n_frames)
         # no switch within `min_stance` of the last one: right after touch-down the old foot
         # is still down and noise must not hand support back to it
-        t_min = t + max(refractory, 1)
+        t_min = t + refractory
         t_swing = _next(swing, t, n_frames)
         t_land = (_next(land, max(t_swing, t_min), n_frames) if t_swing < n_frames
                   else n_frames)

@@ -42,7 +42,15 @@ import numpy as np
 from . import quaternion as qt
 from . import stream_protocol as proto
 from .edit import DEFAULT_CONDITIONING, edit_orientations
-from .kinematics import _foot_chains
+from .kinematics import (
+    _below,
+    _first_support,
+    _foot_chains,
+    _pivot_beaten,
+    _refractory_frames,
+    _swung,
+    _touched_down,
+)
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 Quat = tuple[float, float, float, float]
@@ -344,7 +352,7 @@ class LivePositionEstimator:
         self.swing_height = float(swing_height)
         self.land_height = float(land_height)
         self.land_speed = float(land_speed)
-        self.refractory = max(int(round(min_stance * fps)), 1)
+        self.refractory = _refractory_frames(min_stance, fps)
         self.pivot_margin = float(pivot_margin)
         self.settle_frames = settle * fps if level_ground else None
         self._offsets = [tuple(float(x) for x in o) for o in skeleton.offsets()]
@@ -443,7 +451,7 @@ class LivePositionEstimator:
             h = heights[f]
             k = min(range(len(h)), key=h.__getitem__)
             j = self.pivots[f]
-            if j is None or h[j] > h[k] + self.pivot_margin:
+            if j is None or _pivot_beaten(h[j], h[k], self.pivot_margin):
                 self.pivots[f] = k
         low = [min(heights[0]), min(heights[1])]
         pr, pl = pts[0][self.pivots[0]], pts[1][self.pivots[1]]
@@ -456,7 +464,7 @@ class LivePositionEstimator:
         self.prev_rel, self.prev_t = rel, t
 
         if self.state is None:  # the first frame
-            self.state = 0 if low[0] <= low[1] else 1
+            self.state = _first_support([low])
             self.t_switch, self.swung = t, False
             a = self.pivots[self.state]
             self.floor = 0.0
@@ -464,15 +472,15 @@ class LivePositionEstimator:
             self._place(t, self.state, a, (0.0, -c[1], 0.0), pts)
         elif self.in_gap:  # 4. after a gap: the last pivot stayed planted
             root = self._root(t, pts)
-            self.state = 0 if low[0] <= low[1] else 1
+            self.state = _first_support([low])
             self.t_switch, self.swung = t, False
             self._place(t, self.state, self.pivots[self.state], root, pts)
         else:  # 2. support
             s = self.state
             d = low[1 - s] - low[s]
             if t >= self.t_switch + self.refractory and (
-                d < -self.hysteresis
-                or (self.swung and d < self.land_height and speed < self.land_speed)
+                _below(d, self.hysteresis)
+                or (self.swung and _touched_down(d, speed, self.land_height, self.land_speed))
             ):
                 root = self._root(t, pts)
                 self.state = 1 - s
@@ -480,7 +488,7 @@ class LivePositionEstimator:
                 self._place(t, self.state, self.pivots[self.state], root, pts)
             elif self.pivots[s] != self.anchor_point:  # roll to another point, same foot
                 self._place(t, s, self.pivots[s], self._root(t, pts), pts)
-        if low[1 - self.state] - low[self.state] > self.swing_height:
+        if _swung(low[1 - self.state] - low[self.state], self.swing_height):
             self.swung = True  # the other foot has swung since the last hand-over
         self.in_gap = False
         root = self._root(t, pts)  # 3. stance
