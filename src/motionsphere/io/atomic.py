@@ -59,7 +59,13 @@ def atomic_write(
         raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        # Name the file the caller asked for, not the temporary one it never heard of
+        # (e.g. "out/x.npz: cannot create a file in out (No such file or directory)").
+        raise type(exc)(exc.errno, f"cannot create a file in {directory} ({exc.strerror})",
+                        str(path)) from None
     tmp = Path(tmp_name)
     try:
         try:
