@@ -26,6 +26,7 @@ not accumulate vertically.  See :func:`estimate_positions`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -636,14 +637,23 @@ class PositionEstimate:
         return int(np.count_nonzero(np.diff(s) != 0))
 
 
-def _settle(tau: np.ndarray, settle_frames: float | None) -> np.ndarray:
-    """Weight of a hand-over's height offset ``tau`` frames after it: 1 → 0, C¹ cosine."""
-    tau = np.asarray(tau, dtype=np.float64)
+def _settle(tau: Any, settle_frames: float | None) -> Any:
+    """Weight of a hand-over's height offset ``tau`` frames after it: 1 → 0, C¹ cosine.
+
+    ``w(τ) = ½ (1 + cos(π clip(τ / N, 0, 1)))`` over ``N = settle_frames``; a step at 0 for
+    ``N ≤ 0``; 1 (no floor) for None.  ``tau`` an array (batch) or a number (live: plain
+    ``math``, as numpy costs µs per scalar call).
+    """
+    if not isinstance(tau, np.ndarray) and settle_frames is not None:
+        cos, clip = math.cos, (lambda x: min(max(x, 0.0), 1.0))
+    else:
+        tau = np.asarray(tau, dtype=np.float64)
+        cos, clip = np.cos, (lambda x: np.clip(x, 0.0, 1.0))
     if settle_frames is None:
         return np.ones_like(tau)
     if settle_frames <= 0:
-        return (tau <= 0).astype(np.float64)
-    return 0.5 * (1.0 + np.cos(np.pi * np.clip(tau / settle_frames, 0.0, 1.0)))
+        return 1.0 * (tau <= 0)
+    return 0.5 * (1.0 + cos(np.pi * clip(tau / settle_frames)))
 
 
 def _frame_ranges(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -657,47 +667,80 @@ def _span(first: int, last: int, fps: float) -> str:
     return f"frames {first}–{last} ({(last - first + 1) / fps:.2f} s)"
 
 
-class _Stance:
-    """The anchor of the current pivot and the root it implies (vector method).
+class _Anchor:
+    """The anchor ``A`` of the current pivot and the root it implies (vector method).
 
-    ``A`` is the pivot's world position.  With a level floor its height is
-    ``floor + offset · w(t − t_offset)`` (the hand-over offset fading out, step 3 of
-    :func:`estimate_positions`); otherwise ``A[1]`` itself.  After a step the root
-    cross-fades from the previous stance (``prev``) over the double-support frames.
+    Stance: ``r(t) = A − c_a(t)``.  A hand-over at frame ``t`` onto pivot ``b`` places
+    ``A' = r(t) + c_b(t)``, so the root is continuous there.  With a level floor
+    (``settle_frames`` not None) the anchor's height is ``floor + offset · w(t − t_offset)``,
+    the hand-over's height offset above the floor fading out (:func:`_settle`, step 3 of
+    :func:`estimate_positions`); otherwise ``A[1]`` itself.
+
+    One frame of plain floats (``frames`` an int, ``c`` an (x, y, z) of floats: the live
+    estimator) or many (``frames`` an ascending array, ``c`` the (3, n) coordinates over
+    them: the batch estimator).  ``pivot`` is the caller's key for the contact point.
     """
 
-    def __init__(self, points: np.ndarray, floor: float, settle_frames: float | None,
-                 level: bool) -> None:
-        self.points = points
+    def __init__(self, floor: float, settle_frames: float | None) -> None:
         self.floor = floor
         self.settle_frames = settle_frames
-        self.level = level
-        self.pivot = -1
-        self.A = np.zeros(3)
+        self.pivot: Any = -1
+        self.A: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.offset = 0.0
         self.t_offset = 0
+
+    def height(self, frames: Any) -> Any:
+        """The anchor's height at ``frames`` (a float for an int, an array for an array)."""
+        array = isinstance(frames, np.ndarray)
+        if self.settle_frames is None:
+            h = self.A[1]
+        elif self.offset == 0.0 or (
+            (not array or frames.size) and (frames[0] if array else frames) - self.t_offset
+            >= self.settle_frames
+            # settle ≤ 0 (no ramp): the batch puts the anchor on the floor at the hand-over
+            # frame itself, the live estimator keeps it there for that frame (as they were)
+            and (array or self.settle_frames > 0)
+        ):
+            h = self.floor  # settled (the common case): w = 0
+        else:
+            return self.floor + self.offset * _settle(frames - self.t_offset,
+                                                      self.settle_frames)
+        return np.full(frames.shape, h) if array else h
+
+    def implied_root(self, frames: Any, c: Any) -> tuple[Any, Any, Any]:
+        """``r = A − c`` for the pivot's contact point ``c`` at ``frames``, as (x, y, z)."""
+        return (self.A[0] - c[0], self.height(frames) - c[1], self.A[2] - c[2])
+
+    def place(self, t: int, pivot: Any, anchor: Any) -> None:
+        """Put the anchor of ``pivot`` at ``anchor`` from frame ``t`` on."""
+        self.A = (float(anchor[0]), float(anchor[1]), float(anchor[2]))
+        self.pivot = pivot
+        self.offset = self.A[1] - self.floor
+        self.t_offset = t
+
+    def hand_over(self, t: int, pivot: Any, root: Any, c: Any) -> None:
+        """Hand over to ``pivot`` at frame ``t``: ``A' = r(t) + c_b(t)`` (root continuous)."""
+        self.place(t, pivot, (root[0] + c[0], root[1] + c[1], root[2] + c[2]))
+
+
+class _Stance(_Anchor):
+    """:class:`_Anchor` over the whole take: the batch estimator's stance.
+
+    ``points`` are all contact points (T, P, 3); ``pivot`` is a column of it.  After a step
+    the root cross-fades from the previous stance (``prev``) over the double-support frames.
+    """
+
+    def __init__(self, points: np.ndarray, floor: float, settle_frames: float | None) -> None:
+        super().__init__(floor, settle_frames)
+        self.points = points
         self.prev: _Stance | None = None
         self.blend_start = 0
         self.blend_len = 0
 
-    def height(self, frames: np.ndarray) -> np.ndarray:
-        frames = np.asarray(frames)
-        if not self.level:
-            return np.full(frames.shape, self.A[1])
-        if self.offset == 0.0 or (
-            self.settle_frames is not None and frames.size
-            and frames[0] - self.t_offset >= self.settle_frames
-        ):
-            return np.full(frames.shape, self.floor)  # settled (the common case)
-        return self.floor + self.offset * _settle(
-            np.asarray(frames) - self.t_offset, self.settle_frames)
-
     def own(self, start: int, stop: int) -> np.ndarray:
         """Root over frames [start, stop) from this pivot alone: ``r = A − c_a(t)``."""
-        frames = np.arange(start, stop)
-        anchor = np.broadcast_to(self.A, (frames.size, 3)).copy()
-        anchor[:, 1] = self.height(frames)
-        return anchor - self.points[start:stop, self.pivot]
+        c = self.points[start:stop, self.pivot].T
+        return np.stack(self.implied_root(np.arange(start, stop), c), axis=-1)
 
     def root(self, start: int, stop: int) -> np.ndarray:
         """Root over [start, stop), cross-faded from the previous stance after a step."""
@@ -713,21 +756,14 @@ class _Stance:
     def root_at(self, t: int) -> np.ndarray:
         return self.root(t, t + 1)[0]
 
-    def _place(self, t: int, pivot: int, anchor: np.ndarray) -> None:
-        self.A = np.asarray(anchor, dtype=np.float64).copy()
-        self.pivot = pivot
-        if self.level:
-            self.offset = float(self.A[1] - self.floor)
-            self.t_offset = t
-
-    def hand_over(self, t: int, pivot: int, root_t: np.ndarray) -> None:
+    def restart(self, t: int, pivot: int, root_t: np.ndarray) -> None:
         """Restart at frame ``t`` on ``pivot`` so that the root there is ``root_t``."""
-        self._place(t, pivot, np.asarray(root_t, dtype=np.float64) + self.points[t, pivot])
+        self.hand_over(t, pivot, np.asarray(root_t, dtype=np.float64), self.points[t, pivot])
         self.prev = None
 
     def pivot_over(self, t: int, pivot: int) -> None:
         """Roll to another contact point of the same foot (rigid: ``A' − c' = A − c``)."""
-        self._place(t, pivot, self.own(t, t + 1)[0] + self.points[t, pivot])
+        self.hand_over(t, pivot, self.own(t, t + 1)[0], self.points[t, pivot])
 
     def step_over(self, t: int, pivot: int, n_frames: int) -> None:
         """Step onto another foot at ``t``; both feet planted for ``n_frames`` frames.
@@ -743,7 +779,7 @@ class _Stance:
             old.prev = None
         n_frames = max(int(n_frames), 1)
         est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
-        self._place(t, pivot, est.mean(axis=0))
+        self.place(t, pivot, est.mean(axis=0))
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
 
 
@@ -874,8 +910,8 @@ def estimate_positions(
           else np.asarray(initial_root, dtype=np.float64).reshape(3))
     settle_frames = settle * fps if level_ground else None
     blend_frames = int(round(blend * fps))
-    state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames, level_ground)
-    state.hand_over(t, a0, r0)
+    state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames)
+    state.restart(t, a0, r0)
     changes = np.flatnonzero(anchor[1:] != anchor[:-1]) + 1
     max_flight_frames = max(int(round(max_flight * fps)), 2)
     next_takeoff = 0
@@ -897,7 +933,7 @@ def estimate_positions(
             if seen.size:
                 resume[[0, 2]] = (root[seen[-1]] + velocity * (t_new - seen[-1]) * dt)[[0, 2]]
             t = t_new
-            state.hand_over(t, int(anchor[t]), resume)
+            state.restart(t, int(anchor[t]), resume)
             continue
         k = np.searchsorted(changes, t, side="right")
         run_end = int(changes[k]) if k < changes.size else n_frames
@@ -967,9 +1003,9 @@ def estimate_positions(
         t = land
         if land < n_frames:
             if valid[land]:
-                state.hand_over(land, int(anchor[land]), ball[land - t_lift])
+                state.restart(land, int(anchor[land]), ball[land - t_lift])
             else:  # a gap right after the flight: continue from the last ballistic point
-                state.hand_over(land - 1, int(anchor[land - 1]), root[land - 1])
+                state.restart(land - 1, int(anchor[land - 1]), root[land - 1])
     anchor[flight | missing] = -1
     return _result(root, points, names, anchor, foot, flight, missing, notes, fps)
 

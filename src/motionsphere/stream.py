@@ -43,6 +43,7 @@ from . import quaternion as qt
 from . import stream_protocol as proto
 from .edit import DEFAULT_CONDITIONING, edit_orientations
 from .kinematics import (
+    _Anchor,
     _below,
     _first_support,
     _foot_chains,
@@ -368,14 +369,11 @@ class LivePositionEstimator:
 
     def reset(self) -> None:
         """Forget everything (a new session)."""
-        self.floor: float | None = None
         self.state: int | None = None  # supporting foot, None before the first valid frame
         self.pivots: list[int | None] = [None, None]  # pivot point index per foot
-        self.anchor_foot = 0
-        self.anchor_point = 0
-        self.A: list[float] = [0.0, 0.0, 0.0]
-        self.offset = 0.0
-        self.t_offset = 0
+        # the anchor of the pivot (foot, point) and its settle ramp, as in the batch; the
+        # floor is the first pivot's height, 0
+        self.anchor = _Anchor(0.0, self.settle_frames)
         self.t_switch = 0
         self.swung = False
         self.prev_rel: Vec | None = None
@@ -406,27 +404,13 @@ class LivePositionEstimator:
             out.append(pts)
         return out
 
-    def _anchor_height(self, t: int) -> float:
-        if self.settle_frames is None:
-            return self.A[1]
-        tau = t - self.t_offset
-        if self.settle_frames <= 0:
-            w = 1.0 if tau <= 0 else 0.0
-        else:
-            x = min(max(tau / self.settle_frames, 0.0), 1.0)
-            w = 0.5 * (1.0 + math.cos(math.pi * x))
-        return self.floor + self.offset * w
-
     def _root(self, t: int, pts: list[list[Vec]]) -> Vec:
-        c = pts[self.anchor_foot][self.anchor_point]
-        return (self.A[0] - c[0], self._anchor_height(t) - c[1], self.A[2] - c[2])
+        foot, point = self.anchor.pivot
+        return self.anchor.implied_root(t, pts[foot][point])
 
     def _place(self, t: int, foot: int, point: int, root: Vec, pts: list[list[Vec]]) -> None:
         """New anchor at frame ``t`` such that the root there is ``root`` (continuity)."""
-        c = pts[foot][point]
-        self.A = [root[0] + c[0], root[1] + c[1], root[2] + c[2]]
-        self.anchor_foot, self.anchor_point = foot, point
-        self.offset, self.t_offset = self.A[1] - self.floor, t
+        self.anchor.hand_over(t, (foot, point), root, pts[foot][point])
 
     # ------------------------------------------------------------------------ step
     def step(
@@ -467,7 +451,6 @@ class LivePositionEstimator:
             self.state = _first_support([low])
             self.t_switch, self.swung = t, False
             a = self.pivots[self.state]
-            self.floor = 0.0
             c = pts[self.state][a]
             self._place(t, self.state, a, (0.0, -c[1], 0.0), pts)
         elif self.in_gap:  # 4. after a gap: the last pivot stayed planted
@@ -486,7 +469,7 @@ class LivePositionEstimator:
                 self.state = 1 - s
                 self.t_switch, self.swung = t, False
                 self._place(t, self.state, self.pivots[self.state], root, pts)
-            elif self.pivots[s] != self.anchor_point:  # roll to another point, same foot
+            elif self.pivots[s] != self.anchor.pivot[1]:  # roll to another point, same foot
                 self._place(t, s, self.pivots[s], self._root(t, pts), pts)
         if _swung(low[1 - self.state] - low[self.state], self.swing_height):
             self.swung = True  # the other foot has swung since the last hand-over
