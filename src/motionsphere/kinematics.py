@@ -289,6 +289,26 @@ def avatar_ellipsoids(
 
 
 # ====================================================================== support detection
+@dataclass(frozen=True)
+class _Defaults:
+    """Default parameters of the vector method, in one place for :func:`detect_support`,
+    :func:`estimate_positions` and :class:`motionsphere.stream.LivePositionEstimator`
+    (their docstrings say what each means)."""
+
+    hysteresis: float = 0.02
+    swing_height: float = 0.03
+    land_height: float = 0.01
+    land_speed: float = 0.5
+    min_stance: float = 0.1
+    pivot_margin: float = 0.003
+    level_ground: bool = True
+    settle: float = 0.15
+    smooth: float = 0.1  # batch only (the live estimator does not smooth)
+
+
+_DEFAULT = _Defaults()
+
+
 # The per-frame rules of the vector method live here once.  The batch estimator
 # (detect_support, estimate_positions) applies them vectorized over frames; the causal live
 # estimator (motionsphere.stream.LivePositionEstimator) calls the same functions on one frame
@@ -564,13 +584,13 @@ def detect_support(
     skeleton: Skeleton,
     fps: float = 60.0,
     *,
-    hysteresis: float = 0.02,
-    swing_height: float = 0.03,
-    land_height: float = 0.01,
-    land_speed: float = 0.5,
-    min_stance: float = 0.1,
-    pivot_margin: float = 0.003,
-    smooth: float = 0.1,
+    hysteresis: float = _DEFAULT.hysteresis,
+    swing_height: float = _DEFAULT.swing_height,
+    land_height: float = _DEFAULT.land_height,
+    land_speed: float = _DEFAULT.land_speed,
+    min_stance: float = _DEFAULT.min_stance,
+    pivot_margin: float = _DEFAULT.pivot_margin,
+    smooth: float = _DEFAULT.smooth,
 ) -> np.ndarray:
     """Supporting foot per frame from orientations alone: 0 right, 1 left, −1 unknown.
 
@@ -789,19 +809,19 @@ def estimate_positions(
     fps: float,
     *,
     initial_root: Sequence[float] | np.ndarray | None = None,
-    hysteresis: float = 0.02,
-    swing_height: float = 0.03,
-    land_height: float = 0.01,
-    land_speed: float = 0.5,
-    min_stance: float = 0.1,
-    pivot_margin: float = 0.003,
-    level_ground: bool = True,
-    settle: float = 0.15,
+    hysteresis: float = _DEFAULT.hysteresis,
+    swing_height: float = _DEFAULT.swing_height,
+    land_height: float = _DEFAULT.land_height,
+    land_speed: float = _DEFAULT.land_speed,
+    min_stance: float = _DEFAULT.min_stance,
+    pivot_margin: float = _DEFAULT.pivot_margin,
+    level_ground: bool = _DEFAULT.level_ground,
+    settle: float = _DEFAULT.settle,
     blend: float = 0.1,
     detect_flight: bool = True,
     takeoff_accel: float = 1.5 * GRAVITY,
     takeoff_speed: float = 0.3,
-    smooth: float = 0.1,
+    smooth: float = _DEFAULT.smooth,
     max_flight: float = 1.5,
 ) -> PositionEstimate:
     """Pelvis and foot positions from orientations alone (vector method, paper §V-B).

@@ -43,6 +43,7 @@ from . import quaternion as qt
 from . import stream_protocol as proto
 from .edit import DEFAULT_CONDITIONING, edit_orientations
 from .kinematics import (
+    _DEFAULT,
     _Anchor,
     _below,
     _first_support,
@@ -338,14 +339,14 @@ class LivePositionEstimator:
         skeleton: Skeleton,
         fps: float = 60.0,
         *,
-        hysteresis: float = 0.02,
-        swing_height: float = 0.03,
-        land_height: float = 0.01,
-        land_speed: float = 0.5,
-        min_stance: float = 0.1,
-        pivot_margin: float = 0.003,
-        level_ground: bool = True,
-        settle: float = 0.15,
+        hysteresis: float = _DEFAULT.hysteresis,
+        swing_height: float = _DEFAULT.swing_height,
+        land_height: float = _DEFAULT.land_height,
+        land_speed: float = _DEFAULT.land_speed,
+        min_stance: float = _DEFAULT.min_stance,
+        pivot_margin: float = _DEFAULT.pivot_margin,
+        level_ground: bool = _DEFAULT.level_ground,
+        settle: float = _DEFAULT.settle,
     ) -> None:
         self.skeleton = skeleton
         self.fps = float(fps)
