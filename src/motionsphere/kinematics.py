@@ -21,7 +21,9 @@ and the pelvis is that anchor minus the forward-kinematic vector pelvis → cont
 At each hand-over (a new stance foot, or a roll from heel to toe) the new anchor is placed
 where the new contact point is at that frame, so ``r`` is continuous; a flat floor pulls the
 anchor's height back to the floor over a short settling time so that hand-over offsets do
-not accumulate vertically.  See :func:`estimate_positions`.
+not accumulate vertically.  See :func:`estimate_positions`; its causal one-frame-at-a-time
+form, :class:`motionsphere.stream.LivePositionEstimator`, calls the same per-frame rules
+defined here.
 """
 
 from __future__ import annotations
@@ -856,7 +858,29 @@ def estimate_positions(
        horizontal velocity of the last half second.  Reported, never invented.
 
     The loop runs over hand-overs and flights, not frames; each stance is filled in one
-    vectorized step (36,000 frames of walking take a few tens of milliseconds).
+    vectorized step (36,000 frames of walking take about 0.2 s of CPU).
+
+    The per-frame rules are defined once in this module and shared with the causal
+    :class:`motionsphere.stream.LivePositionEstimator`: the contact point layout
+    (``_foot_chains``), the pivot margin (``_pivot_beaten``), the support rules (``_swung``,
+    ``_touched_down``, ``_below``, ``_refractory_frames``, ``_first_support``), the anchor with
+    its hand-over and settle ramp (``_Anchor``, ``_settle``) and the defaults (``_DEFAULT``).
+    What only this estimator does, because it looks ahead or back over the take:
+
+    * decisions on Savitzky–Golay-smoothed heights (centred, ``smooth`` s) and a centred
+      derivative for the relative pivot speed (live: raw heights, backward difference);
+    * the first foot, at the start and after a gap, is the one lower over the next 0.25 s
+      (live: lower in that frame);
+    * double support: the new anchor averaged over the double-support frames and the root
+      cross-faded over them (live: placed at the touch-down frame);
+    * flight (step 4: centred derivatives for take-off; live: none);
+    * after a gap, the horizontal position carried on at the last half second's velocity
+      (live: the last pivot held planted); ``initial_root`` (live: above the origin);
+    * quaternions used as given (live: normalized); with ``settle = 0`` the anchor is on the
+      floor at the hand-over frame itself (live: one frame later).
+
+    On a clean walk, where none of these changes a decision, the two agree to 1e-9
+    (``tests/test_stream.py``); the full list is in the live estimator's docstring.
 
     Parameters
     ----------

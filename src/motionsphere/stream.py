@@ -301,35 +301,62 @@ class LivePositionEstimator:
     """Causal vector-based pelvis and foot positions (paper §V-B/§V-C), one frame at a time.
 
     The per-frame rules of the batch estimator
-    :func:`motionsphere.kinematics.estimate_positions` (same parameters and defaults), in
-    their causal form.  With the pelvis joint at the origin, forward kinematics of each leg
-    (``p_s = p_parent + R_parent o_s``) gives the contact points ``c_j(t)`` of each foot —
-    its ``contacts`` (heel, toe) and its ankle — relative to the pelvis, in world axes.
+    :func:`motionsphere.kinematics.estimate_positions` (same parameters and defaults,
+    ``kinematics._DEFAULT``), in their causal form, calling the same definitions in
+    :mod:`motionsphere.kinematics`.  With the pelvis joint at the origin, forward kinematics of
+    each leg (``p_s = p_parent + R_parent o_s``) gives the contact points ``c_j(t)`` of each
+    foot — its ``contacts`` (heel, toe) and its ankle, laid out by ``_foot_chains`` — relative
+    to the pelvis, in world axes (on plain floats here: numpy costs µs per one-frame call).
 
     1. **Pivot** of each foot: its lowest contact point, kept until another is lower by
-       ``pivot_margin``.
-    2. **Support** starts on the lower foot and passes to the other one ``o`` at its
-       touch-down — it rose ``swing_height`` above the supporting foot since the last hand-over
-       and is back within ``land_height`` while the two pivots move relative to each other
-       slower than ``land_speed`` — or when ``o`` is lower by more than ``hysteresis``; never
-       within ``min_stance`` s of the last hand-over.
+       ``pivot_margin`` (``_pivot_beaten``).
+    2. **Support** starts on the lower foot (``_first_support``) and passes to the other one
+       ``o`` at its touch-down — it rose ``swing_height`` above the supporting foot since the
+       last hand-over (``_swung``) and is back within ``land_height`` while the two pivots
+       move relative to each other slower than ``land_speed`` (``_touched_down``) — or when
+       ``o`` is lower by more than ``hysteresis`` (``_below``); never within ``min_stance`` s
+       of the last hand-over (``_refractory_frames``).
     3. **Stance**: the pivot's world position ``A`` is fixed, ``r = A − c_a(t)``.  A new pivot
        ``b`` (heel → toe, or a step) takes ``A' = r(t) + c_b(t)``, so the root is continuous;
        with ``level_ground`` the new anchor's height above the floor (the first pivot's
-       height) fades to zero over ``settle`` s (cosine), so hand-over offsets do not
-       accumulate.
+       height) fades to zero over ``settle`` s (cosine, ``_settle``).  The anchor is the
+       batch's own (``kinematics._Anchor``).
     4. **Missing** pelvis/leg/foot orientations: no position (NaN), support ``"none"``;
-       afterwards the last pivot is assumed to have stayed planted.
+       afterwards the pivots restart at the lowest points, the support at the lower foot,
+       and the last pivot is assumed to have stayed planted.
 
-    Where the batch estimator looks ahead it cannot be followed live, and this one differs:
-    heights and the relative pivot speed are raw and a backward difference (the batch smooths
-    them with a centred Savitzky–Golay filter over ``smooth`` s); the first foot is the lower
-    one now (the batch looks 0.25 s ahead); at a step the new anchor is taken at the
-    touch-down frame (the batch averages it over the double-support frames and cross-fades
-    the root over them); no flight phases (the batch finds them from centred second
-    derivatives).  Within a stance the two agree to rounding (``tests/test_stream.py``).  The
-    batch code exposes no per-frame step, so these rules are written twice; they should be
-    unified (e.g. the batch calling a shared step, or this class replaying a window).
+    Where the batch estimator differs (it sees the whole take; this class sees only the
+    past), listed in full:
+
+    * **Smoothing** — the batch takes its support and pivot decisions on heights smoothed
+      by a centred Savitzky–Golay filter over ``smooth`` s (raw within a window of a gap);
+      here they are the raw heights of the frame.
+    * **Relative pivot speed** (touch-down test) — batch: centred Savitzky–Golay derivative
+      over ``smooth`` s (infinite within a window of a gap, zero for a take shorter than the
+      window); here: the backward difference to the previous frame, over the frame numbers'
+      difference (infinite for a repeated or earlier frame number).
+    * **First foot** (at the start and after each gap) — batch: the foot lower on average
+      over the next 0.25 s; here: the lower foot in that frame.
+    * **Double support** — at a step the batch averages the new anchor ``r_old(τ) + c_b(τ)``
+      over the double-support frames (until the old foot is ``hysteresis`` higher, a gap, or
+      ``blend`` s) and cross-fades the root from the old leg's estimate to the new one over
+      them; here the anchor is placed at the touch-down frame and the root follows it at once.
+    * **Flight** — the batch finds take-off from centred second and first derivatives of the
+      pivot's height (``takeoff_accel``, ``takeoff_speed``), moves it to just after the frame
+      of fastest rise and extrapolates the root ballistically until the landing test; here
+      there are no flight phases (a valid frame always has a supporting foot).
+    * **After a gap** — the batch carries the pelvis on horizontally at its mean horizontal
+      velocity of the last half second before the gap (height from the planted pivot); here
+      the last pivot is assumed planted in all three coordinates.
+    * **Start** — the batch takes ``initial_root``; here the first root is above the origin
+      with the floor at y = 0 (the batch's default).
+    * **Inputs** — each quaternion is normalized here; the batch uses them as given.
+    * **settle = 0** — the batch puts a new anchor on the floor at its hand-over frame, this
+      class one frame later.
+
+    On a clean walk, where smoothing changes no decision, the two agree to 1e-9 frame by
+    frame (``tests/test_stream.py``); the batch keeps its vectorized form (a loop over
+    hand-overs, not frames) because per-frame Python would cost ~15 µs × frames.
 
     Times are frame numbers; ``fps`` converts the parameters given in seconds.
     """
