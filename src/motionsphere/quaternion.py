@@ -110,14 +110,24 @@ def rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     """Rotate vectors ``v`` (``(..., 3)``) by unit quaternions ``q``: ``q v q⁻¹``.
 
     Uses the expanded form ``v + 2w (u × v) + 2 u × (u × v)`` with ``u`` the vector part,
-    which is exact for unit ``q`` and avoids two full Hamilton products.
+    which is exact for unit ``q`` and avoids two full Hamilton products.  The cross products
+    are written out per component (``np.cross`` costs several times more on (N, 3) arrays).
     """
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    w = q[..., :1]
-    u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return np.stack(
+        (
+            vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx),
+        ),
+        axis=-1,
+    )
 
 
 def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
