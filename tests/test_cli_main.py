@@ -83,8 +83,9 @@ def test_edit_refuses_existing_output_and_input(walk, tmp_path):
 
 
 def test_eval_json_has_the_design_keys(walk, tmp_path, capsys):
+    plot = tmp_path / "fig9.png"
     assert main(["eval", str(walk / "s1_walk_Xsens.sensors"), "--truth", str(walk),
-                 "--json"]) == 0
+                 "--json", "--plot", str(plot)]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["frames"] == 1800
     seg = report["segments"]["right_lower_leg"]
@@ -104,6 +105,35 @@ def test_eval_json_has_the_design_keys(walk, tmp_path, capsys):
     # pose preserving: the eight limbs' ends hardly move
     assert abs(report["joint_position_error_cm"]["ehmd"]["median"]
                - report["joint_position_error_cm"]["shmd"]["median"]) < 0.5
+    # the paper's Fig. 9
+    from matplotlib.image import imread
+
+    image = imread(plot)
+    assert image.shape[0] > 300 and image.shape[1] > 600 and image.std() > 0.05
+
+
+def test_edit_and_eval_through_keyframes(walk, tmp_path, capsys):
+    source = walk / "walk.npz"
+    out = tmp_path / "kf.npz"
+    assert main(["edit", str(source), "-o", str(out), "--keyframes", "auto", "--count", "40",
+                 "--interp", "spline"]) == 0
+    edited = io.read(out)
+    full = io.read(source)
+    assert edited.n_frames == full.n_frames
+    capsys.readouterr()
+    assert main(["eval", str(source), "--truth", str(walk), "--json",
+                 "--keyframes", "0,300,600,900,1200,1500,1799", "--interp", "cubic"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    kf = report["keyframes"]
+    assert kf["frames"] == [0, 300, 600, 900, 1200, 1500, 1799]
+    assert kf["interp"] == "cubic"
+    leg = kf["artifacts"]["segments"]["right_lower_leg"]
+    # interpolating 7 keys over 30 s of walking is far from the per-frame edit: measured, shown
+    assert leg["vs_full_edit_deg"]["p95"] > 5.0
+    assert leg["vs_truth_deg"]["median"] > leg["full_edit_vs_truth_deg"]["median"]
+    result = run_cli("edit", str(source), "-o", str(tmp_path / "bad.npz"),
+                     "--keyframes", "5,3,x")
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
 
 
 def test_demo_writes_everything(tmp_path):

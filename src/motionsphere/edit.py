@@ -101,22 +101,32 @@ class EditReport:
     rom_clamped: dict[str, int] = field(default_factory=dict)
     alpha: float = 1.0
     hinge_axes: dict[str, dict[str, object]] = field(default_factory=dict)
+    #: set when the edit went through key frames: the selection (JSON-ready) and the mode
+    keyframes: dict[str, object] | None = None
 
     def summary(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "alpha": self.alpha,
             "pairs": {child: r.summary() for child, r in self.pairs.items()},
             "rom_clamped_frames": dict(self.rom_clamped),
             "hinge_axes": self.hinge_axes,
         }
+        if self.keyframes is not None:
+            out["keyframes"] = self.keyframes
+        return out
 
 
 @dataclass
 class EditResult:
-    """The edited capture (EHMD) and what was done."""
+    """The edited capture (EHMD) and what was done.
+
+    ``full_edit`` is set when ``motion`` was synthesized from edited key frames: the full
+    per-frame edit it approximates, for measuring the interpolation artefacts.
+    """
 
     motion: Motion
     report: EditReport
+    full_edit: Motion | None = None
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:

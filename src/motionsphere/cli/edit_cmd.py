@@ -40,6 +40,22 @@ def add_edit_arguments(p: argparse.ArgumentParser) -> None:
         "reports the angle to the skeleton's axes",
     )
     add_profile_argument(p)
+    from ..keyframes import EASES, MODES
+
+    kf = p.add_argument_group(
+        "key frames", "edit only key frames and synthesize the frames between them (paper §VI)"
+    )
+    kf.add_argument(
+        "--keyframes", metavar="auto|N,N,…",
+        help="'auto' selects key frames where the motion changes most; or a list of frames",
+    )
+    kf.add_argument("--count", type=int, metavar="K", help="with --keyframes auto: how many")
+    kf.add_argument("--tolerance", type=float, metavar="DEG",
+                    help="with --keyframes auto: add keys until interpolation is within DEG")
+    kf.add_argument("--interp", choices=MODES, default="slerp",
+                    help="interpolation between key frames (default slerp)")
+    kf.add_argument("--ease", choices=EASES, default="in-out",
+                    help="easing of the eased modes (default in-out)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -120,7 +136,35 @@ def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: b
             "frames_used": v["frames_used"]}
         for k, v in axes.items()
     }
+    if getattr(args, "keyframes", None):
+        result = _through_keyframes(motion, result, args, kwargs)
     return result
+
+
+def _through_keyframes(motion, full, args: argparse.Namespace, kwargs: dict):
+    """Edit only the key frames and synthesize the rest (``--keyframes``).
+
+    Returns an EditResult whose motion is the key-frame result and whose report keeps the
+    full per-frame edit's pair reports, plus the selection, and whose ``full_edit`` is the full
+    per-frame edit, so ``eval`` can measure the interpolation artefacts.
+    """
+    from ..edit import EditResult, edit_motion
+    from ..keyframes import KeyframeSelection, edit_keyframes, select_keyframes
+
+    if args.keyframes == "auto":
+        selection = select_keyframes(motion, count=args.count, tolerance_deg=args.tolerance)
+    else:
+        if args.count is not None or args.tolerance is not None:
+            raise InputError(None, "--count and --tolerance go with --keyframes auto")
+        frames = [f.strip() for f in args.keyframes.split(",") if f.strip()]
+        selection = KeyframeSelection.manual(frames, motion.n_frames)
+    edited = edit_keyframes(
+        motion, selection, edit_fn=lambda m: edit_motion(m, **kwargs).motion,
+        mode=args.interp, ease=args.ease,
+    )
+    report = full.report
+    report.keyframes = {**selection.to_dict(), "interp": args.interp, "ease": args.ease}
+    return EditResult(edited, report, full_edit=full.motion)
 
 
 def _concatenate_reports(reports):

@@ -43,15 +43,34 @@ def register(sub: argparse._SubParsersAction) -> None:
 def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
     """The eval report (DESIGN §7) for one capture."""
     from .. import io
-    from ..metrics import compare_report
+    from ..metrics import compare_report, position_report
 
     truth = None
     if args.truth:
         truth = io.read_truth(args.truth, skeleton=motion.skeleton)
+    elif args.plot:
+        raise InputError(None, "--plot needs --truth (it compares with the true trajectory)")
     result = edit_capture(motion, args, constraints, progress=False)
-    report = compare_report(motion, result.motion, truth, constraints)
+    positions = position_report(motion, result.motion, truth) if truth is not None else None
+    report = compare_report(motion, result.motion, truth, constraints, positions=positions)
     report["alpha"] = result.report.alpha
     report["edit"] = result.report.summary()
+    if result.full_edit is not None:  # --keyframes: measure what interpolation costs
+        from ..keyframes import keyframe_artifacts
+
+        report["keyframes"] = {
+            **result.report.keyframes,
+            "artifacts": keyframe_artifacts(result.motion, result.full_edit, truth),
+        }
+    if args.plot and positions is not None:
+        from ..viz.trajectory import plot_pelvis_trajectories
+
+        plot_pelvis_trajectories(
+            positions.truth_root,
+            {"SHMD": positions.roots["shmd"], f"EHMD (α = {result.report.alpha:g})":
+             positions.roots["ehmd"], "truth orientations": positions.roots["truth_orientations"]},
+            args.plot, fps=motion.fps,
+        )
     return report
 
 
