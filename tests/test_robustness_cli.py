@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 DATA = Path(__file__).resolve().parent / "data"
 BAD_DIR = DATA / "bad"
@@ -483,9 +485,6 @@ def test_edit_rejects_unusable_outputs(cli, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.npz", "in"]
 
 
-@pytest.mark.xfail(strict=True, reason="bug (cli/edit_cmd.py): the calibration files written "
-                   "beside a .sensors OUTPUT are not checked; existing ones are replaced "
-                   "without --force")
 def test_edit_refuses_existing_calibration_files_without_force(cli, tmp_path):
     src = _good_capture(tmp_path / "in")
     out_dir = tmp_path / "out"
@@ -677,3 +676,69 @@ def test_view_warns_when_told_another_host(tmp_path):
     assert len(warnings) == 1 and "192.0.2.1" in warnings[0], err
     assert warnings[0].startswith("motionsphere view: warning: serving on 192.0.2.1")
     assert "Traceback" not in "".join(err) and port is None and rc != 0
+
+
+# ================================================================== parsers not fuzzed elsewhere
+# test_io_bad_input.py fuzzes .sensors, calibration, CSV, BVH and NPZ with hypothesis; the
+# ground-truth text files and subject profiles are user input too.
+_fuzz = settings(max_examples=60, deadline=None,
+                 suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@st.composite
+def _mutated(draw, base: bytes) -> bytes:
+    """1–6 random byte flips, insertions (also of TOML/number tokens), deletions, truncations."""
+    data = bytearray(base)
+    tokens = [b"]", b"[", b"=", b"\"", b"nan", b"inf", b"-1e308", b"\n", b"\t", b"{", b",",
+              b"[segments.", b"1.5"]
+    for _ in range(draw(st.integers(1, 6))):
+        op = draw(st.sampled_from(["flip", "insert", "token", "delete", "truncate"]))
+        pos = draw(st.integers(0, max(len(data) - 1, 0)))
+        if op == "flip" and data:
+            data[pos] = draw(st.integers(0, 255))
+        elif op == "insert":
+            data[pos:pos] = draw(st.binary(min_size=1, max_size=8))
+        elif op == "token":
+            data[pos:pos] = draw(st.sampled_from(tokens))
+        elif op == "delete" and data:
+            del data[pos:pos + draw(st.integers(1, 16))]
+        elif op == "truncate":
+            del data[pos:]
+    return bytes(data)
+
+
+_PROFILE = (Path(__file__).resolve().parents[1] / "examples" / "profile.toml").read_bytes()
+
+
+@_fuzz
+@given(data=_mutated(_PROFILE))
+def test_fuzz_profile(tmp_path, data):
+    from motionsphere.constraints import load_profile
+    from motionsphere.errors import InputError
+
+    path = tmp_path / "p.toml"
+    path.write_bytes(data)
+    try:
+        load_profile(path)
+    except InputError as exc:
+        assert str(exc).startswith(str(path)) and "\n" not in str(exc)
+
+
+_GT = {name: (BAD_DIR / "gt_missing_pos" / name).read_bytes() if name.endswith("ori.txt")
+       else (BAD_DIR / "gt_unknown_joint" / name).read_bytes()
+       for name in ("gt_skel_gbl_ori.txt", "gt_skel_gbl_pos.txt")}
+
+
+@_fuzz
+@given(which=st.sampled_from(sorted(_GT)), data=st.data())
+def test_fuzz_ground_truth(tmp_path, which, data):
+    from motionsphere import io
+    from motionsphere.errors import InputError
+
+    for name, good in _GT.items():
+        (tmp_path / name).write_bytes(good)
+    (tmp_path / which).write_bytes(data.draw(_mutated(_GT[which])))
+    try:
+        io.read_truth(tmp_path)
+    except InputError as exc:
+        assert str(exc).startswith(str(tmp_path)) and "\n" not in str(exc)
