@@ -98,6 +98,16 @@ def check_output(input_path: Path, output: Path, force: bool) -> None:
         raise InputError(output, "OUTPUT is a directory")
     if output.exists() and not force:
         raise InputError(output, "OUTPUT exists; pass --force to overwrite it")
+    if output.suffix.lower() == ".sensors" and not force:
+        # a TotalCapture output also writes its two calibration files beside it
+        from ..io.totalcapture import calibration_paths
+
+        for calibration in calibration_paths(output):
+            if calibration.exists():
+                raise InputError(
+                    calibration, "exists (the calibration file of OUTPUT); pass --force to "
+                    "overwrite it"
+                )
 
 
 def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True):
