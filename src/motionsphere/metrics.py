@@ -12,7 +12,7 @@ import numpy as np
 
 from . import quaternion as qt
 from .motion import GroundTruth, Motion
-from .sphere import segment_angles
+from .sphere import direction, flexion_frame, twist_about_rest
 
 if TYPE_CHECKING:  # pragma: no cover
     from .constraints import ConstraintSet
@@ -47,36 +47,42 @@ def summarize_drift(error_m: np.ndarray) -> dict[str, float | None]:
 def segment_statistics(
     motion: Motion, constraints: ConstraintSet | None = None
 ) -> dict[str, dict[str, Any]]:
-    """Per non-root segment: lateral swing, relative twist, flexion, KUA fraction, missing."""
+    """Per non-root segment: lateral swing, relative twist, flexion, KUA fraction, missing.
+
+    The angles are those of :func:`motionsphere.sphere.segment_angles`; for constrained
+    segments the lateral swing and twist come from the violation detection, which has already
+    computed them (same definitions), so nothing is computed twice.
+    """
+    from .constraints import default_constraints, violations
+
     skeleton = motion.skeleton
     local = motion.local()
     missing = qt.is_missing(local)
-    kua = _kua_fractions(local, skeleton, constraints)
+    constraints = constraints if constraints is not None else default_constraints(skeleton)
+    found = violations(local, skeleton, constraints)
     out: dict[str, dict[str, Any]] = {}
     for i, name in enumerate(skeleton.names):
         if skeleton.parents[i] < 0:
             continue
-        a = segment_angles(local, skeleton, name)
+        w = direction(local, skeleton, name)
+        d0, lateral_axis, side = flexion_frame(skeleton, name)
+        flexion = np.rad2deg(np.arctan2(w @ side, w @ d0))
+        v = found.get(name)
+        if v is not None:
+            lateral, twist = v.lateral_deg, v.twist_deg
+            kua: float | None = float(v.kua_fraction)
+        else:
+            lateral = np.rad2deg(np.arcsin(np.clip(w @ lateral_axis, -1.0, 1.0)))
+            twist = np.rad2deg(twist_about_rest(local[:, i], skeleton, name))
+            kua = None
         out[name] = {
-            "lateral_swing_deg": summarize(np.rad2deg(a.lateral)),
-            "relative_twist_deg": summarize(np.rad2deg(a.twist)),
-            "flexion_deg": summarize(np.rad2deg(a.flexion)),
-            "kua_fraction": kua.get(name),
+            "lateral_swing_deg": summarize(lateral),
+            "relative_twist_deg": summarize(twist),
+            "flexion_deg": summarize(flexion),
+            "kua_fraction": kua,
             "missing_frames": int(missing[:, i].sum()),
         }
     return out
-
-
-def _kua_fractions(
-    local: np.ndarray, skeleton, constraints: ConstraintSet | None
-) -> dict[str, float | None]:
-    try:
-        from .constraints import default_constraints, violations
-    except ImportError:  # constraints not available in this build
-        return {}
-    constraints = constraints if constraints is not None else default_constraints(skeleton)
-    found = violations(local, skeleton, constraints)
-    return {name: float(v.kua_fraction) for name, v in found.items()}
 
 
 def inspect_report(motion: Motion, constraints: ConstraintSet | None = None) -> dict[str, Any]:
