@@ -7,8 +7,8 @@ quaternions is exact, finite and sign-independent).  Cases: an exactly straight 
 exactly at the range limits, rotations of exactly 180°, q and −q mixed within a sequence and
 sign flips frame to frame, a hinge axis (nearly) along the bone.
 
-Two behaviours of the edit near 180° of flexion are reported as bugs (strict xfail, see the
-reasons): they document what happens today and flip to XPASS when fixed.
+Near 180° of flexion (the anti-pole, where ψ is undefined as at full extension) the parent twist
+must stay continuous too: the edit fades its correction out there.
 """
 
 from __future__ import annotations
@@ -314,10 +314,6 @@ def test_swing_twist_of_half_turns_about_any_axis():
     np.testing.assert_allclose(qt.rotate(swing, v), qt.rotate(q, v), atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="bug (edit.py): near 180° of flexion the pose-preserving "
-                   "parent twist grows like 1/sin(φ) and reaches ±90° at φ = 180° for a 1e-12 "
-                   "lateral error; it flips between 0 and ±90° frame to frame as rounding "
-                   "decides the hinge side (the child is clamped to 150° anyway)")
 def test_parent_twist_near_180_degrees_of_flexion_is_continuous():
     child = "right_lower_leg"
     lateral = np.deg2rad(np.linspace(-1.0, 1.0, 21))

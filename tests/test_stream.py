@@ -593,15 +593,20 @@ def test_stream_survives_a_flood_of_garbage_with_bounded_memory(tmp_path):
     sensors = [{n: tuple(q[i, j]) for j, n in enumerate(SKEL.names)} for i in range(3)]
     tx.sendto(proto.encode_input_json(0, 0.0, sensors[0]), addr)
     assert len(rx.collect(1)) == 1
-    rss_before = _rss_kib(proc.pid)
     rng = np.random.default_rng(0)
     kinds = [
         lambda k: rng.bytes(int(rng.integers(1, 64))),
         lambda k: b'{"frame": %d, "time": 0, "sensors": {"Pelvis": [1, 0, 0, 0' % k,
-        lambda k: proto.MAGIC + rng.bytes(30),
+        lambda k: proto.MAGIC + rng.bytes(int(rng.integers(0, 16))),  # shorter than the header
         lambda k: proto.MAGIC + bytes([7]) + rng.bytes(15 + k % 40),  # unsupported version
         lambda k: b" " * (16384 + 1 + k % 1000),  # oversized
     ]
+    # Warm-up: every rejection path once (first use may import or allocate for good), then
+    # measure what the flood adds on top.
+    for k in range(5 * len(kinds)):
+        tx.sendto(kinds[k % len(kinds)](k), addr)
+    time.sleep(1.0)
+    rss_before = _rss_kib(proc.pid)
     t0 = time.monotonic()
     for k in range(100_000):
         try:
@@ -626,7 +631,7 @@ def test_stream_survives_a_flood_of_garbage_with_bounded_memory(tmp_path):
     assert s["edited"] == 2 and s["internal_errors"] == 0
     assert s["dropped_total"] == s["received"] - 2
     assert min(s["dropped"][r] for r in ("malformed", "truncated", "oversized",
-                                         "unsupported_version")) > 0
+                                         "unsupported_version")) > 0, s["dropped"]
     assert rss_after - rss_before < 4096, (rss_before, rss_after)
 
 

@@ -33,13 +33,17 @@ so we use ψ, about the parent's bone axis, not the printed ``y`` axis.
 
 Conditioning near full extension.  At φ → 0 the azimuth ψ is undefined and jumps; twisting the
 parent by it would flip the upper segment between frames.  The correction is therefore faded with
-the (sagittal) flexion: ``α_eff = α · smoothstep((φ_s − φ₀)/(φ₁ − φ₀))``, φ_s = atan2(ŵ·n̂, ŵ·d0),
+the (sagittal) flexion: ``α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀))``
+(S the smoothstep), φ_s = atan2(ŵ·n̂, ŵ·d0) — the second factor fades it out again where ŵ nears
+the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too,
 default φ₀ = 10°, φ₁ = 30°.  Below φ₀ the lateral swing is removed by projection alone (the distal
-joint moves by at most L·sin β); above φ₁ the edit is fully pose-preserving.  γ is continuous in
-time because ψ is discontinuous only where φ_s ≤ 0, where the weight is zero; the edit is per-frame
-(causal), so the streaming editor gives the same result.  Hyperextension (the child on the wrong
-side of the hinge, ŵ·n̂ < 0, |ψ| > 90°) is never "fixed" by a ±180° parent twist: the weight is
-zero there, flexion is clamped at 0 and the frame is reported.
+joint moves by at most L·sin β); between φ₁ and 180° − φ₁ (which contains the flexion ranges,
+0–150°) the edit is fully pose-preserving.  γ is continuous in time because ψ is discontinuous
+only where φ_s ≤ 0 or φ_s = 180° (the poles and the back of the hinge), where the weight is
+zero; the edit is per-frame (causal), so the streaming editor gives the same result.
+Hyperextension (the child on the wrong side of the hinge, ŵ·n̂ < 0, |ψ| > 90°) is never "fixed"
+by a ±180° parent twist: the weight is zero there, flexion is clamped at 0 and the frame is
+reported.
 
 The edit is idempotent (a second pass finds ψ = 0 and flexion in range) and touches only the
 edited segments; NaN samples pass through untouched.
@@ -189,7 +193,12 @@ def edit_pair_reference(
     sagittal = np.arctan2(wn, wd)
 
     lo_c, hi_c = conditioning
-    weight = float(alpha) * _smoothstep((sagittal - lo_c) / (hi_c - lo_c))
+    # fade in leaving full extension, and out again approaching the anti-pole (φ_s → 180°)
+    weight = (
+        float(alpha)
+        * _smoothstep((sagittal - lo_c) / (hi_c - lo_c))
+        * _smoothstep((np.pi - sagittal - lo_c) / (hi_c - lo_c))
+    )
     gamma = weight * psi
     p_new = qt.multiply(p, qt.from_axis_angle(v_p, gamma))
 
@@ -430,12 +439,17 @@ def _edit_block(
     rperp = np.sqrt(wh * wh + wn * wn)  # sin θ (times |q_rel|²)
     # step 1 and the conditioning weight α_eff = α smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
     psi = np.arctan2(wh, wn)
-    x = np.arctan2(wn, wd)
-    x -= g.c_lo
+    sagittal = np.arctan2(wn, wd)
+    x = sagittal - g.c_lo
     x *= g.c_scale
     np.clip(x, 0.0, 1.0, out=x)
     weight = rep["weight"]
     np.multiply(x * x, 3.0 - (x + x), out=weight)
+    # ... and the fade-out towards the anti-pole: smoothstep((π − φ_s − φ₀)/(φ₁ − φ₀))
+    z = np.subtract(np.pi - g.c_lo, sagittal, out=sagittal)
+    z *= g.c_scale
+    np.clip(z, 0.0, 1.0, out=z)
+    weight *= z * z * (3.0 - (z + z))
     if g.alpha != 1.0:
         weight *= g.alpha
     # step 2: γ = α_eff ψ and rot(v̂_p, γ) = (cg, sg v̂_p)

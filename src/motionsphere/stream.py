@@ -117,7 +117,8 @@ class PairKernel:
 
     Transcribes :func:`motionsphere.edit.edit_pair` for a single frame:
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
-    θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0); α_eff = α · smoothstep((φ_s − φ₀)/(φ₁ − φ₀)) with
+    θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
+    α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with
     φ_s = atan2(ŵ·n̂, ŵ·d0); R_p' = R_p · rot(v̂_p, α_eff ψ);
     φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range);
     R_c' = R_p' · rot(ĥ, φ') · Q_rest · rot(v̂_c, τ'), τ' the limited forearm twist (elbow) or 0
@@ -182,7 +183,9 @@ class PairKernel:
         sagittal = atan2(wn, wd)
         x = (sagittal - self.c_lo) / self.c_span
         x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
-        weight = self.alpha * (x * x * (3.0 - 2.0 * x))
+        z = (math.pi - sagittal - self.c_lo) / self.c_span  # fade-out near the anti-pole
+        z = 0.0 if z < 0.0 else (1.0 if z > 1.0 else z)
+        weight = self.alpha * (x * x * (3.0 - 2.0 * x)) * (z * z * (3.0 - 2.0 * z))
         gamma = weight * psi
         half = 0.5 * gamma
         sh = sin(half)
