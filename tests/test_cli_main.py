@@ -153,3 +153,18 @@ def test_help_on_every_command():
         result = run_cli(command, "--help")
         assert result.returncode == 0, (command, result.stderr)
         assert "usage: motionsphere " + command in result.stdout
+
+
+def test_edit_never_replaces_the_inputs_calibration_files(walk, tmp_path):
+    """``X_Xsens_AuxFields.sensors`` shares ``X``'s calibration files: refused, even --force."""
+    import shutil
+
+    for name in ("s1_walk_Xsens.sensors", "s1_walk_calib_imu_ref.txt",
+                 "s1_walk_calib_imu_bone.txt"):
+        shutil.copy(walk / name, tmp_path / name)
+    stamp = (tmp_path / "s1_walk_calib_imu_ref.txt").stat().st_mtime_ns
+    result = run_cli("edit", str(tmp_path / "s1_walk_Xsens.sensors"), "-o",
+                     str(tmp_path / "s1_walk_Xsens_AuxFields.sensors"), "--force")
+    assert result.returncode == 2 and "INPUT's calibration" in result.stderr
+    assert (tmp_path / "s1_walk_calib_imu_ref.txt").stat().st_mtime_ns == stamp
+    assert not (tmp_path / "s1_walk_Xsens_AuxFields.sensors").exists()

@@ -51,9 +51,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"motionsphere {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
-        where = exc.filename if exc.filename is not None else ""
-        print(f"motionsphere {args.command}: error: {where}: {exc.strerror}", file=sys.stderr)
+    except OSError as exc:  # unreadable or unwritable paths, a full disk, a port in use …
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        reason = exc.strerror or str(exc)
+        print(f"motionsphere {args.command}: error: {where}{reason}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"motionsphere {args.command}: interrupted", file=sys.stderr)

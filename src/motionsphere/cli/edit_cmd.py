@@ -98,11 +98,20 @@ def check_output(input_path: Path, output: Path, force: bool) -> None:
         raise InputError(output, "OUTPUT is a directory")
     if output.exists() and not force:
         raise InputError(output, "OUTPUT exists; pass --force to overwrite it")
-    if output.suffix.lower() == ".sensors" and not force:
+    if output.suffix.lower() == ".sensors":
         # a TotalCapture output also writes its two calibration files beside it
         from ..io.totalcapture import calibration_paths
 
-        for calibration in calibration_paths(output):
+        mine = calibration_paths(output)
+        if input_path.suffix.lower() == ".sensors":
+            theirs = {p.resolve() for p in calibration_paths(input_path) if p.exists()}
+            clash = [p for p in mine if p.exists() and p.resolve() in theirs]
+            if clash:
+                raise InputError(
+                    clash[0], "is the INPUT's calibration file, which OUTPUT would overwrite; "
+                    "the input is never modified"
+                )
+        for calibration in mine if not force else ():
             if calibration.exists():
                 raise InputError(
                     calibration, "exists (the calibration file of OUTPUT); pass --force to "
