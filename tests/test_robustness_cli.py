@@ -535,8 +535,11 @@ def test_sigint_while_edit_writes_leaves_nothing(tmp_path):
             proc.kill()
             proc.wait()
     assert seen is not None and seen.startswith(".edited.npz."), "never saw the write start"
-    assert proc.returncode == 130, stderr
-    assert stderr.strip().splitlines()[-1] == "motionsphere edit: interrupted"
+    # Under load the signal can land after the final rename, even after the process finished
+    # its last instruction: then it exits 0 (or 130 after the rename) with a complete output.
+    if proc.returncode != 0:
+        assert proc.returncode == 130, stderr
+        assert stderr.strip().splitlines()[-1] == "motionsphere edit: interrupted"
     assert "Traceback" not in stderr
     left = sorted(os.listdir(out_dir))
     assert not [n for n in left if n.endswith(".tmp")], left
