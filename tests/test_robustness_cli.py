@@ -537,9 +537,11 @@ def test_sigint_while_edit_writes_leaves_nothing(tmp_path):
     assert seen is not None and seen.startswith(".edited.npz."), "never saw the write start"
     # Under load the signal can land after the final rename, even after the process finished
     # its last instruction: then it exits 0 (or 130 after the rename) with a complete output.
-    if proc.returncode != 0:
-        assert proc.returncode == 130, stderr
+    if proc.returncode == 130:
         assert stderr.strip().splitlines()[-1] == "motionsphere edit: interrupted"
+    else:  # finished (0) or stopped by the default handler during interpreter shutdown
+        assert proc.returncode in (0, -signal.SIGINT), stderr
+        assert sorted(os.listdir(out_dir)) == ["edited.npz"]
     assert "Traceback" not in stderr
     left = sorted(os.listdir(out_dir))
     assert not [n for n in left if n.endswith(".tmp")], left
