@@ -8,7 +8,9 @@ Measures, for a constructed capture of N frames (default 36,000 = 10 min at 60 H
 * ``frame_updates_per_s`` — server-side frame changes per second (``viewer.frame = i`` over
   random frames: transforms of 26 ellipsoids and 8 sphere markers + status line);
 * with ``--browser`` (needs /usr/bin/chromium): the same, measured while a headless chromium
-  (software WebGL) is connected, and the browser's own animation frame rate during playback.
+  (software WebGL) is connected, and the browser's own animation frame rate (rAF callbacks per
+  second) with the scene still and during playback, each over ``--seconds``, measured after the
+  browser has caught up with the burst of frame updates (it shows the burst's last frame).
 
 Run: ``.venv/bin/python benchmarks/bench_viewer.py [--frames 36000] [--browser] [--json]``
 """
@@ -41,11 +43,20 @@ def _updates_per_second(viewer, n: int, seed: int = 0) -> float:
     return n / (time.perf_counter() - t0)
 
 
+_RAF_FPS = """(seconds) => new Promise(done => {
+    let n = 0; const t0 = performance.now();
+    function tick() { n++; const dt = performance.now() - t0;
+        if (dt < seconds * 1000) requestAnimationFrame(tick); else done(n * 1000 / dt); }
+    requestAnimationFrame(tick); })"""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=36_000)
     parser.add_argument("--updates", type=int, default=2_000)
     parser.add_argument("--browser", action="store_true", help="also measure with chromium")
+    parser.add_argument("--seconds", type=float, default=8.0,
+                        help="duration of each browser frame-rate measurement")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
 
@@ -78,12 +89,15 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(3.0)
                 out["frame_updates_per_s_browser_connected"] = _updates_per_second(
                     viewer, args.updates // 4)
+                t0 = time.perf_counter()
+                page.get_by_text(f"Frame {viewer.frame}", exact=True).first.wait_for(
+                    timeout=300_000)
+                out["browser_catch_up_after_burst_s"] = time.perf_counter() - t0
+                time.sleep(1.0)
+                out["browser_animation_fps_still_swiftshader"] = float(
+                    page.evaluate(_RAF_FPS, args.seconds))
                 viewer.play(True)
-                fps = page.evaluate("""() => new Promise(done => {
-                    let n = 0; const t0 = performance.now();
-                    function tick() { n++; const dt = performance.now() - t0;
-                        if (dt < 5000) requestAnimationFrame(tick); else done(n * 1000 / dt); }
-                    requestAnimationFrame(tick); })""")
+                fps = page.evaluate(_RAF_FPS, args.seconds)
                 viewer.play(False)
                 out["browser_animation_fps_during_playback_swiftshader"] = float(fps)
                 browser.close()

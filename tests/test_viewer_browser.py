@@ -1,10 +1,10 @@
-"""The browser viewer/editor (issue 5), driven in a real headless chromium with Playwright.
+"""The browser viewer/editor (issues 5, 6), driven in a real headless chromium with Playwright.
 
-The viewer runs as ``motionsphere view`` in a subprocess on a free 127.0.0.1 port when the NPZ
-reader/writer exists (in-process :func:`launch_viewer` otherwise), on a constructed capture with
-lateral swing in knees and elbows.  The page is checked, not the Python objects: the status line
-the server writes, the GUI controls, and screenshots of the WebGL canvas (software rendering,
-SwiftShader).  The last screenshot is kept as ``docs/images/viewer.png``.
+The viewer runs as ``motionsphere view`` in a subprocess on a free 127.0.0.1 port, on a
+constructed capture with lateral swing in knees and elbows.  The page is checked, not the Python
+objects: the status line and reports the server writes, the GUI controls, screenshots of the
+WebGL canvas (software rendering, SwiftShader) and the files the viewer exports.  The last
+screenshot (with key-frame rings) is kept as ``docs/images/viewer.png``.
 """
 
 from __future__ import annotations
@@ -80,38 +80,23 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _have_npz_io() -> bool:
-    try:
-        from motionsphere import io as msio
-    except ImportError:
-        return False
-    return callable(getattr(msio, "read", None)) and callable(getattr(msio, "write", None))
-
-
 class _Served:
-    """The viewer under test: a ``motionsphere view`` subprocess, or in-process."""
+    """The viewer under test: a ``motionsphere view`` subprocess on an NPZ of the capture."""
 
     def __init__(self, tmp_path: Path, motion: Motion) -> None:
+        from motionsphere import io as msio
+
         self.export_dir = tmp_path / "export"
         self.port = _free_port()
         self.url = f"http://127.0.0.1:{self.port}/"
-        self.proc = None
-        self.viewer = None
-        if _have_npz_io():
-            from motionsphere import io as msio
-
-            path = tmp_path / "walk_constructed.npz"
-            msio.write(motion, path)
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "motionsphere", "view", str(path), "--port",
-                 str(self.port), "--export-dir", str(self.export_dir)],
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
-            )
-            self._wait_for_url()
-        else:
-            from motionsphere.viz.viewer import launch_viewer
-
-            self.viewer = launch_viewer(motion, port=self.port, export_dir=self.export_dir)
+        path = tmp_path / "walk_constructed.npz"
+        msio.write(motion, path)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "motionsphere", "view", str(path), "--port",
+             str(self.port), "--export-dir", str(self.export_dir)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        )
+        self._wait_for_url()
 
     def _wait_for_url(self) -> None:
         deadline = time.monotonic() + 60
@@ -125,15 +110,12 @@ class _Served:
         raise AssertionError("motionsphere view did not print its URL")
 
     def stop(self) -> None:
-        if self.viewer is not None:
-            self.viewer.stop()
-        if self.proc is not None:
-            self.proc.send_signal(2)  # Ctrl-C
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        self.proc.send_signal(2)  # Ctrl-C
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
 
 
 def _row_input(page, label: str):
@@ -147,6 +129,22 @@ def _set_value(page, label: str, value: str) -> None:
     box = _row_input(page, label)
     box.fill(value)
     box.press("Enter")
+
+
+def _check(page, label: str) -> None:
+    """Tick the GUI checkbox labelled ``label`` (a DOM click, as :func:`_click`)."""
+    box = page.locator(
+        f"xpath=//label[normalize-space(text())='{label}']/ancestor::div[2]"
+    ).locator("input[type=checkbox]").first
+    if not box.is_checked():
+        box.dispatch_event("click")
+    assert box.is_checked()
+
+
+def _key_pixels(img: np.ndarray) -> int:
+    """Scene pixels near the key-frame ring colour (magenta, 200/30/190)."""
+    region = img[SCENE].astype(int)
+    return int(np.sum(np.abs(region - (200, 30, 190)).sum(axis=-1) < 90))
 
 
 def _click(page, name: str) -> None:
@@ -215,7 +213,11 @@ def _save_docs_screenshot(img: np.ndarray) -> None:
 def test_view_in_real_browser(tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
 
-    served = _Served(tmp_path, constructed_capture())
+    from motionsphere import io as msio
+    from motionsphere.edit import edit_motion
+
+    motion = constructed_capture()
+    served = _Served(tmp_path, motion)
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
@@ -241,8 +243,6 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
             # Move the timeline from the page: the server's frame follows, the picture too.
             _set_value(page, "Frame", "150")
             assert _wait_frame(page, lambda f: f == 150) == 150
-            if served.viewer is not None:
-                assert served.viewer.frame == 150
             moved = _wait_rendered(page, tmp_path)
             changed = np.mean(np.any(moved[SCENE] != first[SCENE], axis=-1))
             assert changed > 0.002, f"picture did not change with the frame ({changed:.4f})"
@@ -274,13 +274,53 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
             rendered = np.asarray(Image.open(pngs[0]))
             assert rendered.ndim == 3 and len(np.unique(rendered.reshape(-1, rendered.shape[-1]),
                                                         axis=0)) > 200
-            if _have_npz_io():
-                _click(page, "Export edited")
-                page.get_by_text(re.compile(r"^Exported ")).first.wait_for(timeout=60_000)
-                out = served.export_dir / "walk_constructed_edited.npz"
-                assert out.exists()
+            _click(page, "Export edited")
+            page.get_by_text(re.compile(r"^Exported ")).first.wait_for(timeout=60_000)
+            out = served.export_dir / "walk_constructed_edited.npz"
+            assert out.exists()
+            full = msio.read(out)
+
+            # Key frames (issue 6): auto-select 4, add the current frame, rings on the spheres.
+            _set_value(page, "Key frame count", "4")
+            _click(page, "Auto-select key frames")
+            page.get_by_text("4 key frames", exact=True).first.wait_for(timeout=60_000)
+            assert page.get_by_text("first frame", exact=False).count() >= 1
+            _set_value(page, "Frame", "290")
+            assert _wait_frame(page, lambda f: f == 290) == 290
+            _click(page, "Add key frame")
+            page.get_by_text("5 key frames", exact=True).first.wait_for(timeout=30_000)
+            page.get_by_text("(4.83 s): manual", exact=False).first.wait_for(timeout=10_000)
+            page.get_by_text(re.compile(r"key frame \d/5 \(manual\)")).first.wait_for()
+            keyed = _wait_rendered(page, tmp_path)
+            assert _key_pixels(keyed) > _key_pixels(edited) + 50, "no key-frame rings drawn"
+            changed = np.mean(np.any(keyed[SCENE] != edited[SCENE], axis=-1))
+            assert changed > 0.002, f"rings/frame change not visible ({changed:.4f})"
+
+            # Edit through the key frames: the report gives the interpolation artefact.
+            _check(page, "Through key frames")
+            _click(page, "Apply edit")
+            page.get_by_text(re.compile(r"EHMD through 5 key frames \(slerp, in-out\)")
+                             ).first.wait_for(timeout=60_000)
+            artefact = page.get_by_text(re.compile(r"artefact vs the full edit: p95 [\d.]+°"))
+            p95 = float(re.search(r"p95 ([\d.]+)°", artefact.first.inner_text()).group(1))
+            assert p95 > 0.0
+            _click(page, "Export edited")
+            page.get_by_text(re.compile(r"^Exported ")).first.wait_for(timeout=60_000)
+            keyed_edit = msio.read(out)
+            # The server used exactly the listed key frames, 290 among them: the key frames
+            # carry the per-frame edit of those frames, the frames between are interpolated.
+            frames = keyed_edit.meta["keyframes"]["frames"]
+            assert len(frames) == 5 and 290 in frames and frames[0] == 0
+            assert keyed_edit.meta["keyframes"]["interp"] == "slerp"
+            at_keys = edit_motion(motion.frames(np.asarray(frames)), alpha=0.5).motion
+            dots = np.abs(np.sum(keyed_edit.orientations[frames] * at_keys.orientations, -1))
+            assert np.all(dots > 1 - 1e-9)
+            between = np.setdiff1d(np.arange(motion.n_frames), frames)
+            gap = np.abs(np.sum(keyed_edit.orientations[between] * full.orientations[between],
+                                -1))
+            assert np.min(gap) < 1 - 1e-4, "frames between the keys equal the full edit"
             assert not errors, errors
-            _save_docs_screenshot(edited)
+            _save_docs_screenshot(keyed)
             browser.close()
     finally:
         served.stop()
@@ -332,6 +372,74 @@ def test_timeline_violations_and_edit_in_process(tmp_path: Path) -> None:
         assert edited.n_frames == motion.n_frames
         assert viewer.kua_frames("right_lower_arm", "EHMD").mean() < viewer.kua_frames(
             "right_lower_arm").mean()
+    finally:
+        viewer.stop()
+
+
+def test_keyframes_in_process(tmp_path: Path) -> None:
+    from motionsphere import keyframes as kf
+    from motionsphere.edit import edit_motion
+    from motionsphere.errors import InputError
+    from motionsphere.viz.viewer import launch_viewer
+
+    motion = constructed_capture(240)
+    viewer = launch_viewer(motion, port=_free_port(), export_dir=tmp_path)
+    try:
+        assert viewer.keyframes is None and viewer.next_keyframe() is None
+        with pytest.raises(ValueError, match="no key frames"):
+            viewer.apply_edit(through_keyframes=True)
+        viewer.frame = 100
+        viewer.add_keyframe()
+        viewer.add_keyframe(30)
+        viewer.add_keyframe(100)  # already a key: unchanged
+        assert viewer.keyframes.frames.tolist() == [30, 100]
+        assert viewer.keyframes.reasons == ["manual", "manual"]
+        assert "key frame 2/2 (manual)" in viewer._status.content
+        viewer.frame = 0
+        assert [viewer.next_keyframe(), viewer.next_keyframe(), viewer.next_keyframe()] == [
+            30, 100, None]
+        assert viewer.frame == 100 and viewer.previous_keyframe() == 30
+        assert viewer.previous_keyframe() is None and viewer.frame == 30
+        viewer.remove_keyframe()  # the current frame, 30
+        assert viewer.keyframes.frames.tolist() == [100]
+        viewer.remove_keyframe(100)
+        assert viewer.keyframes is None and "keys" not in viewer._avatar_nodes
+        with pytest.raises(InputError):
+            viewer.set_keyframes([5, 5])
+
+        auto = viewer.auto_keyframes(count=5)
+        assert len(auto) == 5 and auto.reasons[0] == "first frame"
+        assert "5 key frames" in viewer._keys_md.content
+        viewer.add_keyframe(120)
+        keys = viewer.keyframes
+        # One ring per key frame and shown sphere (4 SHMD spheres; no EHMD yet).
+        rings = viewer._avatar_nodes["keys"].batched_positions
+        assert len(rings) == len(keys) * 4
+        centre = viewer._layout()[("SHMD", "right_lower_leg")]
+        d = viewer._shmd.display("right_lower_leg")[keys.frames]
+        k = len(keys)
+        assert np.allclose(rings[2 * k:3 * k], centre + 0.38 * 1.06 * d, atol=1e-5)
+
+        out = viewer.apply_edit(alpha=0.5, through_keyframes=True, mode="cubic", ease="out")
+        ref = kf.edit_keyframes(motion, keys, edit_fn=lambda m: edit_motion(m, alpha=0.5).motion,
+                                mode="cubic", ease="out")
+        assert np.array_equal(np.nan_to_num(out.orientations), np.nan_to_num(ref.orientations))
+        assert out.meta["keyframes"]["frames"] == keys.frames.tolist()
+        full = edit_motion(motion, alpha=0.5).motion
+        art = kf.keyframe_artifacts(out, full, keyframes=keys)
+        assert viewer.last_keyframe_artifacts["overall"] == art["overall"]
+        assert viewer.last_edit["through_keyframes"] and viewer.last_edit["mode"] == "cubic"
+        p95 = art["overall"]["vs_full_edit_deg"]["p95"]
+        assert f"p95 {p95:.2f}°" in viewer._report_md.content
+        assert viewer._mode_dd.value == "cubic" and viewer._through_cb.value
+        # EHMD spheres now carry rings too.
+        assert len(viewer._avatar_nodes["keys"].batched_positions) == len(keys) * 8
+        # Without the checkbox the full per-frame edit runs again.
+        plain = viewer.apply_edit(through_keyframes=False)
+        assert np.array_equal(np.nan_to_num(plain.orientations), np.nan_to_num(full.orientations))
+        assert viewer.last_keyframe_artifacts is None
+        with pytest.raises(ValueError, match="interpolation"):
+            viewer.apply_edit(mode="bezier")
     finally:
         viewer.stop()
 

@@ -21,9 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Serve an interactive viewer/editor (viser, three.js) for INPUT: the avatar "
         "playing the motion, SHMD and EHMD side by side or overlaid; Motion-spheres of selected "
         "segments with 10° grid, trajectory, twist beads and KCA/KUA shading; a timeline with "
-        "play/pause, speed and 'next violation'; alpha and KCA controls, 'apply edit', export of "
-        "the edited capture and a PNG of the view into --export-dir. Binds 127.0.0.1 unless "
-        "--host says otherwise. Blocks until Ctrl-C.",
+        "play/pause, speed and 'next violation'; key frames (list with reasons, previous/next, "
+        "add/remove the current frame, auto-select, rings on the spheres, interpolation mode "
+        "and ease); alpha and KCA controls, 'apply edit' per frame or through the key frames "
+        "(with the interpolation artefact against the full edit), export of the edited capture "
+        "and a PNG of the view into --export-dir. Binds 127.0.0.1 unless --host says otherwise. "
+        "Blocks until Ctrl-C.",
     )
     p.add_argument("input", metavar="INPUT", help="capture (.sensors, .npz, .csv, .bvh)")
     p.add_argument("--edited", metavar="EDITED", help="its edit (EHMD) to show beside it")

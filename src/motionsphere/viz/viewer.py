@@ -11,7 +11,13 @@ One viser page (a three.js client served from the viser wheel, nothing else from
   highlighted and the KUA darkened, and a needle + marker for the current frame;
 * a timeline (slider, play/pause, speed, next violation), the edit (α, the KCA of a segment,
   apply), export of the edited capture and a PNG of the view into one export directory, and a
-  uPlot panel of lateral swing β and twist τ over time, SHMD vs EHMD.
+  uPlot panel of lateral swing β and twist τ over time, SHMD vs EHMD;
+* key frames (issue 6, :mod:`motionsphere.keyframes`): a list with the reason of each key,
+  previous/next key frame, add/remove the current frame, auto-select a count; rings on the
+  Motion-spheres at the key frames' points; the interpolation mode and ease; *Apply edit*
+  *through key frames* edits only the keys (:func:`~motionsphere.keyframes.edit_keyframes`),
+  synthesizes the rest and reports the interpolation artefact against the full per-frame edit
+  (:func:`~motionsphere.keyframes.keyframe_artifacts`).
 
 Responsiveness (a 36,000-frame capture): every per-frame quantity (ellipsoid poses, sphere
 points) is precomputed vectorized on load; a frame change sends only transforms (batched
@@ -21,6 +27,10 @@ instance poses); trajectories and beads are subsampled for display (``max_trajec
 Safety: the server binds 127.0.0.1 by default, and nothing from the browser can name a path:
 exports go to ``export_dir`` under a plain file name (no directories, no dot files, no
 symlinks leaving the directory).
+
+Software WebGL (headless chromium, SwiftShader) pays per vertex: the scene keeps vertex
+counts low (10° shell cells, 10°-chord grid lines, direction letters as strokes in the grid
+node instead of text labels, one title label per sphere, ≤ 1000 trajectory segments).
 """
 
 from __future__ import annotations
@@ -30,17 +40,18 @@ import dataclasses
 import math
 import os
 import re
-import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .. import keyframes as kf
 from .. import quaternion as qt
+from ..io.atomic import atomic_write
 from ..motion import Motion
 from ..sphere import SegmentAngles, segment_angles
 from . import viewer_geometry as vg
@@ -66,6 +77,11 @@ _KCA_RGB = (105, 205, 120)
 _KUA_RGB = (95, 95, 112)
 _TRAJ_OK = (30, 50, 120)
 _TRAJ_KUA = (220, 30, 30)
+_KEY_RGB = (200, 30, 190)  #: key-frame rings (magenta: no other scene colour is near it)
+_KEY_LIFT = 1.06  #: key-frame rings sit just outside the twist beads (× sphere radius)
+_LETTER_RGB = (90, 90, 100)
+_GUI_PERIOD = 0.2  #: seconds between status-line updates during playback
+_KEY_LINES = 40  #: key frames listed in the GUI (the rest are counted)
 _FILE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 
 
@@ -155,7 +171,7 @@ class Viewer:
         constraints: Any = None,
         segments: Sequence[str] = DEFAULT_SEGMENTS,
         max_beads: int = 1500,
-        max_trajectory: int = 3000,
+        max_trajectory: int = 1000,
         title: str | None = None,
     ) -> None:
         import viser
@@ -179,6 +195,13 @@ class Viewer:
         self._in_place = True
         self._twist_limit = np.deg2rad(90.0)
         self.last_report: Any = None
+        #: What the last *Apply edit* did: ``alpha``, ``through_keyframes``, ``keyframes``
+        #: (frames), ``mode``, ``ease``, ``seconds``.
+        self.last_edit: dict[str, Any] | None = None
+        #: :func:`motionsphere.keyframes.keyframe_artifacts` of the last edit through key frames.
+        self.last_keyframe_artifacts: dict[str, Any] | None = None
+        self._keys: kf.KeyframeSelection | None = None
+        self._gui_time = 0.0
         self._constraints, self._regions = self._initial_constraints(constraints)
         self._shmd = _Track("SHMD", motion)
         self._ehmd = _Track("EHMD", edited) if edited is not None else None
@@ -195,6 +218,9 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host, self.port = host, self.server.get_port()
         self.server.scene.set_up_direction("+y")
+        # No shadow maps: with them the software renderer draws every line segment (grids,
+        # trajectories) a second time per light and playback fell below 1 fps.
+        self.server.scene.configure_default_lights(True, cast_shadow=False)
         self.server.gui.configure_theme(control_width="medium", show_logo=False,
                                         show_share_button=False, brand_color=(40, 90, 170))
         self.server.gui.main_panel.dock_right()  # the panel must not cover the scene
@@ -245,6 +271,8 @@ class Viewer:
             self._position = float(self._frame)
             self._play_button.label = "Pause" if self._playing else "Play"
             self._play_button.icon = "player-pause" if self._playing else "player-play"
+            if not self._playing:
+                self._render(self._frame, gui=True)  # the status may lag during playback
 
     def kua_frames(self, name: str, which: str = "SHMD") -> np.ndarray:
         """(T,) bool: frames where segment ``name`` of the SHMD/EHMD is in the KUA."""
@@ -303,24 +331,157 @@ class Viewer:
                     self._add_sphere(variant, name)
             self._render(self._frame)
 
-    def apply_edit(self, alpha: float | None = None) -> Motion:
-        """Run :func:`motionsphere.edit.edit_motion` with α and the current KCA; show the EHMD."""
-        from ..edit import edit_motion  # the lead's module (issue 3)
+    # ------------------------------------------------------------------ key frames
+    @property
+    def keyframes(self) -> kf.KeyframeSelection | None:
+        """The key frames (``frames``, ``reasons``, ``scores``), or ``None`` if there are none."""
+        return self._keys
+
+    def set_keyframes(
+        self, keys: kf.KeyframeSelection | Sequence[int] | None
+    ) -> kf.KeyframeSelection | None:
+        """Replace the key frames: a selection, a list of frames (reason "manual") or ``None``.
+
+        A list is validated by :meth:`KeyframeSelection.manual` (``InputError`` with field
+        ``keyframes`` for frames out of range, unsorted or repeated).
+        """
+        if keys is not None and not isinstance(keys, kf.KeyframeSelection):
+            keys = kf.KeyframeSelection.manual(list(keys), self.n_frames)
+        if keys is not None and (keys.n_frames != self.n_frames or len(keys) == 0):
+            raise ValueError(f"the key frames belong to {keys.n_frames} frames, "
+                             f"the capture has {self.n_frames}")
+        with self._lock:
+            self._keys = keys
+            self._build_keyframe_markers()
+            self._keys_md.content = self._keys_text()
+            self._status.content = self._status_text(self._frame)
+        return keys
+
+    def add_keyframe(self, frame: int | None = None) -> kf.KeyframeSelection:
+        """Make ``frame`` (default: the current one) a key frame with reason "manual"."""
+        f = int(self._frame if frame is None else frame)
+        old = self._keys
+        if old is not None and f in old.frames:
+            return old
+        frames = [f] if old is None else [*old.frames.tolist(), f]
+        reasons = ["manual"] if old is None else [*old.reasons, "manual"]
+        scores = [np.nan] if old is None else [*old.scores.tolist(), np.nan]
+        order = np.argsort(frames, kind="stable")
+        base = kf.KeyframeSelection.manual(np.asarray(frames)[order], self.n_frames)
+        keys = dataclasses.replace(base, reasons=[reasons[k] for k in order],
+                                   scores=np.asarray(scores, dtype=np.float64)[order])
+        self.set_keyframes(keys)
+        return keys
+
+    def remove_keyframe(self, frame: int | None = None) -> kf.KeyframeSelection | None:
+        """Remove ``frame`` (default: the current one) from the key frames (no-op if absent)."""
+        f = int(self._frame if frame is None else frame)
+        old = self._keys
+        if old is None or f not in old.frames:
+            return old
+        keep = old.frames != f
+        if not keep.any():
+            return self.set_keyframes(None)
+        # The remaining keys keep their reasons; the remaining error is no longer known.
+        keys = dataclasses.replace(old, frames=old.frames[keep], scores=old.scores[keep],
+                                   reasons=[r for r, k in zip(old.reasons, keep, strict=True)
+                                            if k], max_error_deg=None, errors_deg=None)
+        return self.set_keyframes(keys)
+
+    def auto_keyframes(
+        self, count: int | None = None, tolerance_deg: float | None = None
+    ) -> kf.KeyframeSelection:
+        """Replace the key frames by :func:`motionsphere.keyframes.select_keyframes` (all
+        segments, local orientations): ``count`` keys, or as many as ``tolerance_deg`` needs."""
+        keys = kf.select_keyframes(self.motion, count=count, tolerance_deg=tolerance_deg)
+        self.set_keyframes(keys)
+        return keys
+
+    def next_keyframe(self) -> int | None:
+        """Move to the first key frame after the current one; ``None`` (no move) if none."""
+        return self._step_keyframe(+1)
+
+    def previous_keyframe(self) -> int | None:
+        """Move to the last key frame before the current one; ``None`` (no move) if none."""
+        return self._step_keyframe(-1)
+
+    def _step_keyframe(self, direction: int) -> int | None:
+        if self._keys is None:
+            return None
+        frames = self._keys.frames
+        hits = frames[frames > self._frame] if direction > 0 else frames[frames < self._frame]
+        if hits.size == 0:
+            return None
+        target = int(hits[0] if direction > 0 else hits[-1])
+        self._set_frame(target)
+        return target
+
+    # ------------------------------------------------------------------ edit
+    def apply_edit(
+        self,
+        alpha: float | None = None,
+        *,
+        through_keyframes: bool | None = None,
+        mode: str | None = None,
+        ease: str | None = None,
+    ) -> Motion:
+        """Edit with α and the current KCA (:func:`motionsphere.edit.edit_motion`); show the EHMD.
+
+        With ``through_keyframes`` (default: the GUI checkbox) only the key frames are edited
+        and every other frame is interpolated (:func:`motionsphere.keyframes.edit_keyframes`,
+        ``mode``/``ease`` default to the GUI's); the full per-frame edit is computed as well, so
+        :attr:`last_keyframe_artifacts` holds :func:`~motionsphere.keyframes.keyframe_artifacts`
+        of the result against it (paper §VI: the artefacts of interpolation, measured).
+        Arguments given here also set the GUI controls.
+        """
+        from ..edit import edit_motion
 
         a = float(self._alpha.value if alpha is None else alpha)
-        result = edit_motion(self.motion, alpha=a, constraints=self._constraints,
-                             clamp_rom=bool(self._clamp.value))
-        self.last_report = getattr(result, "report", None)
+        through = bool(self._through_cb.value if through_keyframes is None else through_keyframes)
+        mode = str(self._mode_dd.value if mode is None else mode)
+        ease = str(self._ease_dd.value if ease is None else ease)
+        mode = "slerp" if mode == "linear" else mode
+        if mode not in kf.MODES or ease not in kf.EASES:
+            raise ValueError(f"interpolation {mode!r}/{ease!r}: choose from {kf.MODES} and "
+                             f"{kf.EASES}")
+        keys = self._keys
+        if through and keys is None:
+            raise ValueError("no key frames: add the current frame or auto-select first")
+        clamp = bool(self._clamp.value)
+        constraints = self._constraints
+        t0 = time.perf_counter()
+
+        def edit(m: Motion) -> Any:
+            return edit_motion(m, alpha=a, constraints=constraints, clamp_rom=clamp)
+
+        full = edit(self.motion)
+        artifacts = None
+        motion = full.motion
+        if through:
+            assert keys is not None
+            motion = kf.edit_keyframes(self.motion, keys, edit_fn=lambda m: edit(m).motion,
+                                       mode=mode, ease=ease)
+            artifacts = kf.keyframe_artifacts(motion, full.motion, keyframes=keys)
+        self.last_report = full.report  # the per-frame edit's (what each limb pair did)
+        self.last_keyframe_artifacts = artifacts
+        self.last_edit = {"alpha": a, "through_keyframes": through,
+                          "keyframes": None if not through else keys.frames.tolist(),
+                          "mode": mode if through else None, "ease": ease if through else None,
+                          "seconds": time.perf_counter() - t0}
         with self._lock:
             self._alpha.value = a
-            self._ehmd = _Track("EHMD", result.motion)
+            self._through_cb.value = through
+            self._mode_dd.value = mode
+            self._ease_dd.value = ease
+            self._ease_dd.disabled = mode not in kf.EASED_MODES
+            self._ehmd = _Track("EHMD", motion)
             self._kua_cache = {k: v for k, v in self._kua_cache.items() if k[0] != "EHMD"}
             self._rebuild_spheres()
             self._build_avatars()
             self._update_plot()
             self._render(self._frame)
         self._report_md.content = self._report_text(a)
-        return result.motion
+        return motion
 
     def export_edited(self, file_name: str) -> Path:
         """Write the EHMD through :func:`motionsphere.io.write` to ``export_dir/file_name``."""
@@ -351,8 +512,8 @@ class Viewer:
             h, w = 720, 1280
         image = client.get_render(height=h, width=w, transport_format="png", timeout=timeout)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with _atomic_write(path) as tmp:
-            Image.fromarray(np.asarray(image)).save(tmp, format="PNG")
+        with atomic_write(path, "wb") as handle:
+            Image.fromarray(np.asarray(image)).save(handle, format="PNG")
         return path
 
     def stop(self) -> None:
@@ -403,11 +564,23 @@ class Viewer:
         scene = self.server.scene
         scene.add_grid("/floor", width=9.0, height=5.0, plane="xz", position=(0.5, 0.0, 0.0),
                        cell_size=0.25, section_size=1.0, cell_color=(215, 215, 220),
-                       section_color=(170, 170, 180), shadow_opacity=0.15)
-        self._unit_sphere = vg.uv_sphere(18, 36)
+                       section_color=(170, 170, 180), shadow_opacity=0.0)
+        # Vertex counts kept low for software WebGL (module doc): ellipsoids and marker balls
+        # 12×24, grid lines in 10° chords; the shells keep 5° cells (a KCA border drawn in
+        # 10° cells zigzags visibly).
+        self._unit_sphere = vg.uv_sphere(12, 24)
         self._mesh_sphere = vg.uv_sphere(36, 72)
         self._centroids = vg.face_centroids(*self._mesh_sphere)
-        self._grid = vg.grid_lines(10.0)
+        grid = vg.grid_lines(10.0, samples_per_line=36) * SPHERE_RADIUS
+        letters = np.concatenate([
+            vg.letter_segments(text, np.multiply(pos, SPHERE_RADIUS), 0.09)
+            for text, pos in (("F", (0, 0, 1.2)), ("B", (0, 0, -1.2)),
+                              ("L", (1.22, 0, 0)), ("R", (-1.22, 0, 0)))])
+        self._grid = np.concatenate([grid, letters])
+        self._grid_colors = np.concatenate([
+            np.full((len(grid), 2, 3), (175, 175, 185), dtype=np.uint8),
+            np.full((len(letters), 2, 3), _LETTER_RGB, dtype=np.uint8)])
+        self._ring = vg.torus(1.0, 0.25, 12, 4)
         self._avatar_nodes: dict[str, Any] = {}
         self._build_avatars()
         self._rebuild_spheres()
@@ -432,15 +605,32 @@ class Viewer:
                 batched_scales=track.radii.astype(np.float32),
                 batched_colors=np.tile(np.array(rgb, dtype=np.uint8), (s, 1)),
                 opacity=0.55 if (label == "EHMD" and self._overlay) else None,
-                lod="off", material="standard", cast_shadow=True, receive_shadow=False,
+                lod="off", material="standard", cast_shadow=False, receive_shadow=False,
             )
             self._avatar_nodes[label] = node
             head = float(np.nanmax(track.centers[0, :, 1])) + 0.25
-            self._avatar_nodes[label + "_label"] = self.server.scene.add_label(
-                f"/avatar_label/{label}", label,
-                position=(float(self._avatar_offset(label)[0]), head, 0.0),
-                anchor="bottom-center", font_screen_scale=1.1,
+            self._avatar_nodes[label + "_label"] = self._add_title(
+                f"/avatar_label/{label}", label, 0.1,
+                (float(self._avatar_offset(label)[0]), head, 0.0),
                 visible=not (label == "EHMD" and self._overlay))
+
+    def _add_title(self, node: str, text: str, height: float, bottom: Sequence[float],
+                   visible: bool = True) -> Any:
+        """A text quad facing the default camera (+z), bottom-centred at ``bottom``.
+
+        Not :meth:`add_label`: a text label costs software WebGL more per frame than a whole
+        Motion-sphere (module doc; ``benchmarks/bench_viewer.py --browser``).
+        """
+        image = vg.text_image(text, px=48, rgb=(20, 20, 30), bold=2)
+        width = height * image.shape[1] / image.shape[0]
+        x, y, z = (float(v) for v in bottom)
+        # viser's image quad follows the camera convention (rows along −y, front towards −z):
+        # half a turn about x makes it upright and facing the default camera.
+        return self.server.scene.add_image(node, image, render_width=width,
+                                           render_height=height, format="png",
+                                           wxyz=(0.0, 1.0, 0.0, 0.0),
+                                           position=(x, y + height / 2, z), cast_shadow=False,
+                                           receive_shadow=False, visible=visible)
 
     def _rebuild_spheres(self) -> None:
         for key in list(self._sphere_nodes):
@@ -450,6 +640,7 @@ class Viewer:
             if self._ehmd is not None:
                 self._add_sphere("EHMD", name)
         self._build_markers()
+        self._build_keyframe_markers()
 
     def _remove_sphere(self, key: tuple[str, str]) -> None:
         nodes = self._sphere_nodes.pop(key, {})
@@ -487,15 +678,11 @@ class Viewer:
                 scene.add_mesh_simple(f"{base}/kua", verts * (0.998 * r), f_out,
                                       color=_KUA_RGB, opacity=0.4, side="double",
                                       cast_shadow=False, receive_shadow=False)
-            scene.add_line_segments(f"{base}/grid", self._grid * r, (175, 175, 185),
+            # Grid and the F/B/L/R letters (the body's front, back, left, right): one node.
+            scene.add_line_segments(f"{base}/grid", self._grid, self._grid_colors,
                                     thickness=1.0, thickness_units="screen")
-            for text, pos in (("Front", (0, 0, 1.22)), ("Back", (0, 0, -1.22)),
-                              ("Left", (1.22, 0, 0)), ("Right", (-1.22, 0, 0))):
-                scene.add_label(f"{base}/lbl_{text}", text, position=np.multiply(pos, r),
-                                anchor="center-center", font_screen_scale=0.55)
-            scene.add_label(f"{base}/title", f"{pretty(name)} · {variant}",
-                            position=(0, 1.12 * r, 0), anchor="bottom-center",
-                            font_screen_scale=0.85)
+            self._add_title(f"{base}/title", f"{pretty(name)} · {variant}", 0.085,
+                            (0.0, 1.08 * r, 0.0))
         # Trajectory (subsampled), red where in the KUA.
         disp = track.display(name)
         idx = vg.decimation(track.n_frames, self.max_trajectory)
@@ -522,6 +709,40 @@ class Viewer:
                 point_shape="circle", point_shading="flat")
             nodes["bead_twist"] = tw
         self._sphere_nodes[(variant, name)] = nodes
+
+    def _build_keyframe_markers(self) -> None:
+        """Rings at the key frames' sphere points of every shown sphere: one instanced mesh.
+
+        Key frames are fixed, so the rings are static (nothing per frame).  A ring lies
+        tangent to the sphere (its axis +y turned onto ŵ), just outside the twist beads.
+        """
+        old = self._avatar_nodes.pop("keys", None)
+        if old is not None:
+            old.remove()
+        if self._keys is None or not self._sphere_nodes:
+            return
+        layout = self._layout()
+        frames = self._keys.frames
+        pos, rot = [], []
+        for variant, name in self._sphere_nodes:
+            track = self._shmd if variant == "SHMD" else self._ehmd
+            if track is None:
+                continue
+            d = track.display(name)[frames].astype(np.float64)
+            d = d[np.isfinite(d).all(axis=1)]
+            pos.append(layout[(variant, name)] + SPHERE_RADIUS * _KEY_LIFT * d)
+            rot.append(vg.marker_rotation(d))
+        if not pos or not sum(len(p) for p in pos):
+            return
+        positions = np.concatenate(pos).astype(np.float32)
+        n = len(positions)
+        verts, faces = self._ring
+        self._avatar_nodes["keys"] = self.server.scene.add_batched_meshes_simple(
+            "/markers/keys", verts, faces,
+            batched_wxyzs=np.concatenate(rot).astype(np.float32), batched_positions=positions,
+            batched_scales=np.full(n, 0.045, dtype=np.float32),
+            batched_colors=np.tile(np.array(_KEY_RGB, dtype=np.uint8), (n, 1)), lod="off",
+            flat_shading=True, cast_shadow=False, receive_shadow=False)
 
     def _build_markers(self) -> None:
         """Current-frame markers (balls) and needles of all spheres: two instanced meshes."""
@@ -552,8 +773,13 @@ class Viewer:
             cast_shadow=False, receive_shadow=False)
 
     # ------------------------------------------------------------------ per frame
-    def _render(self, i: int) -> None:
-        """Show frame ``i``: only transforms and one status line are sent."""
+    def _render(self, i: int, gui: bool | None = None) -> None:
+        """Show frame ``i``: only transforms and one status line are sent.
+
+        During playback the status line and slider follow at most every ``_GUI_PERIOD``
+        seconds (``gui=None``): re-rendering the panel 30 times a second halved the software
+        renderer's frame rate, and nobody reads a status line at 30 Hz.
+        """
         server = self.server
         with self._lock, server.atomic():
             for label, track in (("SHMD", self._shmd), ("EHMD", self._ehmd)):
@@ -576,16 +802,38 @@ class Viewer:
                     ok[:, None], pos, -1e3).astype(np.float32)
                 self._avatar_nodes["needle"].batched_wxyzs = vg.marker_rotation(d).astype(
                     np.float32)
-            self._status.content = self._status_text(i)
-            self._slider.value = i
+            now = time.perf_counter()
+            if gui or (gui is None and (not self._playing
+                                        or now - self._gui_time >= _GUI_PERIOD)):
+                self._gui_time = now
+                self._status.content = self._status_text(i)
+                self._slider.value = i
 
     def _status_text(self, i: int) -> str:
         t = i / self.motion.fps
         bad = [f"{pretty(n)} ({v})" for n in self._shown for v in ("SHMD", "EHMD")
                if (v == "SHMD" or self._ehmd is not None) and self.kua_frames(n, v)[i]]
         kua = ", ".join(bad) if bad else "none"
-        return (f"**Frame {i}** / {self.n_frames - 1} · t = {t:.2f} s  \n"
+        key = ""
+        if self._keys is not None and i in self._keys.frames:
+            k = int(np.searchsorted(self._keys.frames, i))
+            key = f" · key frame {k + 1}/{len(self._keys)} ({self._keys.reasons[k]})"
+        return (f"**Frame {i}** / {self.n_frames - 1} · t = {t:.2f} s{key}  \n"
                 f"In KUA: {kua}")
+
+    def _keys_text(self) -> str:
+        keys = self._keys
+        if keys is None:
+            return ("No key frames yet: *Add key frame* adds the current frame, "
+                    "*Auto-select* chooses them.")
+        head = f"**{len(keys)} key frame{'s' if len(keys) != 1 else ''}**"
+        if keys.max_error_deg is not None:
+            head += f" · SLERP between them errs ≤ {keys.max_error_deg:.1f}°"
+        items = [f"- `{f}` ({f / self.motion.fps:.2f} s): {why}" for f, why in
+                 list(zip(keys.frames.tolist(), keys.reasons, strict=True))[:_KEY_LINES]]
+        if len(keys) > _KEY_LINES:
+            items.append(f"- … and {len(keys) - _KEY_LINES} more")
+        return head + "\n\n" + "\n".join(items)
 
     def _set_frame(self, value: int) -> None:
         i = int(np.clip(value, 0, self.n_frames - 1))
@@ -634,6 +882,26 @@ class Viewer:
                                                hint="next frame where a shown segment is in "
                                                "the KUA")
 
+        with gui.add_folder("Key frames"):
+            self._keys_md = gui.add_markdown("")
+            self._prev_key_button = gui.add_button("Previous key frame",
+                                                   icon="player-track-prev")
+            self._next_key_button = gui.add_button("Next key frame", icon="player-track-next")
+            self._add_key_button = gui.add_button("Add key frame", icon="plus",
+                                                  hint="make the current frame a key frame")
+            self._remove_key_button = gui.add_button("Remove key frame", icon="minus",
+                                                     hint="remove the current frame from the "
+                                                     "key frames")
+            self._key_count = gui.add_number("Key frame count", 8, min=2,
+                                             max=max(2, m.n_frames), step=1)
+            self._auto_key_button = gui.add_button(
+                "Auto-select key frames", icon="sparkles",
+                hint="replace the key frames by the frames where SLERP between keys errs most "
+                "(turning points first)")
+            self._mode_dd = gui.add_dropdown("Interpolation", kf.MODES, initial_value="slerp")
+            self._ease_dd = gui.add_dropdown("Ease", kf.EASES, initial_value="in-out",
+                                             disabled=True, hint="for sine … circ")
+
         with gui.add_folder("Display"):
             self._layout_dd = gui.add_dropdown("SHMD / EHMD", ("side by side", "overlaid"),
                                                initial_value="side by side")
@@ -669,6 +937,10 @@ class Viewer:
             self._clamp = gui.add_checkbox("Clamp ROM (ball joints)", False,
                                            hint="clamp upper arms/legs in the KUA to the KCA "
                                            "border (off: the paper edits, it does not clip)")
+            self._through_cb = gui.add_checkbox(
+                "Through key frames", False,
+                hint="edit only the key frames and interpolate the rest (Key frames folder); "
+                "the report shows how far that is from the full per-frame edit")
             self._apply_button = gui.add_button("Apply edit", icon="wand", color="blue")
             self._report_md = gui.add_markdown(
                 "EHMD: " + ("given on the command line" if self._ehmd is not None
@@ -685,6 +957,7 @@ class Viewer:
         self._plot = None
         self._update_plot()
 
+        self._keys_md.content = self._keys_text()
         self._sync_kca_controls()
         self._wire()
 
@@ -703,9 +976,8 @@ class Viewer:
 
         @self._next_button.on_click
         def _(event: Any) -> None:
-            if self.next_violation() is None and event.client is not None:
-                event.client.add_notification("No violation", "The shown segments stay in "
-                                              "their KCA.", auto_close_seconds=3.0)
+            if self.next_violation() is None:
+                self._notify(event, "No violation", "The shown segments stay in their KCA.")
 
         @self._layout_dd.on_update
         def _(_event: Any) -> None:
@@ -728,6 +1000,43 @@ class Viewer:
                 if "beads" in nodes:
                     nodes["beads"].colors = vg.twist_colors(nodes["bead_twist"],
                                                             self._twist_limit)
+
+        @self._prev_key_button.on_click
+        def _(event: Any) -> None:
+            if self.previous_keyframe() is None:
+                self._notify(event, "No earlier key frame")
+
+        @self._next_key_button.on_click
+        def _(event: Any) -> None:
+            if self.next_keyframe() is None:
+                self._notify(event, "No later key frame")
+
+        @self._add_key_button.on_click
+        def _(_event: Any) -> None:
+            self.add_keyframe()
+
+        @self._remove_key_button.on_click
+        def _(event: Any) -> None:
+            keys = self._keys
+            if keys is None or self._frame not in keys.frames:
+                self._notify(event, f"Frame {self._frame} is not a key frame")
+                return
+            self.remove_keyframe()
+
+        @self._auto_key_button.on_click
+        def _(_event: Any) -> None:
+            self._auto_key_button.disabled = True
+            self._keys_md.content = "*Selecting key frames …*"
+            try:
+                self.auto_keyframes(count=int(self._key_count.value))
+            except Exception as exc:  # noqa: BLE001 - report in the page, keep serving
+                self._keys_md.content = f"Selection failed: {exc}"
+            finally:
+                self._auto_key_button.disabled = False
+
+        @self._mode_dd.on_update
+        def _(_event: Any) -> None:
+            self._ease_dd.disabled = self._mode_dd.value not in kf.EASED_MODES
 
         for name, box in self._seg_boxes.items():
             box.on_update(lambda _e, n=name: self._toggle_segment(n))
@@ -767,6 +1076,11 @@ class Viewer:
                 self._export_md.content = f"Saved `{path.name}` into `{self.export_dir}`"
             except Exception as exc:  # noqa: BLE001
                 self._export_md.content = f"PNG failed: {exc}"
+
+    @staticmethod
+    def _notify(event: Any, title: str, body: str = "") -> None:
+        if event.client is not None:
+            event.client.add_notification(title, body, auto_close_seconds=3.0)
 
     def _toggle_segment(self, name: str) -> None:
         with self._lock:
@@ -831,6 +1145,15 @@ class Viewer:
     def _report_text(self, alpha: float) -> str:
         assert self._ehmd is not None
         lines = [f"EHMD from the edit with α = {alpha:.2f}."]
+        art, info = self.last_keyframe_artifacts, self.last_edit or {}
+        if art is not None:
+            vs = art["overall"]["vs_full_edit_deg"] or {}
+            n = len(info.get("keyframes") or ())
+            lines[0] = (f"EHMD through {n} key frame{'s' if n != 1 else ''} "
+                        f"({info.get('mode')}, {info.get('ease')}), α = {alpha:.2f}.")
+            if vs:
+                lines.append(f"Interpolation artefact vs the full edit: p95 {vs['p95']:.2f}°, "
+                             f"max {vs['max']:.2f}°")
         for name in self._shown:
             s = float(np.mean(self.kua_frames(name, "SHMD"))) * 100
             e = float(np.mean(self.kua_frames(name, "EHMD"))) * 100
@@ -863,33 +1186,6 @@ def _cylinder(radius: float, length: float, n: int) -> tuple[np.ndarray, np.ndar
     j = (i + 1) % n
     faces = np.concatenate([np.stack([i, i + n, j + n], 1), np.stack([i, j + n, j], 1)])
     return verts.astype(np.float32), faces.astype(np.uint32)
-
-
-@contextlib.contextmanager
-def _atomic_write(path: Path) -> Iterator[Path]:
-    """Write via a temp file in the same directory, fsync, rename (DESIGN: outputs atomic).
-
-    Uses :func:`motionsphere.io.atomic.atomic_write` when it exists.
-    """
-    try:
-        from ..io.atomic import atomic_write
-    except ImportError:
-        atomic_write = None
-    if atomic_write is not None:
-        with atomic_write(path) as handle:
-            yield getattr(handle, "name", handle)
-        return
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def launch_viewer(

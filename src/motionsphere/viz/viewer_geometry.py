@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .. import quaternion as qt
+from ..motion import Motion
 from ..skeleton import Skeleton
 
 # ------------------------------------------------------------------ display frame
@@ -154,17 +155,6 @@ def colorbar_css(limit_deg: float, cmap: str = "coolwarm", stops: int = 9) -> st
 
 # ------------------------------------------------------------------ avatar
 
-#: Half-thickness (metres) of each segment's ellipsoid across the bone, by name.
-_THICKNESS = {
-    "pelvis": 0.13, "chest": 0.15, "head": 0.09,
-    "right_upper_arm": 0.05, "left_upper_arm": 0.05,
-    "right_lower_arm": 0.04, "left_lower_arm": 0.04,
-    "right_upper_leg": 0.075, "left_upper_leg": 0.075,
-    "right_lower_leg": 0.055, "left_lower_leg": 0.055,
-    "right_foot": 0.045, "left_foot": 0.045,
-}
-
-
 @dataclass(frozen=True)
 class AvatarGeometry:
     """Ellipsoids of every segment over time: centres (T, S, 3), rotations (T, S, 4) wxyz,
@@ -178,40 +168,29 @@ class AvatarGeometry:
 def avatar_geometry(
     orientations: np.ndarray, skeleton: Skeleton, root_positions: np.ndarray | None
 ) -> AvatarGeometry:
-    """Avatar ellipsoids, from :func:`motionsphere.kinematics.avatar_ellipsoids` when available.
+    """Avatar ellipsoids of :func:`motionsphere.kinematics.avatar_ellipsoids` as plain arrays."""
+    from ..kinematics import avatar_ellipsoids
 
-    Fallback (until that lands): an ellipsoid per segment centred between its proximal joint
-    and distal end (forward kinematics), rotated with the segment (R_s), with semi-axis
-    ``L/2`` along the bone axis and a per-segment thickness across it.
+    e = avatar_ellipsoids(orientations, skeleton, root_positions)
+    return AvatarGeometry(np.asarray(e.centers), np.asarray(e.rotations), np.asarray(e.radii))
+
+
+def root_positions_of(motion: Motion) -> np.ndarray | None:
+    """Root (pelvis) positions of a capture: its own, else
+    :func:`motionsphere.kinematics.estimate_positions` (paper §V-B).
+
+    ``None`` only for a skeleton the estimator cannot walk (no feet: it raises
+    :class:`ValueError`); the avatar then stays in place.
     """
-    from .. import kinematics
-
-    make = getattr(kinematics, "avatar_ellipsoids", None)
-    if make is not None:
-        e = make(orientations, skeleton, root_positions)
-        return AvatarGeometry(np.asarray(e.centers), np.asarray(e.rotations),
-                              np.asarray(e.radii))
-    joints, ends = kinematics.forward_kinematics(orientations, skeleton, root_positions)
-    axes = np.abs(skeleton.bone_axes)
-    thick = np.array([_THICKNESS.get(n, 0.05) for n in skeleton.names])
-    radii = thick[:, None] * (1.0 - axes) + (0.5 * skeleton.lengths)[:, None] * axes
-    radii = np.maximum(radii, thick[:, None] * 0.8)
-    return AvatarGeometry(0.5 * (joints + ends), np.asarray(orientations), radii)
-
-
-def root_positions_of(motion: Any) -> np.ndarray | None:
-    """Root (pelvis) positions of a capture: its own, else the estimator's, else ``None``."""
-    if getattr(motion, "root_positions", None) is not None:
+    if motion.root_positions is not None:
         return np.asarray(motion.root_positions, dtype=np.float64)
-    from .. import kinematics
+    from ..kinematics import estimate_positions
 
-    estimate = getattr(kinematics, "estimate_positions", None)
-    if estimate is None:
-        return None
     try:
-        return np.asarray(estimate(motion.orientations, motion.skeleton, motion.fps).root)
-    except Exception:  # noqa: BLE001 - an estimator failure must not stop the viewer
+        est = estimate_positions(motion.orientations, motion.skeleton, motion.fps)
+    except ValueError:
         return None
+    return np.asarray(est.root, dtype=np.float64)
 
 
 # ------------------------------------------------------------------ KCA editing
@@ -266,3 +245,74 @@ def with_region_parameters(base: Any, params: dict[str, float]) -> Any:
 def marker_rotation(direction: np.ndarray) -> np.ndarray:
     """wxyz (..., 4) rotating +y onto ``direction`` (for needle-shaped markers)."""
     return qt.between_vectors(np.array([0.0, 1.0, 0.0]), direction)
+
+
+def torus(
+    major: float = 1.0, minor: float = 0.25, n_major: int = 12, n_minor: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
+    """A torus about +y (ring in the xz plane): ``vertices (V, 3)``, ``faces (F, 3)``.
+
+    The key-frame rings on the Motion-spheres: rotated with :func:`marker_rotation` so that the
+    ring lies tangent to the sphere around a key frame's point ŵ.  Few triangles on purpose
+    (software WebGL pays per vertex).
+    """
+    u = np.linspace(0.0, 2 * np.pi, n_major, endpoint=False)
+    v = np.linspace(0.0, 2 * np.pi, n_minor, endpoint=False)
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    rad = major + minor * np.cos(vv)
+    verts = np.stack([rad * np.cos(uu), minor * np.sin(vv), rad * np.sin(uu)], axis=-1)
+    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
+    a = (i * n_minor + j).ravel()
+    b = (i * n_minor + (j + 1) % n_minor).ravel()
+    c = (((i + 1) % n_major) * n_minor + j).ravel()
+    d = (((i + 1) % n_major) * n_minor + (j + 1) % n_minor).ravel()
+    faces = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    return verts.reshape(-1, 3), faces.astype(np.uint32)
+
+
+def text_image(
+    text: str, px: int = 40, rgb: tuple[int, int, int] = (35, 35, 45), bold: int = 1
+) -> np.ndarray:
+    """RGBA uint8 image (H, W, 4) of ``text`` on a transparent background (Pillow's font,
+    strokes thickened by ``bold`` pixels so that the text survives minification).
+
+    Scene titles are drawn as textured quads of these images: a viser text label costs the
+    software renderer more per frame than a whole Motion-sphere does.
+    """
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=px)
+    pad = max(2, px // 8) + bold
+    left, top, right, bottom = font.getbbox(text, stroke_width=bold)
+    image = Image.new("RGBA", (right - left + 2 * pad, bottom - top + 2 * pad), (*rgb, 0))
+    ImageDraw.Draw(image).text((pad - left, pad - top), text, fill=(*rgb, 255), font=font,
+                               stroke_width=bold, stroke_fill=(*rgb, 255))
+    return np.asarray(image)
+
+
+#: Strokes of the sphere's direction letters in a unit box (x right, y up; width ≈ 0.65).
+_BOWL = [(0, 1), (0.45, 1), (0.6, 0.88), (0.6, 0.62), (0.45, 0.5), (0, 0.5)]
+_LETTERS: dict[str, list[list[tuple[float, float]]]] = {
+    "F": [[(0, 0), (0, 1), (0.6, 1)], [(0, 0.5), (0.45, 0.5)]],
+    "L": [[(0, 1), (0, 0), (0.6, 0)]],
+    "B": [[(0, 0), (0, 1)], _BOWL,
+          [(0, 0.5), (0.5, 0.5), (0.65, 0.37), (0.65, 0.13), (0.5, 0), (0, 0)]],
+    "R": [[(0, 0), (0, 1)], _BOWL, [(0.3, 0.5), (0.65, 0)]],
+}
+
+
+def letter_segments(letter: str, centre: np.ndarray, height: float) -> np.ndarray:
+    """Line segments (N, 2, 3) drawing ``letter`` (F, B, L or R) upright in the xy plane.
+
+    The Motion-sphere's Front/Back/Left/Right marks as strokes instead of text labels: they
+    join the grid's single line-segment node, where a text label costs the software renderer
+    more than a whole sphere (``benchmarks/bench_viewer.py --browser``).  The plane faces +z,
+    the viewer's side of the scene, so the letters read left to right.
+    """
+    segs = []
+    for stroke in _LETTERS[letter]:
+        pts = np.asarray(stroke, dtype=np.float64)
+        segs.append(np.stack([pts[:-1], pts[1:]], axis=1))
+    uv = (np.concatenate(segs) - (0.325, 0.5)) * height
+    xyz = np.concatenate([uv, np.zeros(uv.shape[:2] + (1,))], axis=-1)
+    return (xyz + np.asarray(centre, dtype=np.float64)).astype(np.float32)
