@@ -11,10 +11,10 @@ its feet put on the ground and its pelvis at the pose's slot in the row.
   figure drawn over it (dashed), so any change of joint positions is visible.
 * ``layout="side_by_side"`` — SHMD in the top row, EHMD in the bottom row, both as ellipsoids.
 
-The ellipsoid of segment s has its centre half-way along the bone and semi-axes along the
-segment's own frame (the bone axis gets half the bone length); they are drawn as one
-depth-sorted polygon collection per panel (matplotlib's 3-D axes sort faces within a collection
-but not across collections).
+The ellipsoids are :func:`motionsphere.kinematics.avatar_ellipsoids` (the viewer's too): limbs,
+trunk and head centred mid-bone with half the bone length along it, feet resting on their heel
+and toe points.  They are drawn as one depth-sorted polygon collection per panel (matplotlib's
+3-D axes sort faces within a collection but not across collections).
 
 World coordinates are Y up (DESIGN §3); plotted as ``(x, −z, y)`` so matplotlib's vertical axis
 is up, seen from the subject's front-left.
@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import quaternion as qt
-from ..kinematics import forward_kinematics
+from ..kinematics import avatar_ellipsoids, forward_kinematics
 from ..motion import Motion
 from ..skeleton import Skeleton
 from .sphere_plot import new_figure, save_figure
@@ -48,42 +48,10 @@ AVATAR_ELEV, AVATAR_AZIM = 10.0, -90.0
 #: Default number of key frames when none are given.
 DEFAULT_KEYFRAMES = 6
 
-#: Semi-axes (metres) of each segment's ellipsoid across its bone, along the two local axes
-#: other than the bone axis (in x, y, z order); the bone axis gets half the bone length.
-_WIDTHS: dict[str, tuple[float, float]] = {
-    "pelvis": (0.15, 0.10),  # local x (left-right), z (front-back)
-    "chest": (0.16, 0.11),
-    "head": (0.085, 0.095),
-    "right_upper_arm": (0.045, 0.045),
-    "left_upper_arm": (0.045, 0.045),
-    "right_lower_arm": (0.038, 0.038),
-    "left_lower_arm": (0.038, 0.038),
-    "right_upper_leg": (0.07, 0.07),
-    "left_upper_leg": (0.07, 0.07),
-    "right_lower_leg": (0.055, 0.055),
-    "left_lower_leg": (0.055, 0.055),
-    "right_foot": (0.045, 0.035),  # local x, y
-    "left_foot": (0.045, 0.035),
-}
-_DEFAULT_WIDTH = (0.05, 0.05)
-
-
 def _to_plot(p: np.ndarray) -> np.ndarray:
     """World (x, y, z), Y up → plot (x, −z, y), Z up (a proper rotation)."""
     p = np.asarray(p, dtype=np.float64)
     return np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
-
-
-def ellipsoid_semi_axes(skeleton: Skeleton) -> np.ndarray:
-    """(S, 3) semi-axes of every segment's ellipsoid along its local x, y, z (metres)."""
-    out = np.empty((len(skeleton), 3))
-    for i, seg in enumerate(skeleton.segments):
-        axis = int(np.argmax(np.abs(skeleton.bone_axes[i])))
-        across = _WIDTHS.get(seg.name, _DEFAULT_WIDTH)
-        others = [k for k in range(3) if k != axis]
-        out[i, axis] = 0.5 * skeleton.lengths[i] * 1.08
-        out[i, others[0]], out[i, others[1]] = across
-    return out
 
 
 def _unit_sphere(n_u: int = 14, n_v: int = 8) -> np.ndarray:
@@ -98,23 +66,15 @@ def _unit_sphere(n_u: int = 14, n_v: int = 8) -> np.ndarray:
 
 
 def ellipsoids(
-    orientations: np.ndarray, skeleton: Skeleton, joints: np.ndarray
+    orientations: np.ndarray, skeleton: Skeleton
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centres (K, S, 3), rotations (K, S, 4) and semi-axes (S, 3) of the avatar's ellipsoids.
 
-    :func:`motionsphere.kinematics.avatar_ellipsoids` when this checkout has it (feet resting
-    on their heel and toe points), otherwise mid-bone ellipsoids with
-    :func:`ellipsoid_semi_axes` in the segment frames.
+    :func:`motionsphere.kinematics.avatar_ellipsoids` (root at the origin, as
+    :func:`_poses`' joints; feet resting on their heel and toe points), as plain arrays.
     """
-    try:
-        from ..kinematics import avatar_ellipsoids
-    except ImportError:
-        avatar_ellipsoids = None
-    if avatar_ellipsoids is not None:
-        e = avatar_ellipsoids(orientations, skeleton)
-        return np.asarray(e.centers), np.asarray(e.rotations), np.asarray(e.radii)
-    centres = joints + qt.rotate(orientations, 0.5 * skeleton.lengths[:, None] * skeleton.bone_axes)
-    return centres, orientations, ellipsoid_semi_axes(skeleton)
+    e = avatar_ellipsoids(orientations, skeleton)
+    return np.asarray(e.centers), np.asarray(e.rotations), np.asarray(e.radii)
 
 
 def avatar_faces(
@@ -172,7 +132,7 @@ def _draw_row(
     ori, joints, ends = _poses(motion, frames)
     light = np.array([-0.45, -0.75, 0.5])  # plot coordinates: from the camera's left, above
     light /= np.linalg.norm(light)
-    centres, rotations, radii = ellipsoids(ori, skeleton, joints)
+    centres, rotations, radii = ellipsoids(ori, skeleton)
     quads, shades = [], []
     for k in range(len(frames)):
         q, n = avatar_faces(centres[k], rotations[k], radii)
@@ -247,7 +207,7 @@ class _Placement:
         self, orientations: np.ndarray, joints: np.ndarray, ends: np.ndarray,
         skeleton: Skeleton, spacing: float, yaw_deg: float,
     ) -> None:  # fmt: skip
-        centres, rotations, radii = ellipsoids(orientations, skeleton, joints)
+        centres, rotations, radii = ellipsoids(orientations, skeleton)
         # lowest point of each ellipsoid: c_y − |radii ∘ (R⁻¹ ŷ)| (its support along −ŷ)
         up_local = qt.rotate(qt.conjugate(rotations), np.array([0.0, 1.0, 0.0]))
         bottom = centres[..., 1] - np.linalg.norm(up_local * radii, axis=-1)
