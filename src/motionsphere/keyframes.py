@@ -35,6 +35,7 @@ import numpy as np
 
 from . import quaternion as qt
 from .errors import InputError
+from .metrics import summarize
 from .motion import GroundTruth, Motion, global_to_local
 
 #: Interpolation modes, Blender's names (``slerp`` is Blender's "linear"; ``linear`` is accepted).
@@ -832,15 +833,10 @@ def edit_keyframes(
 
 
 # -------------------------------------------------------------------------------- artefacts
-def _stats(values: np.ndarray) -> dict[str, float] | None:
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return None
-    return {
-        "median": float(np.median(values)),
-        "p95": float(np.percentile(values, 95)),
-        "max": float(values.max()),
-    }
+def _stats(angles_deg: np.ndarray) -> dict[str, float | None] | None:
+    """:func:`motionsphere.metrics.summarize` of the angles (≥ 0), None without a finite one."""
+    stats = summarize(angles_deg)
+    return None if stats["max"] is None else stats
 
 
 def _orientations_of(x: Motion | GroundTruth | np.ndarray, name: str, shape: tuple) -> np.ndarray:

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from . import quaternion as qt
+from .metrics import summarize_drift
 from .motion import GroundTruth
 from .skeleton import Skeleton, totalcapture_skeleton
 
@@ -1129,14 +1130,6 @@ def align_start(
     return qt.rotate(q, est - est[t0]) + tru[t0]
 
 
-def _stats(err_m: np.ndarray) -> dict[str, float]:
-    e = np.asarray(err_m, dtype=np.float64)
-    e = e[np.isfinite(e)] * 100.0
-    if e.size == 0:
-        return {"mean": float("nan"), "max": float("nan"), "rmse": float("nan")}
-    return {"mean": float(e.mean()), "max": float(e.max()), "rmse": float(np.sqrt(np.mean(e**2)))}
-
-
 def pelvis_drift(
     estimate_root: np.ndarray,
     truth_root: np.ndarray,
@@ -1158,8 +1151,8 @@ def pelvis_drift(
         est = align_start(est, tru, fps, **align_kwargs)
     diff = est - tru
     return {
-        "horizontal": _stats(np.linalg.norm(diff[:, [0, 2]], axis=1)),
-        "3d": _stats(np.linalg.norm(diff, axis=1)),
+        "horizontal": summarize_drift(np.linalg.norm(diff[:, [0, 2]], axis=1), empty=math.nan),
+        "3d": summarize_drift(np.linalg.norm(diff, axis=1), empty=math.nan),
     }
 
 

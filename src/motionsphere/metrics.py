@@ -18,12 +18,16 @@ if TYPE_CHECKING:  # pragma: no cover
     from .constraints import ConstraintSet
 
 
-def summarize(values: np.ndarray) -> dict[str, float | None]:
-    """``{"median", "p95", "max"}`` of ``|values|`` over finite entries (None when empty)."""
+def summarize(values: np.ndarray, empty: float | None = None) -> dict[str, float | None]:
+    """``{"median", "p95", "max"}`` of ``|values|`` over finite entries.
+
+    Every value is ``empty`` when there is no finite entry (None for JSON reports; ``nan`` for
+    callers that want numbers throughout).
+    """
     v = np.abs(np.asarray(values, dtype=np.float64))
     v = v[np.isfinite(v)]
     if v.size == 0:
-        return {"median": None, "p95": None, "max": None}
+        return {"median": empty, "p95": empty, "max": empty}
     return {
         "median": float(np.median(v)),
         "p95": float(np.percentile(v, 95)),
@@ -31,12 +35,15 @@ def summarize(values: np.ndarray) -> dict[str, float | None]:
     }
 
 
-def summarize_drift(error_m: np.ndarray) -> dict[str, float | None]:
-    """``{"mean", "max", "rmse"}`` of a distance series given in metres, reported in cm."""
+def summarize_drift(error_m: np.ndarray, empty: float | None = None) -> dict[str, float | None]:
+    """``{"mean", "max", "rmse"}`` of a distance series given in metres, reported in cm.
+
+    ``rmse = sqrt(mean e²)`` over the finite entries; every value is ``empty`` without any.
+    """
     e = np.asarray(error_m, dtype=np.float64)
     e = e[np.isfinite(e)] * 100.0
     if e.size == 0:
-        return {"mean": None, "max": None, "rmse": None}
+        return {"mean": empty, "max": empty, "rmse": empty}
     return {
         "mean": float(np.mean(e)),
         "max": float(np.max(e)),

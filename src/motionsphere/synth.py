@@ -63,6 +63,7 @@ import numpy as np
 
 from . import quaternion as qt
 from .kinematics import contact_points, forward_kinematics
+from .metrics import summarize
 from .motion import GroundTruth, Motion
 from .skeleton import Skeleton, totalcapture_skeleton
 from .sphere import segment_angles
@@ -1204,15 +1205,6 @@ def write_capture(capture: Capture, directory: str | os.PathLike[str],
 
 
 # ============================================================================ statistics
-def _summary(x: np.ndarray) -> dict[str, float]:
-    x = np.abs(np.asarray(x, dtype=np.float64))
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"median": float("nan"), "p95": float("nan"), "max": float("nan")}
-    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
-            "max": float(np.max(x))}
-
-
 def error_statistics(sensors: Motion, truth: Motion | None = None,
                      pooled: bool = False) -> dict[str, dict]:
     """DESIGN §6 statistics of a capture, degrees (median / p95 / max of absolute values).
@@ -1233,13 +1225,15 @@ def error_statistics(sensors: Motion, truth: Motion | None = None,
             for key, val in (("lateral", ang.lateral), ("twist", ang.twist),
                              ("flexion", ang.flexion)):
                 deg = np.rad2deg(val)
-                out[key][j] = _summary(deg)
+                out[key][j] = summarize(deg, empty=np.nan)
                 raw[key][joint].append(deg)
     if pooled:
         for key in out:
             for joint, parts in raw[key].items():
-                out[key][joint] = _summary(np.concatenate(parts))
+                out[key][joint] = summarize(np.concatenate(parts), empty=np.nan)
     if truth is not None:
         err = np.rad2deg(qt.angle_between(sensors.orientations, truth.orientations))
-        out["orientation"] = {name: _summary(err[:, i]) for i, name in enumerate(sk.names)}
+        out["orientation"] = {
+            name: summarize(err[:, i], empty=np.nan) for i, name in enumerate(sk.names)
+        }
     return out
