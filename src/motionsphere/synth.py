@@ -262,6 +262,10 @@ class _Body:
                 "heel": qt.rotate(rest_foot, contacts["heel"]),
                 "toe": qt.rotate(rest_foot, contacts["toe"]),
             }
+            # the same points in the foot's own frame, for rolling a rotated foot about them
+            for point in ("heel", "toe"):
+                self.leg[side][f"{point}_local"] = qt.rotate(qt.conjugate(rest_foot),
+                                                             self.leg[side][point])
         # ankle height of a flat foot: the lower of heel/toe touches y = 0
         self.ankle_height = -min(self.leg["right"]["heel"][1], self.leg["right"]["toe"][1])
         L1, L2 = self.leg["right"]["L1"], self.leg["right"]["L2"]
@@ -546,15 +550,13 @@ def _gait_piece(body: _Body, fps: float, duration: float, speed: float,
                                         - foot_yaw[j]) * _smooth(s))
         foot_q = _mul(_ry(yaw_f), _rx(pitch), g["rest_foot"])
         # stance: roll about the contact point that is down (heel if toe up, toe if toe down)
+        heel_l, toe_l = g["heel_local"], g["toe_local"]
         on_heel = (pitch < 0)[:, None]
         pivot_w = np.where(on_heel, heel_w[j], toe_w[j])
-        pivot_l = np.where(on_heel, qt.rotate(qt.conjugate(g["rest_foot"]), g["heel"]),
-                           qt.rotate(qt.conjugate(g["rest_foot"]), g["toe"]))
+        pivot_l = np.where(on_heel, heel_l, toe_l)
         ankle_st = pivot_w - qt.rotate(foot_q, pivot_l)
         # swing: a reference point moving from this toe to the next heel, lifted
         jn = np.minimum(j + 1, len(steps) - 1)
-        heel_l = qt.rotate(qt.conjugate(g["rest_foot"]), g["heel"])
-        toe_l = qt.rotate(qt.conjugate(g["rest_foot"]), g["toe"])
         # the same progress for the point and for which foot point it is, so a foot whose
         # two footholds coincide stays put
         prog = _smooth(s ** style["swing_warp"])[:, None]
@@ -720,9 +722,7 @@ def _standing_piece(body: _Body, fps: float, duration: float, *,
         p = _track(t, pitch.get(side, ((0.0, 0.0),)))[:, 0] if pitch else np.zeros(n)
         foot_q = _mul(_rx(p), g["rest_foot"])
         # roll on the toe (p > 0) or heel (p < 0) of the current foothold
-        heel_l = qt.rotate(qt.conjugate(g["rest_foot"]), g["heel"])
-        toe_l = qt.rotate(qt.conjugate(g["rest_foot"]), g["toe"])
-        piv_l = np.where((p < 0)[:, None], heel_l, toe_l)
+        piv_l = np.where((p < 0)[:, None], g["heel_local"], g["toe_local"])
         ankle = ankle + qt.rotate(g["rest_foot"], piv_l) - qt.rotate(foot_q, piv_l)
         if flight is not None:
             f0, f1 = flight
