@@ -236,7 +236,8 @@ def _brackets(keymask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return lo, hi, np.clip(u, 0.0, 1.0), has
 
 
-def _keymask(n_frames: int, keys: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def _keymask(keys: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Frames that are key frames and valid there: ``valid`` restricted to ``keys``."""
     mask = np.zeros(valid.shape, dtype=bool)
     mask[keys] = valid[keys]
     return mask
@@ -327,7 +328,7 @@ def interpolate(
         raise ValueError(f"orientations must have shape (T, S, 4), got {q.shape}")
     keys = _validate_frames(keyframes, q.shape[0])
     valid = ~qt.is_missing(q)
-    out = _interp_columns(q, _keymask(q.shape[0], keys, valid), mode, ease)
+    out = _interp_columns(q, _keymask(keys, valid), mode, ease)
     out[~valid] = np.nan
     return out
 
@@ -352,7 +353,7 @@ def interpolate_positions(
         raise ValueError(f"positions must have shape (T, D), got {p.shape}")
     keys = _validate_frames(keyframes, p.shape[0])
     valid = np.all(np.isfinite(p), axis=1)
-    out = _interp_positions(p, _keymask(p.shape[0], keys, valid), mode, ease)
+    out = _interp_positions(p, _keymask(keys, valid), mode, ease)
     out[~valid] = np.nan
     return out
 
