@@ -50,7 +50,7 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
-from .atomic import atomic_write
+from .atomic import atomic_write_bytes
 from .totalcapture import (
     IMU_TO_SEGMENT,
     VICON_TO_SEGMENT,
@@ -175,10 +175,7 @@ def bvh_text(motion: Motion) -> str:
 
 def write_bvh(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     """Write ``motion`` as BVH (metres, Z-X-Y Euler channels), atomically; returns ``[path]``."""
-    text = bvh_text(motion)
-    with atomic_write(path, "w", encoding="ascii") as f:
-        f.write(text)
-    return [Path(path)]
+    return [atomic_write_bytes(path, bvh_text(motion).encode("ascii"))]
 
 
 # ================================================================== import

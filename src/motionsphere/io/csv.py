@@ -26,7 +26,7 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
-from .atomic import atomic_write
+from .atomic import atomic_write_bytes
 from .totalcapture import (
     _BAD_TABLE,
     _BOM,
@@ -76,10 +76,7 @@ def csv_text(motion: Motion) -> str:
 
 def write_csv(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     """Write ``motion`` as CSV, atomically; returns ``[path]``."""
-    text = csv_text(motion)
-    with atomic_write(path, "w", encoding="ascii") as f:
-        f.write(text)
-    return [Path(path)]
+    return [atomic_write_bytes(path, csv_text(motion).encode("ascii"))]
 
 
 def _recover_fps(frames: np.ndarray, times: np.ndarray) -> float | None:

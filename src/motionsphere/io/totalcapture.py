@@ -42,7 +42,7 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
-from .atomic import atomic_write
+from .atomic import atomic_write_bytes
 
 __all__ = [
     "IMU_NAMES",
@@ -761,10 +761,7 @@ def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
 
 def write_sensors(path: str | os.PathLike[str], sf: SensorsFile) -> Path:
     """Write a ``.sensors`` file atomically (see :func:`sensors_bytes` for the text kept)."""
-    data = sensors_bytes(sf)
-    with atomic_write(path, "wb") as f:
-        f.write(data)
-    return Path(path)
+    return atomic_write_bytes(path, sensors_bytes(sf))
 
 
 # ============================================================ calibration files
@@ -875,10 +872,7 @@ def write_calibration(
     order: Sequence[str] | None = None,
 ) -> Path:
     """Write a calibration file (``name x y z w``, scalar last) atomically."""
-    data = calibration_bytes(calibration, order)
-    with atomic_write(path, "wb") as f:
-        f.write(data)
-    return Path(path)
+    return atomic_write_bytes(path, calibration_bytes(calibration, order))
 
 
 # ============================================================ capture = sensors + calibration
@@ -1140,13 +1134,7 @@ def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     -------
     The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``.
     """
-    files = capture_bytes(motion, path)
-    written = []
-    for p, data in files.items():
-        with atomic_write(p, "wb") as f:
-            f.write(data)
-        written.append(p)
-    return written
+    return [atomic_write_bytes(p, data) for p, data in capture_bytes(motion, path).items()]
 
 
 # ============================================================ ground truth
@@ -1357,9 +1345,4 @@ def write_ground_truth(truth: GroundTruth, directory: str | os.PathLike[str]) ->
     directory = Path(directory)
     files = ground_truth_bytes(truth)
     directory.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, data in files.items():
-        with atomic_write(directory / name, "wb") as f:
-            f.write(data)
-        written.append(directory / name)
-    return written
+    return [atomic_write_bytes(directory / name, data) for name, data in files.items()]
