@@ -142,6 +142,19 @@ def test_per_frame_scipy_baseline_agrees_with_the_fast_edit():
     assert motion.n_frames == 400
 
 
+def test_per_frame_scipy_baseline_agrees_on_random_poses_near_the_anti_pole():
+    """Uniformly random orientations reach every part of the sphere, including flexion near
+    180° where the correction fades out again (edit module docstring): a walk never does."""
+    rng = np.random.default_rng(3)
+    q = qt.normalize(rng.normal(size=(300, len(SKEL), 4)))
+    d0, _h, n = SKEL.hinge_frame("right_lower_leg")
+    i_p, i_c = SKEL.index("right_upper_leg"), SKEL.index("right_lower_leg")
+    w = qt.rotate(qt.multiply(qt.conjugate(q[:, i_p]), q[:, i_c]), SKEL.bone_axes[i_c])
+    assert (np.arctan2(w @ n, w @ d0) > np.deg2rad(150.0)).sum() > 10  # the fade-out band
+    fast, _ = edit_orientations(q, SKEL)
+    assert quaternion_difference(baseline_edit_orientations(q, SKEL), fast) <= 1e-9
+
+
 @pytest.mark.timeout(300)
 def test_bench_quick_json(capsys):
     assert main(["bench", "--quick", "--json"]) == 0

@@ -63,8 +63,8 @@ def baseline_edit_orientations(
 
     Only a yardstick for the benchmark (DESIGN §3 forbids per-frame loops in the product); it
     computes what :func:`~motionsphere.edit.edit_orientations` computes, including the
-    near-extension fade, the flexion clamp, the forearm twist limit, the input's hemisphere and
-    untouched missing samples.
+    near-extension and anti-pole fades, the flexion clamp, the forearm twist limit, the input's
+    hemisphere and untouched missing samples.
     """
     from scipy.spatial.transform import Rotation as R
 
@@ -91,8 +91,10 @@ def baseline_edit_orientations(
             wd, wh, wn = float(w @ d0), float(w @ h), float(w @ n)
             psi = math.atan2(wh, wn)
             theta = math.atan2(math.hypot(wh, wn), wd)
-            x = min(max((math.atan2(wn, wd) - lo_c) / (hi_c - lo_c), 0.0), 1.0)
-            gamma = alpha * x * x * (3.0 - 2.0 * x) * psi
+            sagittal = math.atan2(wn, wd)
+            x = min(max((sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+            z = min(max((math.pi - sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)  # anti-pole
+            gamma = alpha * x * x * (3.0 - 2.0 * x) * z * z * (3.0 - 2.0 * z) * psi
             rp_new = rp * R.from_rotvec(gamma * v_p)
             flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
             child_rel = R.from_rotvec(min(max(flexion, lo), hi) * h) * q_rest
