@@ -13,7 +13,6 @@ import argparse
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -92,6 +91,8 @@ def run_batch(
 ) -> list[Outcome]:
     """Run ``worker`` on every path (in input order in the result), with a progress bar on
     stderr; ``jobs`` > 1 uses that many worker processes."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
