@@ -462,6 +462,16 @@ def _hysteretic_argmin(values: np.ndarray, margin: float) -> np.ndarray:
     return out
 
 
+def _savgol_window(smooth: float, fps: float) -> int:
+    """Savitzky–Golay window over ``smooth`` seconds: odd, at least 5 frames."""
+    return max(int(round(smooth * fps)) | 1, 5)
+
+
+def _near_gap(valid: np.ndarray, window: int) -> np.ndarray:
+    """(T,) bool: a missing frame lies within the centred ``window`` around the frame."""
+    return np.convolve((~valid).astype(np.float64), np.ones(window), mode="same") > 0
+
+
 def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarray:
     """Contact heights (T, P) for the support decisions, Savitzky–Golay smoothed.
 
@@ -472,13 +482,13 @@ def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarr
     """
     heights = points[..., 1].copy()
     valid = np.all(np.isfinite(points), axis=(1, 2))
-    window = max(int(round(smooth * fps)) | 1, 5)
+    window = _savgol_window(smooth, fps)
     if heights.shape[0] < window:
         return heights
     from scipy.signal import savgol_filter
 
     sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
-    near_gap = np.convolve((~valid).astype(np.float64), np.ones(window), mode="same") > 0
+    near_gap = _near_gap(valid, window)
     use = valid & ~near_gap
     heights[use] = sm[use]
     return heights
@@ -526,14 +536,14 @@ def _support_states(
     # relative speed of the two feet's pivots: the world speed of the other foot's pivot
     # if the supporting one is planted (symmetric, so one series serves both states)
     rel = points[rows, np.maximum(pivots[:, 0], 0)] - points[rows, np.maximum(pivots[:, 1], 0)]
-    window = max(int(round(smooth * fps)) | 1, 5)
+    window = _savgol_window(smooth, fps)
     if n_frames >= window:
         from scipy.signal import savgol_filter
 
         vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
                             delta=1.0 / fps, axis=0)
         speed = np.linalg.norm(vel, axis=1)
-        near_gap = np.convolve((~valid).astype(np.float64), np.ones(window), mode="same") > 0
+        near_gap = _near_gap(valid, window)
         speed[near_gap] = np.inf
     else:
         speed = np.zeros(n_frames)
@@ -920,14 +930,14 @@ def estimate_positions(
     # 4. take-off candidates
     acc = np.zeros_like(heights)
     takeoff = np.zeros(n_frames, dtype=bool)
-    window = max(int(round(smooth * fps)) | 1, 5)
+    window = _savgol_window(smooth, fps)
     if detect_flight and n_frames >= window:
         from scipy.signal import savgol_filter
 
         h = np.where(valid[:, None], heights, 0.0)
         acc = savgol_filter(h, window, 2, deriv=2, delta=dt, axis=0)
         vel = savgol_filter(h, window, 2, deriv=1, delta=dt, axis=0)
-        near_gap = np.convolve(missing.astype(np.float64), np.ones(window), mode="same") > 0
+        near_gap = _near_gap(valid, window)
         a_ = np.maximum(anchor, 0)
         takeoff = (
             (anchor >= 0) & ~near_gap
