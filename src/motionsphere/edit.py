@@ -138,6 +138,23 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
+def _checked_hinge_frame(
+    skeleton: Skeleton, parent: str, child: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``skeleton.hinge_frame(child)`` → (d0, ĥ, n̂), for a hinge the edit can handle.
+
+    Step 2 twists the parent about its bone axis v̂_p to move ŵ around d0, so d0 must lie along
+    v̂_p; otherwise ValueError.  Shared by the three implementations of the edit.
+    """
+    d0, h, n = skeleton.hinge_frame(child)
+    v_p = skeleton.bone_axes[skeleton.index(parent)]
+    if abs(float(np.dot(d0, v_p))) < 1.0 - 1e-9:
+        raise ValueError(
+            f"hinge {child!r}: its rest direction must lie along the parent's bone axis"
+        )
+    return d0, h, n
+
+
 def edit_pair_reference(
     parent_q: np.ndarray,
     child_q: np.ndarray,
@@ -150,9 +167,12 @@ def edit_pair_reference(
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair: the readable definition of the edit (module docstring, steps 1–4).
 
-    Whole-array numpy, one line per step of the maths.  :func:`edit_pair` computes the same
-    thing blockwise with fused component arithmetic (:func:`_edit_block`); the tests compare
-    the two to 1e-12 on random and adversarial input.
+    Whole-array numpy, one line per step of the maths.  The same maths is written twice more,
+    for speed: :func:`edit_pair` / :func:`edit_orientations` compute it blockwise with fused
+    component arithmetic (:func:`_edit_block`), and :class:`motionsphere.stream.PairKernel`
+    on plain floats, one frame at a time.  ``tests/test_bench.py`` compares the blockwise path
+    with this one to 1e-12 on random and adversarial input, ``tests/test_stream.py`` the
+    scalar one with the blockwise one.
 
     Parameters
     ----------
@@ -169,11 +189,7 @@ def edit_pair_reference(
     i_p, i_c = skeleton.index(parent), skeleton.index(child)
     v_p = skeleton.bone_axes[i_p]
     v_c = skeleton.bone_axes[i_c]
-    d0, h, n = skeleton.hinge_frame(child)
-    if abs(float(np.dot(d0, v_p))) < 1.0 - 1e-9:
-        raise ValueError(
-            f"hinge {child!r}: its rest direction must lie along the parent's bone axis"
-        )
+    d0, h, n = _checked_hinge_frame(skeleton, parent, child)
     q_rest = skeleton.rest_relative(child)
     lo, hi = seg_c.flexion_range
 
@@ -379,11 +395,7 @@ class _Hinge:
         seg_c = skeleton[child]
         i_p, i_c = skeleton.index(parent), skeleton.index(child)
         v_p, v_c = skeleton.bone_axes[i_p], skeleton.bone_axes[i_c]
-        d0, h, n = skeleton.hinge_frame(child)
-        if abs(float(np.dot(d0, v_p))) < 1.0 - 1e-9:
-            raise ValueError(
-                f"hinge {child!r}: its rest direction must lie along the parent's bone axis"
-            )
+        d0, h, n = _checked_hinge_frame(skeleton, parent, child)
         coef = np.einsum("ai,j,ijm->am", np.stack([d0, h, n]), v_c, _K)
         w_terms = tuple(
             tuple((m, c) for m, c in enumerate(_consts(row)) if c != 0.0) for row in coef

@@ -41,7 +41,7 @@ import numpy as np
 
 from . import quaternion as qt
 from . import stream_protocol as proto
-from .edit import DEFAULT_CONDITIONING, edit_orientations
+from .edit import DEFAULT_CONDITIONING, _checked_hinge_frame, edit_orientations
 from .kinematics import (
     _DEFAULT,
     _Anchor,
@@ -115,7 +115,9 @@ def _missing(q: Sequence[float]) -> bool:
 class PairKernel:
     """The edit of one limb pair on plain floats (edit module docstring, steps 1–4).
 
-    Transcribes :func:`motionsphere.edit.edit_pair` for a single frame:
+    Transcribes the definition, :func:`motionsphere.edit.edit_pair_reference`, for a single
+    frame (the third implementation of the edit, beside the blockwise
+    :func:`motionsphere.edit._edit_block`):
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
     α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with
@@ -123,7 +125,7 @@ class PairKernel:
     φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range);
     R_c' = R_p' · rot(ĥ, φ') · Q_rest · rot(v̂_c, τ'), τ' the limited forearm twist (elbow) or 0
     (knee); signs follow the input's hemisphere, and an untwisted parent (γ = 0) keeps its
-    input bits.  Verified against ``edit_pair`` in
+    input bits.  Verified against ``edit_orientations`` (the blockwise path) in
     ``tests/test_stream.py`` (hypothesis, 1e-12).
     """
 
@@ -146,11 +148,7 @@ class PairKernel:
         self.i_p, self.i_c = skeleton.index(parent), skeleton.index(child)
         self.v_p = tuple(float(x) for x in skeleton.bone_axes[self.i_p])
         self.v_c = tuple(float(x) for x in skeleton.bone_axes[self.i_c])
-        d0, h, n = skeleton.hinge_frame(child)
-        if abs(float(np.dot(d0, skeleton.bone_axes[self.i_p]))) < 1.0 - 1e-9:
-            raise ValueError(
-                f"hinge {child!r}: its rest direction must lie along the parent's bone axis"
-            )
+        d0, h, n = _checked_hinge_frame(skeleton, parent, child)
         self.d0 = tuple(float(x) for x in d0)
         self.h = tuple(float(x) for x in h)
         self.n = tuple(float(x) for x in n)
