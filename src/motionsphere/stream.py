@@ -33,7 +33,7 @@ import os
 import select
 import socket
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -995,7 +995,7 @@ def replay_messages(
     calibration: Mapping[str, Mapping[str, Sequence[float]]] | None = None,
     frames: int | None = None,
     chunk: int = 1000,
-):
+) -> Iterator[bytes]:
     """Datagrams of a capture, one per frame, lazily (memory: one chunk of frames).
 
     Bone orientations by segment name (JSON) or segment id (binary); with ``calibration``
