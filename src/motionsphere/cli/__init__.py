@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 from collections.abc import Sequence
 
@@ -33,10 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"motionsphere {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        module_name = f"{__name__}.{name}_cmd"
-        if importlib.util.find_spec(module_name) is None:
-            continue  # command not built yet in this checkout
-        importlib.import_module(module_name).register(sub)
+        importlib.import_module(f"{__name__}.{name}_cmd").register(sub)
     return parser
 
 
