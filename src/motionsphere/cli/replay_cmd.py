@@ -60,11 +60,8 @@ def run(args: argparse.Namespace) -> int:
     )
     family = socket.AF_INET6 if ":" in to[0] else socket.AF_INET
     with socket.socket(family, socket.SOCK_DGRAM) as sock:
-        try:
-            report = send_scheduled(sock, to, messages, motion.fps * args.rate)
-        except KeyboardInterrupt:
-            print("motionsphere replay: interrupted", file=sys.stderr)
-            return 130
+        # Ctrl-C: cli.main prints "motionsphere replay: interrupted" and exits 130.
+        report = send_scheduled(sock, to, messages, motion.fps * args.rate)
     if not args.quiet:
         print(f"motionsphere replay: sent {report['sent']} frames to {to[0]}:{to[1]} in "
               f"{report['seconds']:.2f} s ({report['send_errors']} send errors, "
