@@ -131,6 +131,36 @@ def run_batch(
     return [outcomes[i] for i in range(len(paths))]
 
 
+def report_batch(
+    paths: Sequence[Path],
+    worker: Worker,
+    args: argparse.Namespace,
+    *,
+    label: str,
+    title: str,
+    columns: Sequence[str],
+    cells: Callable[[dict[str, Any]], Sequence[str]],
+    print_report: Callable[[str, dict[str, Any]], None] | None = None,
+) -> int:
+    """The multi-file run of ``inspect``, ``edit`` and ``eval``; returns the exit code.
+
+    Runs ``worker`` on every path (``args.jobs`` processes), then prints either the JSON
+    object of :func:`json_object` (``args.json``) or each file's report (``print_report``,
+    when given), and the summary table (on stderr beside JSON, so stdout stays one object).
+    """
+    from ._common import print_json
+
+    outcomes = run_batch(paths, worker, args, jobs=args.jobs, label=label)
+    if args.json:
+        print_json(json_object(outcomes))
+    elif print_report is not None:
+        for o in outcomes:
+            if o.ok:
+                print_report(str(o.path), o.result)
+    print_summary(outcomes, title, columns, cells, stderr=args.json)
+    return exit_code(outcomes)
+
+
 def exit_code(outcomes: Sequence[Outcome]) -> int:
     return 0 if all(o.ok for o in outcomes) else 1
 

@@ -245,15 +245,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(directory, "with several inputs OUTPUT must be a directory")
     _check_batch_outputs(paths, directory, args.format)
     directory.mkdir(parents=True, exist_ok=True)
-    outcomes = _batch.run_batch(paths, _edit_into_directory, args, jobs=args.jobs,
-                                label="editing")
-    if args.json:
-        print_json(_batch.json_object(outcomes))
-    _batch.print_summary(
-        outcomes, f"edit → {directory}", ("frames", "written", "parent twist max °"),
-        _summary_cells, stderr=args.json,
+    return _batch.report_batch(
+        paths, _edit_into_directory, args, label="editing", title=f"edit → {directory}",
+        columns=("frames", "written", "parent twist max °"), cells=_summary_cells,
     )
-    return _batch.exit_code(outcomes)
 
 
 def _check_batch_outputs(paths: list[Path], directory: Path, fmt_name: str | None) -> None:

@@ -96,19 +96,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.plot:
         raise InputError(None, "--plot takes one INPUT")
-    outcomes = _batch.run_batch(paths, evaluate_file, args, jobs=args.jobs, label="evaluating")
-    if args.json:
-        print_json(_batch.json_object(outcomes))
-    else:
-        for o in outcomes:
-            if o.ok:
-                _print_table(str(o.path), o.result)
-    _batch.print_summary(
-        outcomes, "eval", ("frames", "knee/elbow lateral swing p95 ° (worst) SHMD → EHMD",
-                           "knee/elbow orientation error median ° (mean) SHMD → EHMD"),
-        _summary_cells, stderr=args.json,
+    return _batch.report_batch(
+        paths, evaluate_file, args, label="evaluating", title="eval",
+        columns=("frames", "knee/elbow lateral swing p95 ° (worst) SHMD → EHMD",
+                 "knee/elbow orientation error median ° (mean) SHMD → EHMD"),
+        cells=_summary_cells, print_report=_print_table,
     )
-    return _batch.exit_code(outcomes)
 
 
 def _summary_cells(report: dict) -> list[str]:

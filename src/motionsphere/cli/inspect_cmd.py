@@ -48,18 +48,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             _print_table(str(paths[0]), report)
         return 0
-    outcomes = _batch.run_batch(paths, inspect_file, args, jobs=args.jobs, label="inspecting")
-    if args.json:
-        print_json(_batch.json_object(outcomes))
-    else:
-        for o in outcomes:
-            if o.ok:
-                _print_table(str(o.path), o.result)
-    _batch.print_summary(
-        outcomes, "inspect", ("frames", "knee/elbow lateral swing p95 ° (worst)", "missing"),
-        _summary_cells, stderr=args.json,
+    return _batch.report_batch(
+        paths, inspect_file, args, label="inspecting", title="inspect",
+        columns=("frames", "knee/elbow lateral swing p95 ° (worst)", "missing"),
+        cells=_summary_cells, print_report=_print_table,
     )
-    return _batch.exit_code(outcomes)
 
 
 def _summary_cells(report: dict) -> list[str]:
