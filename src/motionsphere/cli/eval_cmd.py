@@ -110,14 +110,15 @@ def _summary_cells(report: dict) -> list[str]:
     hinges = {child for _parent, child in LIMB_PAIRS}
     segs = [s for name, s in report["segments"].items() if name in hinges]
 
+    def values(key: str, side: str, stat: str) -> list[float]:
+        return [s[key][side][stat] for s in segs if key in s and s[key][side][stat] is not None]
+
     def worst(key: str, side: str, stat: str) -> float | None:
-        vals = [s[key][side][stat] for s in segs
-                if key in s and s[key][side][stat] is not None]
+        vals = values(key, side, stat)
         return max(vals) if vals else None
 
     def mean(key: str, side: str, stat: str) -> float | None:
-        vals = [s[key][side][stat] for s in segs
-                if key in s and s[key][side][stat] is not None]
+        vals = values(key, side, stat)
         return sum(vals) / len(vals) if vals else None
 
     err = (f"{fmt(mean('orientation_error_deg', 'shmd', 'median'))} → "
