@@ -50,10 +50,19 @@ def load_capture(path: str | os.PathLike[str], profile: str | None = None):
     motion = io.read(path)
     if profile is None:
         return motion, None
+    skeleton, constraints = apply_profile(motion.skeleton, profile)
+    return replace(motion, skeleton=skeleton), constraints
+
+
+def apply_profile(skeleton, profile: str | None):
+    """``(skeleton, constraints)`` of a subject profile over ``skeleton``; without a profile
+    ``(skeleton, None)`` (the default constraints apply)."""
+    if profile is None:
+        return skeleton, None
     from ..constraints import load_profile
 
-    prof = load_profile(profile, motion.skeleton)
-    return replace(motion, skeleton=prof.skeleton), prof.constraints
+    prof = load_profile(profile, skeleton)
+    return prof.skeleton, prof.constraints
 
 
 def stderr_console():

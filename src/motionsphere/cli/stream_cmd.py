@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument
+from ._common import add_profile_argument, apply_profile
 
 DEFAULT_PORT = 9763
 
@@ -89,12 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if args.stats_json is not None and not Path(args.stats_json).resolve().parent.is_dir():
         raise InputError(args.stats_json, "its directory does not exist")
     calibration = _calibration(args)
-    skeleton, constraints = totalcapture_skeleton(), None
-    if args.profile is not None:
-        from ..constraints import load_profile
-
-        prof = load_profile(args.profile, skeleton)
-        skeleton, constraints = prof.skeleton, prof.constraints
+    skeleton, constraints = apply_profile(totalcapture_skeleton(), args.profile)
     editor = StreamEditor(skeleton, alpha=args.alpha, calibration=calibration,
                           constraints=constraints)
     viewer = None
