@@ -5,6 +5,9 @@ Measures, for a constructed capture of N frames (default 36,000 = 10 min at 60 H
 * ``load_s`` — :func:`launch_viewer` until the scene and GUI are built (precomputation of every
   per-frame pose and sphere point, geometry sent to the message buffer);
 * ``edit_apply_s`` — "apply edit" (the edit itself plus rebuilding EHMD spheres and avatar);
+* ``auto_keyframes_s`` — "auto-select key frames" with ``--keys`` keys (all segments), and
+  ``edit_through_keyframes_s`` — "apply edit" through them (key-frame edit, the full edit for
+  the artefact statistic, rebuild), with the artefact ``keyframe_artefact_p95_deg``;
 * ``frame_updates_per_s`` — server-side frame changes per second (``viewer.frame = i`` over
   random frames: transforms of 26 ellipsoids and 8 sphere markers + status line);
 * with ``--browser`` (needs /usr/bin/chromium): the same, measured while a headless chromium
@@ -55,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=36_000)
     parser.add_argument("--updates", type=int, default=2_000)
     parser.add_argument("--browser", action="store_true", help="also measure with chromium")
+    parser.add_argument("--keys", type=int, default=8, help="key frames to auto-select")
     parser.add_argument("--seconds", type=float, default=8.0,
                         help="duration of each browser frame-rate measurement")
     parser.add_argument("--json", action="store_true")
@@ -76,6 +80,15 @@ def main(argv: list[str] | None = None) -> int:
         viewer.apply_edit(alpha=1.0)
         out["edit_apply_s"] = time.perf_counter() - t0
         out["frame_updates_per_s_with_ehmd"] = _updates_per_second(viewer, args.updates)
+        if hasattr(viewer, "auto_keyframes"):  # absent in viewers before issue 6 (A/B runs)
+            t0 = time.perf_counter()
+            viewer.auto_keyframes(count=args.keys)
+            out["auto_keyframes_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            viewer.apply_edit(alpha=1.0, through_keyframes=True)
+            out["edit_through_keyframes_s"] = time.perf_counter() - t0
+            art = viewer.last_keyframe_artifacts["overall"]["vs_full_edit_deg"]
+            out["keyframe_artefact_p95_deg"] = float(art["p95"])
         if args.browser and CHROMIUM.exists():
             from playwright.sync_api import sync_playwright
 
