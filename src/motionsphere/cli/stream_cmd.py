@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument, apply_profile
+from ._common import add_profile_argument, apply_profile, fmt
 
 DEFAULT_PORT = 9763
 
@@ -131,8 +131,7 @@ def run(args: argparse.Namespace) -> int:
                 fh.write("\n")
         if not args.quiet:
             lat = summary["latency_us"]["edit"]
-            med = "–" if lat["median"] is None else f"{lat['median']:.0f}"
-            p99 = "–" if lat["p99"] is None else f"{lat['p99']:.0f}"
+            med, p99 = fmt(lat["median"], 0), fmt(lat["p99"], 0)
             print(f"motionsphere stream: {summary['received']} received, {summary['edited']} "
                   f"edited, {summary['forwarded']} forwarded, {summary['dropped_total']} "
                   f"dropped {summary['dropped']}; edit latency median {med} µs, p99 {p99} µs "
