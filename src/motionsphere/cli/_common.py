@@ -10,9 +10,13 @@ import os
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+
+if TYPE_CHECKING:  # annotations only: --help must not import the constraints module
+    from ..constraints import ConstraintSet
+    from ..skeleton import Skeleton
 
 
 def add_profile_argument(parser: argparse.ArgumentParser) -> None:
@@ -54,7 +58,9 @@ def load_capture(path: str | os.PathLike[str], profile: str | None = None):
     return replace(motion, skeleton=skeleton), constraints
 
 
-def apply_profile(skeleton, profile: str | None):
+def apply_profile(
+    skeleton: Skeleton, profile: str | None
+) -> tuple[Skeleton, ConstraintSet | None]:
     """``(skeleton, constraints)`` of a subject profile over ``skeleton``; without a profile
     ``(skeleton, None)`` (the default constraints apply)."""
     if profile is None:
