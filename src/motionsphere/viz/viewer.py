@@ -389,11 +389,23 @@ class Viewer:
         return self.set_keyframes(keys)
 
     def auto_keyframes(
-        self, count: int | None = None, tolerance_deg: float | None = None
+        self,
+        count: int | None = None,
+        tolerance_deg: float | None = None,
+        segments: Sequence[str] | None = None,
     ) -> kf.KeyframeSelection:
-        """Replace the key frames by :func:`motionsphere.keyframes.select_keyframes` (all
-        segments, local orientations): ``count`` keys, or as many as ``tolerance_deg`` needs."""
-        keys = kf.select_keyframes(self.motion, count=count, tolerance_deg=tolerance_deg)
+        """Replace the key frames by :func:`motionsphere.keyframes.select_keyframes` (local
+        orientations): ``count`` keys, or as many as ``tolerance_deg`` needs.
+
+        ``segments`` default to the limb pairs' (``skeleton.limb_pairs``): the segments the
+        edit changes and :func:`~motionsphere.keyframes.edit_keyframes` re-synthesizes; the
+        others are copied from the input, so keys placed for them would buy nothing (and the
+        selection takes ~40 % less time).
+        """
+        if segments is None:
+            segments = list(dict.fromkeys(n for pair in self.skeleton.limb_pairs for n in pair))
+        keys = kf.select_keyframes(self.motion, count=count, tolerance_deg=tolerance_deg,
+                                   segments=segments or None)
         self.set_keyframes(keys)
         return keys
 
@@ -541,7 +553,9 @@ class Viewer:
             constraints = ConstraintSet(
                 {self.skeleton.resolve(k): v if isinstance(v, SegmentConstraint)
                  else SegmentConstraint(v) for k, v in dict(constraints).items()})
-        regions = {n: getattr(constraints.get(n), "region", None) for n in self.skeleton.names}
+        # (a segment without a constraint, or with region None: the whole sphere is its KCA)
+        regions = {n: None if (c := constraints.get(n)) is None else c.region
+                   for n in self.skeleton.names}
         self._base_regions = dict(regions)
         return constraints, regions
 
@@ -897,7 +911,7 @@ class Viewer:
             self._auto_key_button = gui.add_button(
                 "Auto-select key frames", icon="sparkles",
                 hint="replace the key frames by the frames where SLERP between keys errs most "
-                "(turning points first)")
+                "on the limbs (turning points first); long captures take a while")
             self._mode_dd = gui.add_dropdown("Interpolation", kf.MODES, initial_value="slerp")
             self._ease_dd = gui.add_dropdown("Ease", kf.EASES, initial_value="in-out",
                                              disabled=True, hint="for sine … circ")
