@@ -101,5 +101,14 @@ def print_json(obj: Any) -> None:
     sys.stdout.write("\n")
 
 
+def checked_alpha(alpha: float | None) -> float:
+    """The edit's α from the command line (default 1); outside [0, 1] is bad input."""
+    if alpha is None:
+        return 1.0
+    if not 0.0 <= alpha <= 1.0:  # also rejects NaN
+        raise InputError(None, f"--alpha must be between 0 and 1, got {alpha:g}")
+    return float(alpha)
+
+
 def fmt(x: float | None, digits: int = 1) -> str:
     return "–" if x is None else f"{x:.{digits}f}"

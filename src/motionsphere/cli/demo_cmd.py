@@ -37,13 +37,12 @@ def run(args: argparse.Namespace) -> int:
     from ..synth import synthesize, write_capture
     from ..viz.sphere_plot import plot_sphere_figure
     from ..viz.trajectory import plot_pelvis_trajectories
-    from ._common import stderr_console
-    from .eval_cmd import _print_table
+    from ._common import checked_alpha, stderr_console
+    from .eval_cmd import print_table
 
     if not args.seconds > 0:
         raise InputError(None, f"--seconds must be positive, got {args.seconds}")
-    if not 0.0 <= args.alpha <= 1.0:
-        raise InputError(None, f"--alpha must be between 0 and 1, got {args.alpha}")
+    alpha = checked_alpha(args.alpha)
     console = stderr_console()
     out = Path(args.output)
     capture_dir = out / "capture"
@@ -54,15 +53,15 @@ def run(args: argparse.Namespace) -> int:
 
     shmd = io.read(sensors_path)  # through the real TotalCapture reader and calibration
     truth = io.read_truth(capture_dir, skeleton=shmd.skeleton)
-    result = edit_motion(shmd, alpha=args.alpha)
+    result = edit_motion(shmd, alpha=alpha)
     edited_path = out / "edited" / sensors_path.name
     edited_path.parent.mkdir(parents=True, exist_ok=True)
     edited_files = io.write(result.motion, edited_path)
 
     positions = position_report(shmd, result.motion, truth)
     report = compare_report(shmd, result.motion, truth, positions=positions)
-    report["alpha"] = args.alpha
-    _print_table(str(sensors_path), report)
+    report["alpha"] = alpha
+    print_table(str(sensors_path), report)
     drift = report.get("pelvis_drift_cm", {})
     if drift:
         console.print(
@@ -78,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     trajectory_png = out / "pelvis_trajectory.png"
     plot_pelvis_trajectories(
         truth.motion.root_positions,
-        {"SHMD": positions.roots["shmd"], f"EHMD (α = {args.alpha:g})": positions.roots["ehmd"],
+        {"SHMD": positions.roots["shmd"], f"EHMD (α = {alpha:g})": positions.roots["ehmd"],
          "truth orientations": positions.roots["truth_orientations"]},
         trajectory_png, fps=shmd.fps,
     )

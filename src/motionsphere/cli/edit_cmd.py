@@ -9,6 +9,7 @@ from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
     add_profile_argument,
+    checked_alpha,
     expand_inputs,
     fmt,
     load_capture,
@@ -127,9 +128,7 @@ def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: b
 
     from ..edit import EditResult, edit_motion, estimate_hinge_axes
 
-    alpha = 1.0 if args.alpha is None else args.alpha
-    if not 0.0 <= alpha <= 1.0:
-        raise InputError(None, f"--alpha must be between 0 and 1, got {alpha}")
+    alpha = checked_alpha(args.alpha)
     axes = estimate_hinge_axes(motion) if args.estimate_axes else {}
     kwargs = dict(
         alpha=alpha, constraints=constraints, clamp_rom=args.clamp_rom,

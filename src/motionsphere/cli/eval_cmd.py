@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print_json(report)
         else:
-            _print_table(str(paths[0]), report)
+            print_table(str(paths[0]), report)
         return 0
     if args.plot:
         raise InputError(None, "--plot takes one INPUT")
@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         paths, evaluate_file, args, label="evaluating", title="eval",
         columns=("frames", "knee/elbow lateral swing p95 ° (worst) SHMD → EHMD",
                  "knee/elbow orientation error median ° (mean) SHMD → EHMD"),
-        cells=_summary_cells, print_report=_print_table,
+        cells=_summary_cells, print_report=print_table,
     )
 
 
@@ -129,7 +129,7 @@ def _summary_cells(report: dict) -> list[str]:
             err if any("orientation_error_deg" in s for s in segs) else "–"]
 
 
-def _print_table(path: str, report: dict) -> None:
+def print_table(path: str, report: dict) -> None:
     from rich.table import Table
 
     table = Table(

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument, load_capture
+from ._common import add_profile_argument, checked_alpha, load_capture
 
 SUFFIXES = (".png", ".svg", ".pdf")
 VIEWS = ("auto", "front", "back", "left", "right")
@@ -139,8 +139,7 @@ def run(args: argparse.Namespace) -> int:
 
     edited = None
     if args.edited:
-        if not 0.0 <= args.alpha <= 1.0:
-            raise InputError(None, f"--alpha must be between 0 and 1, got {args.alpha:g}")
+        checked_alpha(args.alpha)
         from ..edit import edit_motion
 
         edited = edit_motion(motion, alpha=args.alpha, constraints=constraints).motion

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument, apply_profile, fmt
+from ._common import add_profile_argument, apply_profile, checked_alpha, fmt
 
 DEFAULT_PORT = 9763
 
@@ -82,8 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
     listen = parse_address(args.listen, "--listen")
     forward = None if args.forward is None else parse_address(args.forward, "--forward")
-    if not 0.0 <= args.alpha <= 1.0:
-        raise InputError(None, f"--alpha {args.alpha}: must be in [0, 1]")
+    checked_alpha(args.alpha)
     if args.max_datagram < 1:
         raise InputError(None, "--max-datagram must be positive")
     if args.stats_json is not None and not Path(args.stats_json).resolve().parent.is_dir():
