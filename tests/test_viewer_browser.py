@@ -299,7 +299,7 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
             # Edit through the key frames: the report gives the interpolation artefact.
             _check(page, "Through key frames")
             _click(page, "Apply edit")
-            page.get_by_text(re.compile(r"EHMD through 5 key frames \(slerp, in-out\)")
+            page.get_by_text(re.compile(r"EHMD through 5 key frames \(slerp\), α = 0\.50")
                              ).first.wait_for(timeout=60_000)
             artefact = page.get_by_text(re.compile(r"artefact vs the full edit: p95 [\d.]+°"))
             p95 = float(re.search(r"p95 ([\d.]+)°", artefact.first.inner_text()).group(1))
@@ -431,6 +431,7 @@ def test_keyframes_in_process(tmp_path: Path) -> None:
         assert viewer.last_edit["through_keyframes"] and viewer.last_edit["mode"] == "cubic"
         p95 = art["overall"]["vs_full_edit_deg"]["p95"]
         assert f"p95 {p95:.2f}°" in viewer._report_md.content
+        assert f"through {len(keys)} key frames (cubic, out), α = 0.50" in viewer._report_md.content
         assert viewer._mode_dd.value == "cubic" and viewer._through_cb.value
         # EHMD spheres now carry rings too.
         assert len(viewer._avatar_nodes["keys"].batched_positions) == len(keys) * 8

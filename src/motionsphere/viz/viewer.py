@@ -347,9 +347,11 @@ class Viewer:
         """
         if keys is not None and not isinstance(keys, kf.KeyframeSelection):
             keys = kf.KeyframeSelection.manual(list(keys), self.n_frames)
-        if keys is not None and (keys.n_frames != self.n_frames or len(keys) == 0):
+        if keys is not None and keys.n_frames != self.n_frames:
             raise ValueError(f"the key frames belong to {keys.n_frames} frames, "
                              f"the capture has {self.n_frames}")
+        if keys is not None and len(keys) == 0:
+            keys = None
         with self._lock:
             self._keys = keys
             self._build_keyframe_markers()
@@ -1163,8 +1165,10 @@ class Viewer:
         if art is not None:
             vs = art["overall"]["vs_full_edit_deg"] or {}
             n = len(info.get("keyframes") or ())
-            lines[0] = (f"EHMD through {n} key frame{'s' if n != 1 else ''} "
-                        f"({info.get('mode')}, {info.get('ease')}), α = {alpha:.2f}.")
+            mode = str(info.get("mode"))
+            how = f"{mode}, {info.get('ease')}" if mode in kf.EASED_MODES else mode
+            lines[0] = (f"EHMD through {n} key frame{'s' if n != 1 else ''} ({how}), "
+                        f"α = {alpha:.2f}.")
             if vs:
                 lines.append(f"Interpolation artefact vs the full edit: p95 {vs['p95']:.2f}°, "
                              f"max {vs['max']:.2f}°")
