@@ -168,3 +168,12 @@ def test_edit_never_replaces_the_inputs_calibration_files(walk, tmp_path):
     assert result.returncode == 2 and "INPUT's calibration" in result.stderr
     assert (tmp_path / "s1_walk_calib_imu_ref.txt").stat().st_mtime_ns == stamp
     assert not (tmp_path / "s1_walk_Xsens_AuxFields.sensors").exists()
+
+
+def test_view_on_an_address_it_cannot_bind_exits_2(walk):
+    """viser binds in a thread; the command must not wait forever when that fails."""
+    result = run_cli("view", str(walk / "walk.npz"), "--host", "192.0.2.1", "--port", "8765")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith(
+        "motionsphere view: error: --host/--port: cannot serve on 192.0.2.1:8765")
+    assert "Traceback" not in result.stderr

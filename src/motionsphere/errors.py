@@ -26,9 +26,9 @@ class InputError(ValueError):
         super().__init__(str(self))
 
     def __str__(self) -> str:
-        where = self.path if self.path is not None else "<input>"
-        if self.line is not None:
-            where += f":{self.line}"
+        # Without a file (a bad option value) the message stands alone.
+        parts = [] if self.path is None else [self.path + (
+            f":{self.line}" if self.line is not None else "")]
         if self.field is not None:
-            where += f": field {self.field}"
-        return f"{where}: {self.message}"
+            parts.append(f"field {self.field}")
+        return ": ".join([*parts, self.message])

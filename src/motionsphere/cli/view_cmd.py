@@ -49,6 +49,27 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
+def _check_bindable(host: str, port: int) -> None:
+    """Fail early, in one line, if the address cannot be bound.
+
+    viser binds in a background thread and only logs a failure there, which would leave this
+    command waiting forever; so try the address first (released at once).
+    """
+    import socket
+
+    from ..errors import InputError
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+        family, kind, proto, _name, address = infos[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind(address)
+    except OSError as exc:
+        raise InputError(None, f"--host/--port: cannot serve on {host}:{port}: "
+                         f"{exc.strerror or exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..viz.viewer import launch_viewer
@@ -68,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"motionsphere view: warning: serving on {args.host}: anyone who can reach this "
               "address can view and edit the capture and write into the export directory",
               file=sys.stderr)
+    _check_bindable(args.host, args.port)
     viewer = launch_viewer(motion, edited=edited, host=args.host, port=args.port,
                            export_dir=args.export_dir, constraints=constraints,
                            title=Path(args.input).name)
