@@ -78,9 +78,11 @@ def stderr_console():
 
 
 def stdout_console():
+    """Tables on stdout; piped or captured output gets 120 columns instead of rich's 80, so the
+    tables stay readable in logs and CI."""
     from rich.console import Console
 
-    return Console(highlight=False)
+    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
 
 
 def _clean(value: Any) -> Any:

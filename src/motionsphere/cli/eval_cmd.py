@@ -136,14 +136,14 @@ def print_table(path: str, report: dict) -> None:
         title=f"{path}: SHMD → EHMD (α = {report['alpha']:g}), {report['frames']} frames",
         title_justify="left",
     )
-    table.add_column("segment")
-    table.add_column("lateral swing p95 °", justify="right")
-    table.add_column("relative twist p95 °", justify="right")
-    table.add_column("KUA", justify="right")
+    table.add_column("segment", no_wrap=True)
+    table.add_column("lateral swing\np95 °", justify="right", no_wrap=True)
+    table.add_column("relative twist\np95 °", justify="right", no_wrap=True)
+    table.add_column("KUA", justify="right", no_wrap=True)
     has_truth = any("orientation_error_deg" in s for s in report["segments"].values())
     if has_truth:
-        table.add_column("orientation error median °", justify="right")
-        table.add_column("orientation error p95 °", justify="right")
+        table.add_column("orientation error\nmedian °", justify="right", no_wrap=True)
+        table.add_column("orientation error\np95 °", justify="right", no_wrap=True)
 
     def arrow(entry, key):
         return f"{fmt(entry['shmd'][key])} → {fmt(entry['ehmd'][key])}"
