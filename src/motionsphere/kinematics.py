@@ -761,33 +761,96 @@ class _Stance(_Anchor):
 
     ``points`` are all contact points (T, P, 3); ``pivot`` is a column of it.  After a step
     the root cross-fades from the previous stance (``prev``) over the double-support frames.
+
+    The hand-over loop calls these methods once or twice per pivot change (every couple of
+    frames in a walk), mostly on one frame, so they avoid numpy's per-call overhead: a
+    frame range is filled in place from a precomputed frame index, and a single frame is
+    computed on plain floats.  Both give exactly the values of :meth:`_Anchor.height` and
+    :meth:`_Anchor.implied_root` with the **array** semantics (the batch's; with
+    ``settle_frames ≤ 0`` the anchor is on the floor at the hand-over frame itself): the
+    same IEEE operations in the same order, and the ramp's cosine from ``np.cos`` (the
+    array ufunc's own loop) rather than ``math.cos``.
     """
 
     def __init__(self, points: np.ndarray, floor: float, settle_frames: float | None) -> None:
         super().__init__(floor, settle_frames)
         self.points = points
+        self.frames = np.arange(points.shape[0])
         self.prev: _Stance | None = None
         self.blend_start = 0
         self.blend_len = 0
+        # the settle ramp w(τ) tabulated once for τ = 0 … T frames since the hand-over
+        # (elementwise, so the same values as computed per range; constant from τ ≥ N on)
+        self.ramp: np.ndarray | None = None
+        if settle_frames is not None and settle_frames > 0:
+            n = points.shape[0]
+            k = n if not settle_frames < n else math.ceil(settle_frames)
+            ramp = _settle(np.arange(k + 1), settle_frames)
+            self.ramp = np.concatenate([ramp, np.full(n - k, ramp[-1])])
+
+    def _heights(self, start: int, stop: int) -> Any:
+        """``height(np.arange(start, stop))``: the array semantics, a float when constant."""
+        sf = self.settle_frames
+        if sf is None:
+            return self.A[1]
+        if self.offset == 0.0 or (stop > start and start - self.t_offset >= sf):
+            return self.floor
+        tau = start - self.t_offset
+        if self.ramp is None or tau < 0:
+            return self.floor + self.offset * _settle(self.frames[start:stop] - self.t_offset, sf)
+        return self.floor + self.offset * self.ramp[tau:tau + stop - start]
+
+    def _height_at(self, t: int) -> float:
+        """``height(np.array([t]))[0]`` on plain floats (see the class docstring)."""
+        sf = self.settle_frames
+        if sf is None:
+            return self.A[1]
+        tau = t - self.t_offset
+        if self.offset == 0.0 or tau >= sf:
+            return self.floor
+        if self.ramp is not None and tau >= 0:
+            w = float(self.ramp[tau])
+        else:  # settle_frames <= 0 (a step at the hand-over), or before the hand-over
+            w = float(_settle(np.array([tau]), sf)[0])
+        return self.floor + self.offset * w
+
+    def own_at(self, t: int) -> tuple[float, float, float]:
+        """``own(t, t + 1)[0]`` as plain floats."""
+        cx, cy, cz = self.points[t, self.pivot].tolist()
+        return (self.A[0] - cx, self._height_at(t) - cy, self.A[2] - cz)
 
     def own(self, start: int, stop: int) -> np.ndarray:
         """Root over frames [start, stop) from this pivot alone: ``r = A − c_a(t)``."""
-        c = self.points[start:stop, self.pivot].T
-        return np.stack(self.implied_root(np.arange(start, stop), c), axis=-1)
+        r = np.subtract(self.A, self.points[start:stop, self.pivot])
+        r[:, 1] = np.subtract(self._heights(start, stop), self.points[start:stop, self.pivot, 1])
+        return r
+
+    def root_at_tuple(self, t: int) -> tuple[float, float, float]:
+        """``root(t, t + 1)[0]`` as plain floats (the cross-fade's smoothstep included)."""
+        r = self.own_at(t)
+        if self.prev is not None and self.blend_start <= t < self.blend_start + self.blend_len:
+            x = (t - self.blend_start) / self.blend_len
+            w = x * x * (3.0 - 2.0 * x)
+            p = self.prev.root_at_tuple(t)
+            r = ((1.0 - w) * p[0] + w * r[0], (1.0 - w) * p[1] + w * r[1],
+                 (1.0 - w) * p[2] + w * r[2])
+        return r
 
     def root(self, start: int, stop: int) -> np.ndarray:
         """Root over [start, stop), cross-faded from the previous stance after a step."""
+        if stop - start == 1:
+            return np.array([self.root_at_tuple(start)])
         r = self.own(start, stop)
         lo, hi = max(start, self.blend_start), min(stop, self.blend_start + self.blend_len)
         if self.prev is not None and lo < hi:
-            x = (np.arange(lo, hi) - self.blend_start) / self.blend_len
+            x = (self.frames[lo:hi] - self.blend_start) / self.blend_len
             w = (x * x * (3.0 - 2.0 * x))[:, None]
             r[lo - start:hi - start] = (1.0 - w) * self.prev.root(lo, hi) + w * r[
                 lo - start:hi - start]
         return r
 
     def root_at(self, t: int) -> np.ndarray:
-        return self.root(t, t + 1)[0]
+        return np.array(self.root_at_tuple(t))
 
     def restart(self, t: int, pivot: int, root_t: np.ndarray) -> None:
         """Restart at frame ``t`` on ``pivot`` so that the root there is ``root_t``."""
@@ -796,7 +859,7 @@ class _Stance(_Anchor):
 
     def pivot_over(self, t: int, pivot: int) -> None:
         """Roll to another contact point of the same foot (rigid: ``A' − c' = A − c``)."""
-        self.hand_over(t, pivot, self.own(t, t + 1)[0], self.points[t, pivot])
+        self.hand_over(t, pivot, self.own_at(t), self.points[t, pivot].tolist())
 
     def step_over(self, t: int, pivot: int, n_frames: int) -> None:
         """Step onto another foot at ``t``; both feet planted for ``n_frames`` frames.
@@ -805,14 +868,13 @@ class _Stance(_Anchor):
         out orientation noise and the bias of the frame that triggered the hand-over), and
         the root cross-fades from the old stance to the new one over them (C⁰ at ``t``).
         """
-        import copy
-
-        old = copy.copy(self)
+        old = object.__new__(_Stance)  # a shallow copy (copy.copy, without its overhead)
+        old.__dict__.update(self.__dict__)
         if old.prev is not None and old.blend_start + old.blend_len <= t:
             old.prev = None
         n_frames = max(int(n_frames), 1)
         est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
-        self.place(t, pivot, est.mean(axis=0))
+        self.place(t, pivot, np.add.reduce(est, axis=0) / n_frames)  # = est.mean(axis=0)
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
 
 
