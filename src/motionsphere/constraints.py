@@ -103,6 +103,33 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
 
 
+def _angle_xyz(
+    ax: np.ndarray, ay: np.ndarray, az: np.ndarray, bx: Any, by: Any, bz: Any
+) -> np.ndarray:
+    """:func:`_angle` from components, bit-identical to it and several times cheaper.
+
+    Same operations in the same order as ``np.cross`` (``a1 b2 − a2 b1``, …), ``np.linalg.norm``
+    and ``np.sum`` over a last axis of 3 (``(s0 + s1) + s2``), without the (N, 3) temporaries.
+    The equality matters: these angles decide inside/outside at the 1e-9 border.
+    """
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return np.arctan2(np.sqrt((cx * cx + cy * cy) + cz * cz), (ax * bx + ay * by) + az * bz)
+
+
+def _min_as_argmin(dists: Sequence[np.ndarray]) -> np.ndarray:
+    """``d[argmin(where(isnan(d), inf, d))]`` over the candidates, without stacking them.
+
+    ``fmin`` gives the smallest non-NaN value; where that is not finite, argmin's choice is the
+    first candidate (all are inf or NaN there), so that one is returned, as argmin would.
+    """
+    m = dists[0]
+    for d in dists[1:]:
+        m = np.fmin(m, d)
+    return np.where(m < np.inf, m, dists[0])
+
+
 def _directions(w: Any) -> np.ndarray:
     w = np.asarray(w, dtype=np.float64)
     if w.shape[-1:] != (3,):
@@ -190,6 +217,19 @@ class Region(ABC):
     def boundary(self, n: int = 256) -> list[np.ndarray]:
         """Border as a list of ``(N, 3)`` polylines in the parent frame (about ``n`` points)."""
 
+    def _inside_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(contains(w), distance_deg(w))``, for :func:`violations`.
+
+        The built-in regions compute both in one pass, with results bit-identical to the two
+        public calls; a subclass that overrides either public method gets this generic form.
+        """
+        return self.contains(w), self.distance_deg(w)
+
+    def _overrides_public(self, cls: type) -> bool:
+        """A subclass of ``cls`` changed ``contains`` or ``distance_deg``: no fused pass."""
+        t = type(self)
+        return t.contains is not cls.contains or t.distance_deg is not cls.distance_deg  # type: ignore[attr-defined]
+
     def mirrored(self) -> Region:
         """The region reflected left ↔ right (longitude → −longitude)."""
         raise NotImplementedError(f"{type(self).__name__} cannot be mirrored by longitude")
@@ -267,6 +307,20 @@ class CapRegion(Region):
     def distance_deg(self, w: Any) -> np.ndarray:
         gap = np.min(self._gaps(_directions(w)), axis=-1)
         return np.rad2deg(np.where(gap <= BORDER_TOL, 0.0, gap))
+
+    def _inside_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._overrides_public(CapRegion):
+            return super()._inside_and_distance(w)
+        # contains and distance_deg both take the gaps of the same normalized ŵ: once here,
+        # per cap on contiguous components (the values _gaps gives, bit for bit).
+        wx, wy, wz = np.ascontiguousarray(np.moveaxis(_directions(w), -1, 0))
+        inside = None
+        gap = None
+        for (cx, cy, cz), r in zip(self._centers, self._radii, strict=True):
+            g = _angle_xyz(wx, wy, wz, cx, cy, cz) - r
+            inside = g <= BORDER_TOL if inside is None else inside | (g <= BORDER_TOL)
+            gap = g if gap is None else np.minimum(gap, g)  # NaN propagates, like np.min
+        return inside, np.rad2deg(np.where(gap <= BORDER_TOL, 0.0, gap))
 
     def nearest(self, w: Any) -> np.ndarray:
         raw = np.asarray(w, dtype=np.float64)
@@ -398,10 +452,17 @@ class HingeBand(Region):
     # coordinates ------------------------------------------------------------
     def angles(self, w: Any) -> tuple[np.ndarray, np.ndarray]:
         """Flexion φ and lateral swing β (radians) of directions ŵ in this hinge frame."""
-        w = _directions(w)
+        return self._unit_angles(_directions(w))
+
+    def _unit_angles(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`angles` of already normalized ``w``."""
         phi = np.arctan2(w @ self.normal, w @ self.d0)
         beta = np.arcsin(np.clip(w @ self.hinge, -1.0, 1.0))
         return phi, beta
+
+    def _inside_angles(self, phi: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        """:meth:`contains` from the angles."""
+        return (np.abs(beta) <= self._tol + BORDER_TOL) & self._in_flexion(phi, BORDER_TOL)
 
     def _point(self, phi: np.ndarray, beta: np.ndarray) -> np.ndarray:
         cb = np.cos(beta)[..., None]
@@ -414,8 +475,46 @@ class HingeBand(Region):
         return (rel >= -tol) & (rel <= self._span + tol)
 
     def contains(self, w: Any) -> np.ndarray:
-        phi, beta = self.angles(w)
-        return (np.abs(beta) <= self._tol + BORDER_TOL) & self._in_flexion(phi, BORDER_TOL)
+        return self._inside_angles(*self.angles(w))
+
+    def _distance(self, w: np.ndarray, phi: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        """The distance of :meth:`_nearest_and_distance` (same values, bit for bit).
+
+        ``phi``, ``beta`` are the angles of ``_directions(w)``; only the two meridian arcs need
+        their closest point (for the angle to it), built per component.
+        """
+        in_range = self._in_flexion(phi)
+        dists = [np.where(in_range, np.abs(beta - sign * self._tol), np.inf)
+                 for sign in (1.0, -1.0)]
+        cos_beta, sin_beta = np.cos(beta), np.sin(beta)
+        wx, wy, wz = np.ascontiguousarray(np.moveaxis(w, -1, 0))
+        for phi_e in (self._lo, self._lo + self._span):
+            best = np.clip(
+                np.arctan2(sin_beta, cos_beta * np.cos(phi - phi_e)), -self._tol, self._tol
+            )
+            # _point(φ_e, best): the meridian's own direction is one constant vector.
+            merid = np.cos(phi_e) * self.d0 + np.sin(phi_e) * self.normal
+            cb, sb = np.cos(best), np.sin(best)
+            px, py, pz = (cb * merid[j] + sb * self.hinge[j] for j in range(3))
+            dists.append(_angle_xyz(wx, wy, wz, px, py, pz))
+        return _min_as_argmin(dists)
+
+    def _inside_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._overrides_public(HingeBand):
+            return super()._inside_and_distance(w)
+        w1 = _directions(w)
+        phi, beta = self._unit_angles(w1)
+        inside = self._inside_angles(phi, beta)
+        # distance_deg(w) normalizes once more (w1 → w2) before taking the angles, for both
+        # its distance and its inside test; reuse the first angles where that changed nothing.
+        w2 = _unit(w1)
+        if np.array_equal(w1, w2):
+            phi2, beta2, inside2 = phi, beta, inside
+        else:
+            phi2, beta2 = self._unit_angles(w2)
+            inside2 = self._inside_angles(phi2, beta2)
+        d = self._distance(w1, phi2, beta2)
+        return inside, np.where(inside2, 0.0, np.rad2deg(d))
 
     def _nearest_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi, beta = self.angles(w)
@@ -528,6 +627,16 @@ class PolygonRegion(Region):
         w = _directions(w)
         _, d = self._edges(w)
         return np.where(self.contains(w), 0.0, np.rad2deg(d))
+
+    def _inside_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._overrides_public(PolygonRegion):
+            return super()._inside_and_distance(w)
+        w1 = _directions(w)
+        _, d = self._edges(w1)
+        inside = ((self._winding(w1) != 0) & (w1 @ self._c > 0)) | (d <= BORDER_TOL)
+        # distance_deg's own inside test sees w normalized twice; the same unless that moved it.
+        inside2 = inside if np.array_equal(w1, _unit(w1)) else self.contains(w1)
+        return inside, np.where(inside2, 0.0, np.rad2deg(d))
 
     def nearest(self, w: Any) -> np.ndarray:
         raw = np.asarray(w, dtype=np.float64)
@@ -785,8 +894,7 @@ def _segment_violations(
         inside = np.ones(w.shape[0], dtype=bool)
         dist = np.zeros(w.shape[0])
     else:
-        inside = region.contains(w)
-        dist = region.distance_deg(w)
+        inside, dist = region._inside_and_distance(w)
     if isinstance(region, HingeBand):
         lat_axis = region.hinge
     else:
