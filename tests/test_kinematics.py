@@ -457,3 +457,32 @@ def test_fig9_plot_writes_png_of_expected_size_and_svg(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temporary file
     with pytest.raises(ValueError):
         plot_pelvis_trajectories(tr, {"bad": shmd[:10]}, tmp_path / "x.png")
+
+
+@pytest.mark.parametrize("settle_frames", [9.0, 2.5, 0.0, -1.0, None])
+def test_stance_fast_paths_equal_the_anchor_array_semantics(settle_frames):
+    # the batch's _Stance computes one frame on floats and ranges in place (speed); its
+    # values must be exactly those of _Anchor.height/implied_root on frame arrays
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(60, 4, 3))
+    s = k._Stance(pts, 0.0, settle_frames)
+    ref = k._Anchor(0.0, settle_frames)
+    for t0, pivot, anchor in ((3, 1, (0.2, 0.05, -0.3)), (20, 2, (1.0, -0.02, 0.4)),
+                              (41, 0, (0.5, 0.0, 0.1))):
+        s.place(t0, pivot, anchor)
+        ref.place(t0, pivot, anchor)
+        for start, stop in ((t0, t0 + 1), (t0, t0 + 5), (t0 + 1, t0 + 2), (t0 + 2, t0 + 15),
+                            (t0 + 12, t0 + 13), (t0, t0)):
+            frames = np.arange(start, stop)
+            want = np.stack(ref.implied_root(frames, pts[start:stop, pivot].T), axis=-1)
+            got = s.own(start, stop)
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
+            if stop > start:
+                assert np.array(s.own_at(start)).tobytes() == want[0].tobytes()
+                assert s.root(start, stop).tobytes() == want.tobytes()  # no blend yet
+    # a step: cross-fade over 4 frames; one frame at a time equals the range
+    s.step_over(45, 3, 4)
+    whole = s.root(44, 52)
+    assert np.array([s.root_at(t) for t in range(44, 52)]).tobytes() == whole.tobytes()
+    if settle_frames is not None:
+        assert s.height(np.array([44]))[0] == s._height_at(44)

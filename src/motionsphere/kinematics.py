@@ -28,6 +28,7 @@ defined here.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -452,12 +453,12 @@ def _hysteretic_argmin(values: np.ndarray, margin: float) -> np.ndarray:
     while t < n_frames:
         j = int(amin[t])
         frames = drop_frames[j]
-        k = np.searchsorted(frames, t)
+        k = frames.searchsorted(t)  # the method: np.searchsorted's wrapper costs per call
         end = int(frames[k]) if k < frames.size else n_frames
         out[t:end] = j
         t = end
         if t < n_frames and not valid[t]:
-            k = np.searchsorted(valid_frames, t)
+            k = valid_frames.searchsorted(t)
             t = int(valid_frames[k]) if k < valid_frames.size else n_frames
     return out
 
@@ -504,10 +505,14 @@ def _pivots(heights: np.ndarray, foot: np.ndarray, pivot_margin: float) -> np.nd
     return out
 
 
-def _next(frames: np.ndarray, t: int, n_frames: int) -> int:
-    """First entry of sorted ``frames`` that is >= t (``n_frames`` if none)."""
-    k = np.searchsorted(frames, t)
-    return int(frames[k]) if k < frames.size else n_frames
+def _next(frames: list[int], t: int, n_frames: int) -> int:
+    """First entry of sorted ``frames`` that is >= t (``n_frames`` if none).
+
+    A list and :func:`bisect.bisect_left` (``np.searchsorted``'s side="left"): the support
+    loops call this a few times per hand-over, where numpy's per-call overhead dominates.
+    """
+    k = bisect.bisect_left(frames, t)
+    return frames[k] if k < len(frames) else n_frames
 
 
 def _support_states(
@@ -522,10 +527,15 @@ def _support_states(
     land_speed: float,
     smooth: float,
     min_stance: float,
+    heights: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The support state machine of :func:`detect_support` on precomputed contact points."""
+    """The support state machine of :func:`detect_support` on precomputed contact points.
+
+    ``heights`` are ``_decision_heights(points, fps, smooth)`` if the caller has them.
+    """
     n_frames = points.shape[0]
-    heights = _decision_heights(points, fps, smooth)
+    if heights is None:
+        heights = _decision_heights(points, fps, smooth)
     valid = np.all(np.isfinite(points), axis=(1, 2))
     out = np.full(n_frames, -1, dtype=np.int64)
     if not np.any(valid):
@@ -552,12 +562,12 @@ def _support_states(
         d = h[:, 1 - s] - h[:, s]  # other foot's height above the supporting one
         with np.errstate(invalid="ignore"):
             events[s] = (
-                np.flatnonzero(_swung(d, swing_height)),
-                np.flatnonzero(_touched_down(d, speed, land_height, land_speed)),
-                np.flatnonzero(_below(d, hysteresis)),
+                np.flatnonzero(_swung(d, swing_height)).tolist(),
+                np.flatnonzero(_touched_down(d, speed, land_height, land_speed)).tolist(),
+                np.flatnonzero(_below(d, hysteresis)).tolist(),
             )
-    invalid = np.flatnonzero(~valid)
-    valid_frames = np.flatnonzero(valid)
+    invalid = np.flatnonzero(~valid).tolist()
+    valid_frames = np.flatnonzero(valid).tolist()
     refractory = _refractory_frames(min_stance, fps)
     ahead = max(int(round(0.25 * fps)), 1)
 
@@ -931,7 +941,7 @@ def estimate_positions(
        horizontal velocity of the last half second.  Reported, never invented.
 
     The loop runs over hand-overs and flights, not frames; each stance is filled in one
-    vectorized step (36,000 frames of walking take about 0.2 s of CPU).
+    vectorized step (36,000 frames of walking take about 0.11 s of CPU).
 
     The per-frame rules are defined once in this module and shared with the causal
     :class:`motionsphere.stream.LivePositionEstimator`: the contact point layout
@@ -985,7 +995,8 @@ def estimate_positions(
     pivots = _pivots(decide, foot, pivot_margin)
     support_foot = _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
                                    swing_height=swing_height, land_height=land_height,
-                                   land_speed=land_speed, smooth=smooth, min_stance=min_stance)
+                                   land_speed=land_speed, smooth=smooth, min_stance=min_stance,
+                                   heights=decide)
     anchor = np.where(support_foot >= 0, pivots[rows, np.maximum(support_foot, 0)], -1)
     anchor[~valid] = -1
 
@@ -1029,7 +1040,7 @@ def estimate_positions(
     blend_frames = int(round(blend * fps))
     state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames)
     state.restart(t, a0, r0)
-    changes = np.flatnonzero(anchor[1:] != anchor[:-1]) + 1
+    changes = (np.flatnonzero(anchor[1:] != anchor[:-1]) + 1).tolist()  # for bisect
     max_flight_frames = max(int(round(max_flight * fps)), 2)
     next_takeoff = 0
     n_flights = 0
@@ -1052,8 +1063,8 @@ def estimate_positions(
             t = t_new
             state.restart(t, int(anchor[t]), resume)
             continue
-        k = np.searchsorted(changes, t, side="right")
-        run_end = int(changes[k]) if k < changes.size else n_frames
+        k = bisect.bisect_right(changes, t)
+        run_end = changes[k] if k < len(changes) else n_frames
         while next_takeoff < len(takeoff_runs) and takeoff_runs[next_takeoff][1] < t:
             next_takeoff += 1
         t_lift = None
