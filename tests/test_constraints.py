@@ -496,3 +496,44 @@ def test_missing_profile_file(tmp_path):
 def test_segment_constraint_validates():
     with pytest.raises(ValueError):
         SegmentConstraint(None, (90.0, -90.0))
+
+
+def _fused_regions() -> list:
+    return [
+        *(c.region for c in default_constraints(SK).values()),
+        HingeBand.for_segment(SK, "left_lower_leg", (-180.0, 179.9), 89.9),
+        HingeBand.for_segment(SK, "right_lower_arm", lateral_tolerance_deg=0.0),
+        PolygonRegion.for_segment(
+            SK, "left_upper_arm", [(-80, 10), (-20, 80), (10, 10), (-20, -60), (-50, -40)]
+        ),
+        CapRegion([(90, 0, 30), (60, 0, 30)]),
+    ]
+
+
+@pytest.mark.parametrize("region", _fused_regions(), ids=repr)
+def test_fused_inside_and_distance_is_bit_identical_to_the_public_methods(region):
+    # violations() uses the one-pass _inside_and_distance; its results must be exactly
+    # contains() and distance_deg(), including within 1e-9 rad of the border (the tolerance
+    # decides there) and for unnormalized directions (both normalize them).
+    rng = np.random.default_rng(11)
+    border = np.vstack(region.boundary(400))
+    near = border[:, None, :] + rng.normal(size=(len(border), 3, 3)) * np.array(
+        [5e-10, 1e-9, 2e-9])[None, :, None]
+    w = np.vstack([random_dirs(3000, rng) * rng.uniform(0.5, 2.0, (3000, 1)), border,
+                   near.reshape(-1, 3)])
+    inside, dist = region._inside_and_distance(w)
+    assert inside.tobytes() == region.contains(w).tobytes()
+    assert dist.tobytes() == region.distance_deg(w).tobytes()
+    assert inside.any() and (~inside).any()
+    assert (dist[~inside] > 0).all() and (dist[inside] == 0).all()
+
+
+def test_fused_pass_follows_a_subclass_that_overrides_a_public_method():
+    class Everything(CapRegion):
+        def contains(self, w):
+            return np.ones(np.shape(w)[:-1], dtype=bool)
+
+    region = Everything([(-90, 0, 10)], basis=SK.sphere_basis("right_upper_leg"))
+    local = qt.normalize(RNG.normal(size=(200, len(SK), 4)))
+    rep = violations(local, SK, {"right_upper_leg": SegmentConstraint(region)})
+    assert not rep["right_upper_leg"].in_kua.any()

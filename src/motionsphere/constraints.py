@@ -513,8 +513,12 @@ class HingeBand(Region):
         else:
             phi2, beta2 = self._unit_angles(w2)
             inside2 = self._inside_angles(phi2, beta2)
-        d = self._distance(w1, phi2, beta2)
-        return inside, np.where(inside2, 0.0, np.rad2deg(d))
+        # The distance is only reported outside; its arithmetic is elementwise (no BLAS), so
+        # on those rows alone it gives the same bits as on all of them.
+        out = ~inside2
+        dist = np.zeros(inside2.shape)
+        dist[out] = np.rad2deg(self._distance(w1[out], phi2[out], beta2[out]))
+        return inside, dist
 
     def _nearest_and_distance(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi, beta = self.angles(w)
@@ -632,10 +636,20 @@ class PolygonRegion(Region):
         if self._overrides_public(PolygonRegion):
             return super()._inside_and_distance(w)
         w1 = _directions(w)
-        _, d = self._edges(w1)
-        inside = ((self._winding(w1) != 0) & (w1 @ self._c > 0)) | (d <= BORDER_TOL)
+        wound = (self._winding(w1) != 0) & (w1 @ self._c > 0)
+        # The edge distances (the costly part) matter only where the winding says outside;
+        # they are computed row by row (last-axis sums, per-row argmin), so a subset gives
+        # the same bits.
+        d = np.full(wound.shape, np.nan)
+        d[~wound] = self._edges(w1[~wound])[1]
+        inside = wound | (d <= BORDER_TOL)
         # distance_deg's own inside test sees w normalized twice; the same unless that moved it.
-        inside2 = inside if np.array_equal(w1, _unit(w1)) else self.contains(w1)
+        if np.array_equal(w1, _unit(w1)):
+            inside2 = inside
+        else:
+            inside2 = self.contains(w1)
+            need = ~inside2 & wound  # outside after all, but its distance was skipped
+            d[need] = self._edges(w1[need])[1]
         return inside, np.where(inside2, 0.0, np.rad2deg(d))
 
     def nearest(self, w: Any) -> np.ndarray:
