@@ -131,6 +131,23 @@ def run_batch(
     return [outcomes[i] for i in range(len(paths))]
 
 
+def report_single(
+    path: Path,
+    worker: Worker,
+    args: argparse.Namespace,
+    print_report: Callable[[str, dict[str, Any]], None],
+) -> int:
+    """One file for ``inspect``/``eval``: errors propagate (exit 2); JSON or the readable table."""
+    from ._common import print_json
+
+    report = worker(path, args)
+    if args.json:
+        print_json(report)
+    else:
+        print_report(str(path), report)
+    return 0
+
+
 def report_batch(
     paths: Sequence[Path],
     worker: Worker,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
-from ._common import expand_inputs, fmt, load_capture, print_json, stdout_console
+from ._common import expand_inputs, fmt, load_capture, stdout_console
 from .edit_cmd import add_edit_arguments, edit_capture
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
@@ -88,12 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     paths = expand_inputs(args.inputs)
     if not is_batch(args.inputs):
-        report = evaluate_file(paths[0], args)
-        if args.json:
-            print_json(report)
-        else:
-            print_table(str(paths[0]), report)
-        return 0
+        return _batch.report_single(paths[0], evaluate_file, args, print_table)
     if args.plot:
         raise InputError(None, "--plot takes one INPUT")
     return _batch.report_batch(

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ._batch import add_batch_arguments, is_batch
-from ._common import add_profile_argument, expand_inputs, fmt, load_capture, print_json
+from ._common import add_profile_argument, expand_inputs, fmt, load_capture
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,12 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     paths = expand_inputs(args.inputs)
     if not is_batch(args.inputs):
-        report = inspect_file(paths[0], args)
-        if args.json:
-            print_json(report)
-        else:
-            _print_table(str(paths[0]), report)
-        return 0
+        return _batch.report_single(paths[0], inspect_file, args, _print_table)
     return _batch.report_batch(
         paths, inspect_file, args, label="inspecting", title="inspect",
         columns=("frames", "knee/elbow lateral swing p95 ° (worst)", "missing"),
