@@ -177,3 +177,17 @@ def test_view_on_an_address_it_cannot_bind_exits_2(walk):
     assert result.stderr.strip().splitlines()[-1].startswith(
         "motionsphere view: error: --host/--port: cannot serve on 192.0.2.1:8765")
     assert "Traceback" not in result.stderr
+
+
+def test_an_error_raised_while_handling_ctrl_c_still_counts_as_interrupted():
+    """zipfile's close raises ValueError when Ctrl-C hits np.savez: exit 130, not a crash."""
+    from motionsphere.cli import _caused_by_interrupt
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ValueError("Can't close the ZIP file: open writing handle")  # noqa: B904
+    except ValueError as exc:
+        assert _caused_by_interrupt(exc)
+    assert not _caused_by_interrupt(ValueError("a real bug"))

@@ -55,6 +55,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"motionsphere {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        # Ctrl-C inside a library's cleanup can surface as another error raised while handling
+        # it (zipfile's close under np.savez does): still an interruption, not a crash.
+        if _caused_by_interrupt(exc):
+            print(f"motionsphere {args.command}: interrupted", file=sys.stderr)
+            return 130
+        raise
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
 
 
 if __name__ == "__main__":  # pragma: no cover
