@@ -31,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .. import io
+    from ..constraints import default_constraints
     from ..edit import edit_motion
     from ..errors import InputError
     from ..metrics import compare_report, position_report
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     plot_sphere_figure(
         shmd, shmd.skeleton, "right_lower_leg", sphere_png, edited=result.motion,
         frames=slice(0, min(shmd.n_frames, int(10 * shmd.fps))),
+        constraints=default_constraints(shmd.skeleton),
     )
     print(f"capture with ground truth: {capture_dir}/")
     print(f"edited capture (EHMD):     {', '.join(str(p) for p in edited_files)}")
