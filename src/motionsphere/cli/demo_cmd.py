@@ -37,9 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from ..metrics import compare_report, position_report
     from ..synth import synthesize, write_capture
     from ..viz.sphere_plot import plot_sphere_figure
-    from ..viz.trajectory import plot_pelvis_trajectories
     from ._common import checked_alpha, stderr_console
-    from .eval_cmd import print_table
+    from .eval_cmd import plot_trajectories, print_table
 
     if not args.seconds > 0:
         raise InputError(None, f"--seconds must be positive, got {args.seconds}")
@@ -76,12 +75,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     trajectory_png = out / "pelvis_trajectory.png"
-    plot_pelvis_trajectories(
-        truth.motion.root_positions,
-        {"SHMD": positions.roots["shmd"], f"EHMD (α = {alpha:g})": positions.roots["ehmd"],
-         "truth orientations": positions.roots["truth_orientations"]},
-        trajectory_png, fps=shmd.fps,
-    )
+    plot_trajectories(positions, alpha, shmd.fps, trajectory_png)
     sphere_png = out / "sphere_right_lower_leg.png"
     plot_sphere_figure(
         shmd, shmd.skeleton, "right_lower_leg", sphere_png, edited=result.motion,

@@ -63,15 +63,20 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
             "artifacts": keyframe_artifacts(result.motion, result.full_edit, truth),
         }
     if args.plot and positions is not None:
-        from ..viz.trajectory import plot_pelvis_trajectories
-
-        plot_pelvis_trajectories(
-            positions.truth_root,
-            {"SHMD": positions.roots["shmd"], f"EHMD (α = {result.report.alpha:g})":
-             positions.roots["ehmd"], "truth orientations": positions.roots["truth_orientations"]},
-            args.plot, fps=motion.fps,
-        )
+        plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
     return report
+
+
+def plot_trajectories(positions, alpha: float, fps: float, path) -> None:
+    """The paper's Fig. 9 from a :class:`~motionsphere.metrics.PositionComparison`."""
+    from ..viz.trajectory import plot_pelvis_trajectories
+
+    plot_pelvis_trajectories(
+        positions.truth_root,
+        {"SHMD": positions.roots["shmd"], f"EHMD (α = {alpha:g})": positions.roots["ehmd"],
+         "truth orientations": positions.roots["truth_orientations"]},
+        path, fps=fps,
+    )
 
 
 def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
