@@ -93,7 +93,10 @@ def test_between_vectors_including_antiparallel(raw):
     b = np.roll(a, 1, axis=0)
     b[0] = -a[0]  # one exactly antiparallel pair
     q = qt.between_vectors(a, b)
-    np.testing.assert_allclose(qt.rotate(q, a), b, atol=1e-9)
+    # Nearly antiparallel pairs are ill-conditioned: |a × b| ≈ 1e-9 carries an absolute
+    # rounding error of ~1e-16, so the axis direction (and the rotated vector) is only good to
+    # ~1e-16 / |a × b| ≈ 1e-7 just above the antiparallel threshold.
+    np.testing.assert_allclose(qt.rotate(q, a), b, atol=1e-6)
     np.testing.assert_allclose(qt.norm(q), 1.0, atol=1e-12)
 
 
