@@ -241,16 +241,18 @@ def test_rest_pose_inside_and_impossible_directions_outside():
     assert elbow.contains(hinge_dir("right_lower_arm", 120, 3))
     for side, inside_lon in (("right", 90), ("left", -90)):
         hip = cs[f"{side}_upper_leg"].region
+        hb = SK.sphere_basis(f"{side}_upper_leg")  # the sphere lives in the pelvis frame
         # leg far behind the body and crossing to the other side
-        assert not hip.contains(sphere_point(-45, 180 - np.sign(inside_lon) * 30))
-        assert not hip.contains(sphere_point(-40, inside_lon))  # 50° across
-        assert not hip.contains(sphere_point(60, 0))  # 150° flexion
-        assert hip.contains(sphere_point(-45, -inside_lon))  # 45° abduction
-        assert hip.contains(sphere_point(0, 0))  # 90° flexion
+        assert not hip.contains(sphere_point(-45, 180 - np.sign(inside_lon) * 30, hb))
+        assert not hip.contains(sphere_point(-40, inside_lon, hb))  # 50° across
+        assert not hip.contains(sphere_point(60, 0, hb))  # 150° flexion
+        assert hip.contains(sphere_point(-45, -inside_lon, hb))  # 45° abduction
+        assert hip.contains(sphere_point(0, 0, hb))  # 90° flexion
         arm = cs[f"{side}_upper_arm"].region
-        assert arm.contains(sphere_point(89.9, 0))  # overhead
-        assert not arm.contains(sphere_point(-20, 180))  # 70° behind the body
-        assert not arm.contains(sphere_point(0, inside_lon))  # straight through the chest
+        ab = SK.sphere_basis(f"{side}_upper_arm")
+        assert arm.contains(sphere_point(89.9, 0, ab))  # overhead
+        assert not arm.contains(sphere_point(-20, 180, ab))  # 70° behind the body
+        assert not arm.contains(sphere_point(0, inside_lon, ab))  # straight through the chest
 
 
 def test_left_right_mirror_symmetry():
@@ -320,7 +322,8 @@ def test_walk_is_inside_the_defaults():
 def test_violations_report_per_frame_and_missing():
     local = walk_local(200, noise_deg=0.0)
     j = SK.index("right_lower_leg")
-    local[50:60, j] = qt.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.deg2rad(20.0))
+    # 20° about the thigh's y: ŵ = (−sin 20, 0, cos 20), lateral β = 20° toward ĥ = −x
+    local[50:60, j] = qt.from_axis_angle(np.array([0.0, -1.0, 0.0]), np.deg2rad(20.0))
     local[70:75, j] = np.nan
     m = SK.index("right_lower_arm")
     d0_twist = qt.from_axis_angle(SK.bone_axes[m], np.deg2rad(120.0))
@@ -329,7 +332,6 @@ def test_violations_report_per_frame_and_missing():
     found = violations(motion)
     v = found["right_lower_leg"]
     assert v.in_kua[50:60].all() and not v.in_kua[:50].any() and not v.in_kua[76:].any()
-    # 20° about y: ŵ = (sin 20, 0, cos 20), lateral β = 20° about ĥ = +x
     np.testing.assert_allclose(v.lateral_deg[50:60], 20.0, atol=1e-6)
     np.testing.assert_allclose(v.distance_deg[50:60], 15.0, atol=1e-6)
     assert v.missing[70:75].all() and v.missing_frames == 5
@@ -435,7 +437,8 @@ polygon = [[60, -40], [60, 40], [89, 0]]
     band = prof.constraints["right_lower_leg"].region
     assert band.flexion_deg == pytest.approx((0.0, 120.0)) and band.lateral_tolerance_deg == 2.0
     assert prof.skeleton["right_lower_leg"].length == 0.38
-    assert prof.skeleton["pelvis"].length == pytest.approx(0.30 * 1.60 / 1.75)
+    assert prof.skeleton["pelvis"].length == pytest.approx(
+        totalcapture_skeleton()["pelvis"].length * 1.60 / 1.75)
     arm = prof.constraints["right_upper_arm"]
     assert len(arm.region.caps) == 2 and arm.twist_range_deg == pytest.approx((-60, 70))
     assert len(prof.constraints["left_upper_leg"].region.caps) == 5

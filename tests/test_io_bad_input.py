@@ -267,7 +267,9 @@ def test_all_nan_segment(tmp_path):
 # ------------------------------------------------------------------ CSV
 def good_csv(tmp_path: Path) -> str:
     skel = totalcapture_skeleton()
-    m = Motion(np.tile(skel.rest, (3, 1, 1)), skeleton=skel, root_positions=np.zeros((3, 3)))
+    # identity orientations (the T-pose of the built-in frames): cells are exactly 1.0 / 0.0
+    m = Motion(np.tile([1.0, 0.0, 0.0, 0.0], (3, len(skel), 1)), skeleton=skel,
+               root_positions=np.zeros((3, 3)))
     (p,) = io.write(m, tmp_path / "good.csv")
     return p.read_text()
 
@@ -420,7 +422,8 @@ def _good_gt(directory: Path) -> None:
     skel = totalcapture_skeleton()
     from motionsphere.motion import GroundTruth
 
-    m = Motion(np.tile(skel.rest, (2, 1, 1)), skeleton=skel, root_positions=np.zeros((2, 3)))
+    m = Motion(np.tile([1.0, 0.0, 0.0, 0.0], (2, len(skel), 1)), skeleton=skel,
+               root_positions=np.zeros((2, 3)))
     io.write_truth(GroundTruth(m, np.zeros((2, 13, 3)), np.zeros((2, 13, 3))), directory)
     (directory / "truth.npz").unlink()
 

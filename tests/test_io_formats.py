@@ -244,7 +244,8 @@ def test_bvh_import_of_foreign_file(tmp_path):
     np.testing.assert_allclose(m.orientations[0, 0], SKEL.rest[0], atol=1e-12)
     assert np.isnan(m.orientations[:, skel.index("left_upper_leg")]).all()
     # 90° yaw of the hips in frame 2
-    np.testing.assert_allclose(qt.rotate(m.orientations[1, 0], [0, 0, 1.0]), [1.0, 0, 0],
+    forward = qt.rotate(qt.conjugate(SKEL.rest[0]), [0, 0, 1.0])  # the pelvis's local forward
+    np.testing.assert_allclose(qt.rotate(m.orientations[1, 0], forward), [1.0, 0, 0],
                                atol=1e-12)
     np.testing.assert_allclose(skel["right_lower_arm"].length, 0.26, atol=1e-12)
 

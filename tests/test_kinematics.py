@@ -42,18 +42,36 @@ def _leg_ik(hip, ankle, l1, l2):
     return th - g, th + b
 
 
+def _world_offsets(skel):
+    """Joint offsets as world vectors of the attention pose (the skeleton's frames are its own)."""
+    offs = skel.offsets()
+    parents = np.maximum(skel.parents, 0)
+    return qt.rotate(skel.rest[parents], offs)
+
+
+def _rest_contact(skel, name):
+    """A right-foot contact point relative to the ankle, world vector of the attention pose."""
+    i = skel.index("right_foot")
+    return qt.rotate(skel.rest[i], np.array(skel["right_foot"].contacts[name]))
+
+
+def _hip_drop(skel):
+    """How far the hip joints sit below the pelvis joint in the attention pose."""
+    return -float(_world_offsets(skel)[skel.index("right_upper_leg"), 1])
+
+
 def _assemble(pelvis, ankles, foot_pitch, skel):
     """Truth from pelvis positions (T,3), ankle targets (T,2,3), foot pitch (T,2)."""
     n = pelvis.shape[0]
     ori = np.tile(skel.rest, (n, 1, 1))
-    offs = skel.offsets()
+    offs = _world_offsets(skel)
     l1, l2 = skel["right_upper_leg"].length, skel["right_lower_leg"].length
     for f, side in enumerate(("right", "left")):
         up, lo, ft = (skel.index(f"{side}_{s}") for s in ("upper_leg", "lower_leg", "foot"))
         t1, t2 = _leg_ik(pelvis + offs[up], ankles[:, f], l1, l2)
         ori[:, up] = qt.multiply(_rx(t1), skel.rest[up])
         ori[:, lo] = qt.multiply(_rx(t2), skel.rest[lo])
-        ori[:, ft] = _rx(foot_pitch[:, f])
+        ori[:, ft] = qt.multiply(_rx(foot_pitch[:, f]), skel.rest[ft])
     joints, ends = k.forward_kinematics(ori, skel, pelvis)
     return GroundTruth(Motion(ori, fps=FPS, skeleton=skel, root_positions=pelvis), joints, ends)
 
@@ -70,9 +88,8 @@ def constructed_walk(seconds=20.0, step_len=0.65, step_time=0.55, stance_frac=0.
     cycle = 2 * step_time
     ts, tw = stance_frac * cycle, (1 - stance_frac) * cycle
     v = step_len / step_time
-    heel = np.array(skel["right_foot"].contacts["heel"])
-    toe = np.array(skel["right_foot"].contacts["toe"])
-    pelvis = np.stack([np.zeros(n), np.full(n, -heel[1] + 0.70 + 0.07), v * t], -1)
+    heel, toe = _rest_contact(skel, "heel"), _rest_contact(skel, "toe")
+    pelvis = np.stack([np.zeros(n), np.full(n, -heel[1] + 0.70 + _hip_drop(skel)), v * t], -1)
     ankles = np.zeros((n, 2, 3))
     pitch = np.zeros((n, 2))
     last_strike = np.full((n, 2), -np.inf)
@@ -112,7 +129,7 @@ def constructed_walk(seconds=20.0, step_len=0.65, step_time=0.55, stance_frac=0.
 def constructed_jump(a_push=15.0, a_land=20.0):
     """Stand, dip, push off with constant acceleration, fly ballistically, land, stand."""
     skel = totalcapture_skeleton()
-    heel = np.array(skel["right_foot"].contacts["heel"])
+    heel = _rest_contact(skel, "heel")
     reach = skel["right_upper_leg"].length + skel["right_lower_leg"].length - 1e-4
     stand, low = 0.78, 0.55
     dt = 1.0 / FPS
@@ -123,7 +140,7 @@ def constructed_jump(a_push=15.0, a_land=20.0):
     tt = np.arange(0.0, tp, dt)
     pre = np.concatenate([pre, low + 0.5 * a_push * tt**2])
     v0, g = a_push * tp, k.GRAVITY
-    hip0 = -heel[1] + 0.07
+    hip0 = -heel[1] + _hip_drop(skel)
     tau = np.arange(dt - (tp - tt[-1]), 2 * v0 / g, dt)
     fly = hip0 + reach + v0 * tau - 0.5 * g * tau**2
     ta = np.arange(tau[-1] + dt - 2 * v0 / g, v0 / a_land, dt)
@@ -134,7 +151,7 @@ def constructed_jump(a_push=15.0, a_land=20.0):
     pel_y = np.concatenate([hip0 + pre, fly, hip0 + post])
     n = pel_y.size
     pelvis = np.stack([np.zeros(n), pel_y, np.zeros(n)], -1)
-    ankles = np.stack([np.stack([np.full(n, x), pel_y - 0.07 - legs, np.zeros(n)], -1)
+    ankles = np.stack([np.stack([np.full(n, x), pel_y - _hip_drop(skel) - legs, np.zeros(n)], -1)
                        for x in (-0.09, 0.09)], axis=1)
     truth = _assemble(pelvis, ankles, np.zeros((n, 2)), skel)
     flight = np.zeros(n, dtype=bool)
@@ -252,16 +269,20 @@ def test_avatar_ellipsoids_follow_bones_and_feet_are_flat():
     assert ell.radii[i, 2] == pytest.approx(0.5 * sk.lengths[i])
     head = ell.radii[sk.index("head")]
     assert head.max() / head.min() < 1.35  # nearly a sphere
+    def local_axis(seg, world):  # which segment-frame axis lies along a world direction at rest
+        return int(np.argmax(np.abs(qt.rotate(qt.conjugate(sk.rest[sk.index(seg)]), world))))
+
     pelvis = ell.radii[sk.index("pelvis")]
-    assert pelvis[0] > pelvis[2]  # wide, shallow
-    # rest pose: the foot ellipsoid's sole touches the heel/toe plane; flat (thin in y)
+    assert pelvis[local_axis("pelvis", X)] > pelvis[local_axis("pelvis", [0, 0, 1])]  # wide
+    # rest pose: the foot ellipsoid's sole touches the heel/toe plane; flat (thin vertically)
     rest = np.tile(sk.rest, (1, 1, 1))
     e0 = k.avatar_ellipsoids(rest, sk)
     f = sk.index("left_foot")
     joints, _ = k.forward_kinematics(rest, sk)
-    heel = joints[0, f] + np.asarray(sk["left_foot"].contacts["heel"])
-    assert e0.centers[0, f, 1] - e0.radii[f, 1] == pytest.approx(heel[1], abs=1e-12)
-    assert e0.radii[f, 1] < e0.radii[f, 0] < e0.radii[f, 2]
+    heel = joints[0, f] + qt.rotate(sk.rest[f], np.asarray(sk["left_foot"].contacts["heel"]))
+    up, across, along = (local_axis("left_foot", d) for d in (Y, X, [0, 0, 1]))
+    assert e0.centers[0, f, 1] - e0.radii[f, up] == pytest.approx(heel[1], abs=1e-12)
+    assert e0.radii[f, up] < e0.radii[f, across] < e0.radii[f, along]
     verts, faces = e0.surface(0)
     assert verts.shape[0] == s and faces.max() < verts.shape[1]
     assert verts[f, :, 1].min() == pytest.approx(heel[1], abs=1e-3)
@@ -430,7 +451,11 @@ def test_position_rmse_and_heading():
     b[1] = np.nan
     assert k.position_rmse_cm(a, b) == pytest.approx(3.0)
     q = qt.from_axis_angle(Y, np.array([0.0, np.pi / 2]))
-    np.testing.assert_allclose(k.heading_angle(q), [0.0, np.pi / 2], atol=1e-12)
+    np.testing.assert_allclose(k.heading_angle(q, (0.0, 0.0, 1.0)), [0.0, np.pi / 2], atol=1e-12)
+    # the built-in pelvis faces local −y: its rest pose has heading 0
+    skel = totalcapture_skeleton()
+    rest = skel.rest[skel.index("pelvis")]
+    assert k.heading_angle(rest, (0.0, -1.0, 0.0)) == pytest.approx(0.0, abs=1e-12)
 
 
 # ----------------------------------------------------------------------------- plot

@@ -400,11 +400,12 @@ def test_hinge_axis_along_the_bone_is_an_error():
 @pytest.mark.parametrize("tilt", [1e-3, 1e-7])
 def test_hinge_axis_nearly_along_the_bone_uses_its_perpendicular_part(tilt):
     """Documented behaviour (skeleton.hinge_frame): ĥ is made perpendicular to the bone, so an
-    axis a hair off the bone acts as the direction of that hair — here +x, the default knee
+    axis a hair off the bone acts as the direction of that hair — here the default knee
     axis; the edit is then the default one, finite and unit (profiles and NPZ files refuse
     axes closer than 45° to the bone before this point: see test_profile_axis_near_bone)."""
     d0 = SKEL.rest_direction("right_lower_leg")
-    axis = np.cos(tilt) * d0 + np.sin(tilt) * np.array([1.0, 0.0, 0.0])
+    _d0, default_axis, _n = SKEL.hinge_frame("right_lower_leg")
+    axis = np.cos(tilt) * d0 + np.sin(tilt) * default_axis
     odd = SKEL.with_segments([replace(SKEL["right_lower_leg"], hinge_axis=tuple(axis))])
     for u, w in zip(odd.hinge_frame("right_lower_leg"), SKEL.hinge_frame("right_lower_leg"),
                     strict=True):

@@ -204,10 +204,11 @@ def gait(n_steps: int = 4, fps: float = 60.0, step_frames: int = 40) -> np.ndarr
         hip = np.where(swing, amplitude * np.cos(np.pi * v), -amplitude * np.cos(np.pi * (v - 1)))
         s = np.where(swing, np.sin(np.pi * v), 0.0)
         i_ul, i_ll = SKEL.index(f"{side}_upper_leg"), SKEL.index(f"{side}_lower_leg")
-        local[:, i_ul] = qt.multiply(qt.from_axis_angle(np.array([1.0, 0, 0]), hip),
-                                     local[:, i_ul])
-        local[:, i_ll] = qt.multiply(qt.from_axis_angle(np.array([1.0, 0, 0]), 0.9 * s),
-                                     local[:, i_ll])
+        # the subject's left (world +x at rest) in the pelvis frame, and the knee's hinge axis
+        left = qt.rotate(qt.conjugate(SKEL.rest[SKEL.index("pelvis")]), np.array([1.0, 0, 0]))
+        _d0, knee_axis, _n = SKEL.hinge_frame(f"{side}_lower_leg")
+        local[:, i_ul] = qt.multiply(qt.from_axis_angle(left, hip), local[:, i_ul])
+        local[:, i_ll] = qt.multiply(qt.from_axis_angle(knee_axis, 0.9 * s), local[:, i_ll])
     return local_to_global(local, SKEL.parents)
 
 
@@ -220,8 +221,11 @@ def test_live_positions_stand_still_on_the_ground():
     assert pelvis == pytest.approx(first[0], abs=1e-12)
     assert support in ("left", "right")
     assert min(feet[support]["heel"][1], feet[support]["toe"][1]) == pytest.approx(0.0, abs=1e-12)
-    leg = SKEL["right_upper_leg"]
-    expected = -(leg.offset[1] - 0.43 - 0.42 - 0.075)  # hip offset, thigh, shank, sole
+    # hip below the pelvis joint, thigh, shank, ankle above the sole (world heights at rest)
+    hip_drop = -qt.rotate(SKEL.rest[0], np.array(SKEL["right_upper_leg"].offset))[1]
+    foot = SKEL.index("right_foot")
+    sole = -qt.rotate(SKEL.rest[foot], np.array(SKEL["right_foot"].contacts["heel"]))[1]
+    expected = hip_drop + 0.43 + 0.42 + sole
     assert pelvis[1] == pytest.approx(expected, abs=1e-9)
 
 

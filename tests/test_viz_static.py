@@ -40,7 +40,9 @@ def knee_capture(n_frames: int = 90, lateral_deg: float = 12.0, twist_deg: float
         qt.multiply(swing, sk.rest_relative(name)), qt.from_axis_angle(sk.bone_axes[i], tau)
     )
     j = sk.index("right_upper_leg")
-    hip = qt.from_axis_angle(np.array([1.0, 0.0, 0.0]), -np.deg2rad(30.0) * t)
+    # forward flexion of the hip: about the subject's left (world +x at rest), in the pelvis frame
+    left = qt.rotate(qt.conjugate(sk.rest[sk.index("pelvis")]), np.array([1.0, 0.0, 0.0]))
+    hip = qt.from_axis_angle(left, -np.deg2rad(30.0) * t)
     local[:, j] = qt.multiply(hip, sk.rest_relative("right_upper_leg"))
     return Motion.from_local(local, sk)
 

@@ -113,17 +113,20 @@ def skeleton_for_height(height: float) -> Skeleton:
 
 
 def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) -> Skeleton:
-    """Segment lengths and joint offsets fitted to ground-truth positions.
+    """Bone vectors and joint offsets fitted to ground-truth positions.
 
-    For every segment whose joint and end are known, ``L_s = median_t |e_s − p_s|``; for
-    every child ``c`` of ``p`` with both joints known, the offset in the parent frame is
-    ``o_c = median_t R_p⁻¹ (p_c − p_p)`` over the frames where all three are finite.  Bone
-    axes, joint kinds and rest pose are the template's.  With a rigid truth (as ``synth``'s)
+    For every segment whose joint and end are known, the bone vector in the segment's own
+    frame is ``b_s = median_t R_s⁻¹ (e_s − p_s)`` (componentwise median over the frames where
+    both are finite); its length is ``L_s`` and its direction the fitted bone axis (a real
+    skeleton's distal joint need not lie exactly on the template's axis: TotalCapture's chest
+    joint sits 3 cm behind the pelvis's −z axis).  For every child ``c`` of ``p`` with both
+    joints known, the offset in the parent frame is ``o_c = median_t R_p⁻¹ (p_c − p_p)``.
+    Joint kinds, hinge axes and rest pose are the template's.  With a rigid truth
     ``forward_kinematics(truth.motion.orientations, fitted, truth.motion.root_positions)``
-    reproduces ``truth.joints`` (and ``truth.ends``) to rounding.
+    reproduces ``truth.joints`` and ``truth.ends`` to rounding.
 
-    Offsets that equal the fitted parent end ``L_p v̂_p`` (within 1e-9 m) stay "attached at
-    the parent's end", so :meth:`Skeleton.with_lengths` keeps working on the result.  Foot
+    Offsets that equal the fitted parent end ``b_p`` (within 1e-9 m) stay "attached at the
+    parent's end", so :meth:`Skeleton.with_lengths` keeps working on the result.  Foot
     contact points are scaled by the ratio of fitted to template foot length.
 
     Parameters
@@ -141,23 +144,29 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
     ends = np.asarray(truth.ends, dtype=np.float64)
     ori = np.asarray(truth.motion.orientations, dtype=np.float64)
     with np.errstate(invalid="ignore"):
-        lengths_t = np.linalg.norm(ends - joints, axis=-1)
-    fitted_len = skeleton.lengths.copy()
+        bones_t = qt.rotate(qt.conjugate(ori), ends - joints)
+    fitted_vec = skeleton.bone_axes * skeleton.lengths[:, None]
     for i in range(len(skeleton)):
-        col = lengths_t[:, i]
-        if np.any(np.isfinite(col)):
-            fitted_len[i] = float(np.nanmedian(col))
+        ok = np.all(np.isfinite(bones_t[:, i]), axis=-1)
+        if np.any(ok):
+            vec = np.median(bones_t[ok, i], axis=0)
+            if np.linalg.norm(vec) > 1e-9:
+                fitted_vec[i] = vec
+    fitted_len = np.linalg.norm(fitted_vec, axis=-1)
 
     segments = []
     for i, seg in enumerate(skeleton.segments):
         p = skeleton.parents[i]
-        update = {"length": float(fitted_len[i])}
+        update: dict[str, Any] = {
+            "length": float(fitted_len[i]),
+            "bone_axis": tuple(float(v) for v in fitted_vec[i] / fitted_len[i]),
+        }
         if p >= 0:
             rel = qt.rotate(qt.conjugate(ori[:, p]), joints[:, i] - joints[:, p])
             ok = np.all(np.isfinite(rel), axis=-1)
             if np.any(ok):
                 off = np.median(rel[ok], axis=0)
-                at_end = fitted_len[p] * skeleton.bone_axes[p]
+                at_end = fitted_vec[p]
                 update["offset"] = None if np.allclose(off, at_end, rtol=0, atol=1e-9) else (
                     tuple(float(v) for v in off)
                 )
@@ -479,20 +488,22 @@ def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarr
     Smoothing (quadratic, over ``smooth`` s) keeps the shape of a step but averages out
     frame-to-frame orientation noise, which would otherwise flip support between feet
     whose heights differ by less than the noise.  Missing frames stay NaN; frames whose
-    window touches a gap keep their raw value.
+    window touches a gap keep their raw value.  The result is rounded to 1e-9 m.
     """
     heights = points[..., 1].copy()
     valid = np.all(np.isfinite(points), axis=(1, 2))
     window = _savgol_window(smooth, fps)
-    if heights.shape[0] < window:
-        return heights
-    from scipy.signal import savgol_filter
+    if heights.shape[0] >= window:
+        from scipy.signal import savgol_filter
 
-    sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
-    near_gap = _near_gap(valid, window)
-    use = valid & ~near_gap
-    heights[use] = sm[use]
-    return heights
+        sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
+        near_gap = _near_gap(valid, window)
+        use = valid & ~near_gap
+        heights[use] = sm[use]
+    # Rounded to a nanometre: an exact truth has exact ties (two flat feet at one height),
+    # and a tie must break the same way whatever the rounding of the orientations (the
+    # segment frames a file uses, the order of a product) — not by 1e-16 of noise.
+    return np.round(heights, 9)
 
 
 def _pivots(heights: np.ndarray, foot: np.ndarray, pivot_margin: float) -> np.ndarray:
@@ -1158,12 +1169,12 @@ def _result(
 
 
 # ====================================================================== errors against truth
-def heading_angle(orientations: np.ndarray, forward: Sequence[float] = (0.0, 0.0, 1.0)
-                  ) -> np.ndarray:
+def heading_angle(orientations: np.ndarray, forward: Sequence[float]) -> np.ndarray:
     """Heading (yaw about +y, radians, 0 = facing +z, +π/2 = facing +x) of a segment.
 
-    ``forward`` is the segment-local direction that faces forward in the rest pose (+z for
-    the pelvis of the built-in skeleton).
+    ``forward`` is the segment-local direction that faces forward in the rest pose, i.e.
+    ``R_rest⁻¹ (0, 0, 1)``: −y for the pelvis of the built-in (TotalCapture) skeleton.  It is
+    required because no segment frame is assumed (every source has its own).
     """
     f = qt.rotate(np.asarray(orientations, dtype=np.float64), np.asarray(forward, float))
     return np.arctan2(f[..., 0], f[..., 2])

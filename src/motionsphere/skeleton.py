@@ -1,9 +1,12 @@
 """Segments, parents, bone axes, joint kinds and the rest (attention) pose.
 
-World frame (DESIGN §3, §5): metres, **Y up**; the built-in skeleton faces **+z** in its rest
-pose, so the subject's left is **+x** and right is **−x**.  The segment frames follow
-TotalCapture's Vicon skeleton: leg bones (and feet) point along local **+z**, the right arm
-bones along **+x**, the left along **−x**, pelvis/chest/head along **+y**.
+World frame: metres, **Y up**; the built-in skeleton faces **+z** in its rest pose, so the
+subject's left is **+x** and right is **−x**.  The segment frames are TotalCapture's Vicon
+skeleton's (:func:`totalcapture_skeleton`): in the T-pose every segment has the same frame,
+local x = the subject's right, y = backward, z = down; leg bones point along local **+z**,
+the right arm bones along **+x**, the left along **−x**, pelvis/chest/head along **−z**, feet
+forward along **−y**.  Other sources bring their own frames; nothing below assumes any of
+them, every module reads them from the :class:`Skeleton`.
 
 Rest pose = the paper's *attention pose* (§III): standing, limbs pointing down, forearms
 neutral (thumb forward).  It is the reference of every Motion-sphere.
@@ -246,53 +249,73 @@ def _rot(axis: Sequence[float], deg: float) -> tuple[float, float, float, float]
     return tuple(qt.from_axis_angle(np.asarray(axis, float), np.deg2rad(deg)).tolist())
 
 
+def _compose(*qs: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    out = np.asarray(qt.IDENTITY, dtype=np.float64)
+    for q in qs:
+        out = qt.multiply(out, np.asarray(q, dtype=np.float64))
+    return tuple(float(x) for x in qt.normalize(out))
+
+
 #: Body height the built-in segment lengths correspond to.
 DEFAULT_HEIGHT = 1.75
 
-# Attention-pose orientations.  Legs: R_x(90°) takes local +z to world down, local +y forward.
-# Right arm: R_z(−90°) takes +x down, +z stays forward.  Left arm: R_z(+90°) takes −x down.
-_LEG_REST = _rot((1, 0, 0), 90.0)
-_RIGHT_ARM_REST = _rot((0, 0, 1), -90.0)
-_LEFT_ARM_REST = _rot((0, 0, 1), 90.0)
+# Attention-pose orientations in TotalCapture's Vicon segment frames.  In the T-pose every
+# segment frame is the same: local x = the subject's right, y = backward, z = down.  Standing
+# upright that frame is R_x(+90°) (local z → world down, y → world +z) times a heading about
+# world Y; the built-in rest pose faces world +z, so the heading is 180° (local y → world −z,
+# i.e. backward; local x → world −x, the subject's right).  The attention pose lowers each arm
+# from the T-pose by 90° about the world forward axis (+z): right arm R_z(+90°) (−x → down),
+# left arm R_z(−90°) (+x → down).
+_T_POSE = _compose(_rot((0, 1, 0), 180.0), _rot((1, 0, 0), 90.0))
+_RIGHT_ARM_REST = _compose(_rot((0, 0, 1), 90.0), _T_POSE)
+_LEFT_ARM_REST = _compose(_rot((0, 0, 1), -90.0), _T_POSE)
 _ELBOW_FLEXION = (0.0, np.deg2rad(150.0))
 _PRONATION = (np.deg2rad(-90.0), np.deg2rad(90.0))
 _KNEE_FLEXION = (0.0, np.deg2rad(150.0))
-_FOOT_CONTACTS = {"heel": (0.0, -0.075, -0.05), "toe": (0.0, -0.075, 0.17)}
+# Foot frame = shank frame when standing; forward is local −y, the sole below the ankle (+z).
+_FOOT_CONTACTS = {"heel": (0.0, 0.05, 0.075), "toe": (0.0, -0.17, 0.075)}
 
 
 def totalcapture_skeleton(height: float = DEFAULT_HEIGHT) -> Skeleton:
-    """The 13-segment skeleton of TotalCapture's Xsens IMUs on its Vicon skeleton (DESIGN §5).
+    """The 13-segment skeleton of TotalCapture's Xsens IMUs on its Vicon skeleton.
+
+    Segment frames are the Vicon skeleton's (measured on a real TotalCapture capture against
+    its Vicon truth): in the T-pose all equal, x = right, y = backward, z = down.  Bones:
+    pelvis → chest and chest → head along −z; thighs and shanks along +z; right arm bones +x,
+    left −x; the foot points forward along −y.  Joints: hips at (±0.09, 0, +0.03) m in the
+    pelvis frame (right +x), the chest joint at (0, +0.03, −0.34) m, shoulders at
+    (±0.17, −0.04, −0.22) m in the chest frame.  Hinges: knees flex about −x of the thigh (the
+    shank swings toward +y, backward); the right elbow about −z and the left about +z of the
+    upper arm (the forearm swings toward −y, forward), with ±90° pronation/supination.
 
     Segment order is the paper's b0–b9 followed by head and feet, so ``index("b7") == 7``.
-    Hinges: knees flex backwards about local +x of the upper leg; elbows flex forwards, about
-    −y (right) / +y (left) of the upper arm, with ±90° pronation/supination.
     """
     J = JointKind
     segs = [
-        Segment("pelvis", None, (0, 1, 0), 0.30, J.ROOT),
-        Segment("chest", "pelvis", (0, 1, 0), 0.24, J.BALL),
+        Segment("pelvis", None, (0, 0, -1), 0.34, J.ROOT, _T_POSE),
+        Segment("chest", "pelvis", (0, 0, -1), 0.27, J.BALL, _T_POSE, offset=(0.0, 0.03, -0.34)),
         Segment("right_upper_arm", "chest", (1, 0, 0), 0.29, J.BALL, _RIGHT_ARM_REST,
-                offset=(-0.18, 0.20, 0.0), twist_range=(np.deg2rad(-90), np.deg2rad(90))),
+                offset=(0.17, -0.04, -0.22), twist_range=(np.deg2rad(-90), np.deg2rad(90))),
         Segment("right_lower_arm", "right_upper_arm", (1, 0, 0), 0.26, J.HINGE_TWIST,
-                _RIGHT_ARM_REST, hinge_axis=(0, -1, 0), flexion_range=_ELBOW_FLEXION,
+                _RIGHT_ARM_REST, hinge_axis=(0, 0, -1), flexion_range=_ELBOW_FLEXION,
                 twist_range=_PRONATION),
         Segment("left_upper_arm", "chest", (-1, 0, 0), 0.29, J.BALL, _LEFT_ARM_REST,
-                offset=(0.18, 0.20, 0.0), twist_range=(np.deg2rad(-90), np.deg2rad(90))),
+                offset=(-0.17, -0.04, -0.22), twist_range=(np.deg2rad(-90), np.deg2rad(90))),
         Segment("left_lower_arm", "left_upper_arm", (-1, 0, 0), 0.26, J.HINGE_TWIST,
-                _LEFT_ARM_REST, hinge_axis=(0, 1, 0), flexion_range=_ELBOW_FLEXION,
+                _LEFT_ARM_REST, hinge_axis=(0, 0, 1), flexion_range=_ELBOW_FLEXION,
                 twist_range=_PRONATION),
-        Segment("right_upper_leg", "pelvis", (0, 0, 1), 0.43, J.BALL, _LEG_REST,
-                offset=(-0.09, -0.07, 0.0), twist_range=(np.deg2rad(-45), np.deg2rad(45))),
-        Segment("right_lower_leg", "right_upper_leg", (0, 0, 1), 0.42, J.HINGE, _LEG_REST,
-                hinge_axis=(1, 0, 0), flexion_range=_KNEE_FLEXION),
-        Segment("left_upper_leg", "pelvis", (0, 0, 1), 0.43, J.BALL, _LEG_REST,
-                offset=(0.09, -0.07, 0.0), twist_range=(np.deg2rad(-45), np.deg2rad(45))),
-        Segment("left_lower_leg", "left_upper_leg", (0, 0, 1), 0.42, J.HINGE, _LEG_REST,
-                hinge_axis=(1, 0, 0), flexion_range=_KNEE_FLEXION),
-        Segment("head", "chest", (0, 1, 0), 0.22, J.BALL),
-        Segment("right_foot", "right_lower_leg", (0, 0, 1), 0.17, J.BALL,
+        Segment("right_upper_leg", "pelvis", (0, 0, 1), 0.43, J.BALL, _T_POSE,
+                offset=(0.09, 0.0, 0.03), twist_range=(np.deg2rad(-45), np.deg2rad(45))),
+        Segment("right_lower_leg", "right_upper_leg", (0, 0, 1), 0.42, J.HINGE, _T_POSE,
+                hinge_axis=(-1, 0, 0), flexion_range=_KNEE_FLEXION),
+        Segment("left_upper_leg", "pelvis", (0, 0, 1), 0.43, J.BALL, _T_POSE,
+                offset=(-0.09, 0.0, 0.03), twist_range=(np.deg2rad(-45), np.deg2rad(45))),
+        Segment("left_lower_leg", "left_upper_leg", (0, 0, 1), 0.42, J.HINGE, _T_POSE,
+                hinge_axis=(-1, 0, 0), flexion_range=_KNEE_FLEXION),
+        Segment("head", "chest", (0, 0, -1), 0.20, J.BALL, _T_POSE),
+        Segment("right_foot", "right_lower_leg", (0, -1, 0), 0.17, J.BALL, _T_POSE,
                 contacts=_FOOT_CONTACTS),
-        Segment("left_foot", "left_lower_leg", (0, 0, 1), 0.17, J.BALL,
+        Segment("left_foot", "left_lower_leg", (0, -1, 0), 0.17, J.BALL, _T_POSE,
                 contacts=_FOOT_CONTACTS),
     ]
     skel = Skeleton(segs, name="totalcapture")

@@ -62,6 +62,7 @@ from pathlib import Path
 import numpy as np
 
 from . import quaternion as qt
+from .frames import reexpress_motion, reexpress_skeleton, rest_frame_changes
 from .kinematics import contact_points, forward_kinematics
 from .metrics import summarize
 from .motion import GroundTruth, Motion
@@ -106,6 +107,29 @@ _SIDES = ("right", "left")
 _SIDE_SIGN = {"right": -1.0, "left": 1.0}
 #: Sign of pronation as a twist about each forearm's bone axis (right +x, left −x, DESIGN §3).
 _PRONATION_SIGN = {"right": -1.0, "left": 1.0}
+
+
+def _design_rest() -> dict[str, np.ndarray]:
+    """Attention-pose orientations of the generator's own *design* segment frames.
+
+    The generator builds every motion in frames that make its formulas short: facing world
+    +z, pelvis, chest, head and feet have the identity rest (x = the subject's left, y = up,
+    z = forward), legs R_x(90°) (bone +z down, y forward), the right arm R_z(−90°) and the
+    left R_z(+90°) (bones ±x down).  :func:`synthesize` re-expresses the skeleton it is given
+    in these frames (:func:`motionsphere.frames.rest_frame_changes`) and its results back in
+    the skeleton's own, so what it writes is in the built-in skeleton's (TotalCapture's Vicon)
+    frames.
+    """
+    legs = qt.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi / 2)
+    right_arm = qt.from_axis_angle(np.array([0.0, 0.0, 1.0]), -np.pi / 2)
+    left_arm = qt.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.pi / 2)
+    out = {n: np.array(qt.IDENTITY, dtype=np.float64)
+           for n in ("pelvis", "chest", "head", "right_foot", "left_foot")}
+    for side in _SIDES:
+        out[f"{side}_upper_leg"] = out[f"{side}_lower_leg"] = legs
+    out["right_upper_arm"] = out["right_lower_arm"] = right_arm
+    out["left_upper_arm"] = out["left_lower_arm"] = left_arm
+    return out
 
 
 # ============================================================================ public types
@@ -1147,15 +1171,24 @@ def synthesize(
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps}")
     skeleton = skeleton or totalcapture_skeleton()
-    body = _Body(skeleton)
+    to_design = rest_frame_changes(skeleton, _design_rest())
+    design = reexpress_skeleton(skeleton, to_design)
+    body = _Body(design)
     rng = np.random.default_rng(seed)
     motion_rng, sensor_rng, calib_rng = rng.spawn(3)
 
     local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body)
-    truth_motion = Motion.from_local(local, skeleton, fps=fps, root_positions=root,
+    design_truth = Motion.from_local(local, design, fps=fps, root_positions=root,
                                      meta={"source": f"synth:{motion}:seed={seed}"})
-    joints, ends = forward_kinematics(truth_motion.orientations, skeleton, root)
-    contacts = _contacts(truth_motion, joints, body)
+    # positions are world positions: the same in any segment frames
+    joints, ends = forward_kinematics(design_truth.orientations, design, root)
+    contacts = _contacts(design_truth, joints, body)
+    meas, phys = _error_model(design_truth, sensor_rng)
+    # back to the skeleton's own segment frames: R = R_design · C⁻¹
+    to_skeleton = qt.conjugate(to_design)
+    truth_motion = reexpress_motion(design_truth, to_skeleton, skeleton=skeleton)
+    meas = qt.multiply(meas, to_skeleton[None])
+    phys = qt.multiply(phys, to_skeleton[None])
     low = np.stack([np.minimum(contacts[s]["heel"][:, 1], contacts[s]["toe"][:, 1])
                     for s in _SIDES], axis=-1)
     contact = grounded | (low < 1e-6)
@@ -1166,7 +1199,6 @@ def synthesize(
     extra = {f"{side}_{k}": v for side in _SIDES for k, v in contacts[side].items()}
     truth = GroundTruth(truth_motion, joints, ends, extra)
 
-    meas, phys = _error_model(truth_motion, sensor_rng)
     names = [IMU_NAMES[s] for s in skeleton.names]
     ref = _random_rotations(calib_rng, len(names))
     bone = _random_rotations(calib_rng, len(names))
