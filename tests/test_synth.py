@@ -261,3 +261,11 @@ def test_cli_bad_arguments_exit_2_with_one_line(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1 and "seconds" in proc.stderr
     assert "Traceback" not in proc.stderr and proc.stdout == ""
     assert not any(tmp_path.iterdir())
+
+
+def test_without_sensor_errors_the_sensors_are_the_truth(tmp_path):
+    cap = synth.synthesize("walk", seconds=3.0, seed=4, sensor_errors=False)
+    assert np.max(qt.angle_between(cap.sensors.orientations, cap.truth.motion.orientations)) < 1e-12
+    synth.write_capture(cap, tmp_path)
+    back = io.read(next(tmp_path.glob("*.sensors")))  # through the calibration files
+    assert np.max(qt.angle_between(back.orientations, cap.truth.motion.orientations)) < 1e-4

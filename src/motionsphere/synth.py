@@ -1146,6 +1146,7 @@ def synthesize(
     fps: float = 60.0,
     seed: int = 0,
     skeleton: Skeleton | None = None,
+    sensor_errors: bool = True,
 ) -> Capture:
     """A synthetic capture: admissible truth and IMU-like sensor data (module doc).
 
@@ -1159,6 +1160,9 @@ def synthesize(
     seed : everything random comes from ``numpy.random.default_rng(seed)``; the same seed
         gives identical arrays.
     skeleton : defaults to :func:`~motionsphere.skeleton.totalcapture_skeleton` (any height).
+    sensor_errors : False makes the sensors report the true orientations (the error model is
+        off; calibration and accelerations are still drawn): a capture on which every estimate
+        from the data (hinge axes, sides, zeros) must be exact.
 
     Raises
     ------
@@ -1183,7 +1187,10 @@ def synthesize(
     # positions are world positions: the same in any segment frames
     joints, ends = forward_kinematics(design_truth.orientations, design, root)
     contacts = _contacts(design_truth, joints, body)
-    meas, phys = _error_model(design_truth, sensor_rng)
+    if sensor_errors:
+        meas, phys = _error_model(design_truth, sensor_rng)
+    else:
+        meas = phys = design_truth.orientations.copy()
     # back to the skeleton's own segment frames: R = R_design · C⁻¹
     to_skeleton = qt.conjugate(to_design)
     truth_motion = reexpress_motion(design_truth, to_skeleton, skeleton=skeleton)

@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frames per second (default 60)")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed; the same seed gives the same files (default 0)")
+    p.add_argument("--no-sensor-errors", dest="sensor_errors", action="store_false",
+                   help="sensors report the true segment orientations (no misalignment, soft "
+                   "tissue, drift or noise): a capture on which an estimate must be exact")
     p.set_defaults(func=run)
 
 
@@ -47,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--seed", f"must be ≥ 0, got {args.seed}")
     from ..synth import synthesize, write_capture
 
-    capture = synthesize(args.motion, args.seconds, args.fps, args.seed)
+    capture = synthesize(args.motion, args.seconds, args.fps, args.seed,
+                         sensor_errors=args.sensor_errors)
     for path in write_capture(capture, args.output, args.motion):
         print(path)
     return 0
