@@ -38,7 +38,7 @@ def test_input_not_modified(noisy_motion):
 
 
 def test_lateral_swing_zero_and_knee_twist_zero(noisy_motion, skeleton):
-    local = edit_motion(noisy_motion).motion.local()
+    local = edit_motion(noisy_motion, laxity=0.0).motion.local()
     for child in CHILDREN:
         a = segment_angles(local, skeleton, child)
         assert np.max(np.abs(np.rad2deg(a.lateral))) <= 1e-6
@@ -71,7 +71,7 @@ def test_pose_preserving_alpha_one(noisy_motion, skeleton):
 
 
 def test_alpha_zero_leaves_parent_and_negates_child(noisy_motion, skeleton):
-    edited = edit_motion(noisy_motion, alpha=0.0).motion
+    edited = edit_motion(noisy_motion, alpha=0.0, laxity=0.0).motion
     for parent, child in skeleton.limb_pairs:
         i = skeleton.index(parent)
         assert np.array_equal(edited.orientations[:, i], noisy_motion.orientations[:, i])
@@ -210,3 +210,38 @@ def test_estimate_hinge_axes_recovers_a_tilted_axis(skeleton):
     assert np.degrees(np.arccos(np.clip(axis @ expected, -1, 1))) < 0.5
     assert abs(est["right_lower_leg"]["angle_to_defined_deg"] - np.rad2deg(
         np.arccos(expected @ h))) < 0.5
+
+
+def test_laxity_near_extension_is_kept_and_nothing_beyond(noisy_motion, skeleton):
+    """Default laxity κ₀ = 5°: near full extension a lateral swing up to κ(θ) stays (the limb is
+    not moved for it), none stays beyond the conditioning band, and the knee has no twist."""
+    from motionsphere.edit import DEFAULT_LAXITY, laxity_at
+
+    result = edit_motion(noisy_motion)
+    before, after = noisy_motion.local(), result.motion.local()
+    _, ends_before = forward_kinematics(noisy_motion.orientations, skeleton)
+    _, ends_after = forward_kinematics(result.motion.orientations, skeleton)
+    kept_somewhere = 0
+    for child in CHILDREN:
+        a0 = segment_angles(before, skeleton, child)
+        a1 = segment_angles(after, skeleton, child)
+        d0 = skeleton.rest_direction(child)
+        theta0 = np.arccos(np.clip(a0.direction @ d0, -1, 1))
+        theta1 = np.arccos(np.clip(a1.direction @ d0, -1, 1))
+        kappa = laxity_at(theta1, DEFAULT_LAXITY, DEFAULT_CONDITIONING)
+        assert np.all(np.abs(a1.lateral) <= kappa + 1e-9)
+        far = theta1 >= DEFAULT_CONDITIONING[1]
+        assert np.max(np.abs(a1.lateral[far])) < 1e-9
+        np.testing.assert_allclose(result.report.pairs[child].lateral_kept, a1.lateral,
+                                   atol=1e-9)
+        # within the laxity (and the flexion range) nothing moves: not the distal joint
+        lo, hi = skeleton[child].flexion_range
+        inside = (np.abs(a0.lateral) <= laxity_at(theta0, DEFAULT_LAXITY, DEFAULT_CONDITIONING)
+                  - 1e-6) & (a0.flexion > lo) & (theta0 < hi)
+        i = skeleton.index(child)
+        moved = np.linalg.norm(ends_after[:, i] - ends_before[:, i], axis=-1)
+        assert np.max(moved[inside]) < 1e-9
+        kept_somewhere += int(np.sum(np.abs(a1.lateral) > np.deg2rad(1.0)))
+        if child in KNEES:
+            assert np.max(np.abs(a1.twist)) < 1e-9
+    assert kept_somewhere > 50  # the noisy capture does reach the near-extension band

@@ -210,7 +210,7 @@ def test_sweeps_across_the_limits_are_continuous(child):
     for flexion in (np.deg2rad(-12.0 + 24.0 * t), np.deg2rad(135.0 + 30.0 * t)):
         lateral = np.deg2rad(3.0 * np.sin(2 * np.pi * 2 * t) + 1.0)
         motion = limb_motion(child, flexion, lateral=lateral)
-        result = edit_motion(motion)
+        result = edit_motion(motion, laxity=0.0)  # the whole lateral error removed
         out = result.motion.orientations
         assert_sane(out, motion.orientations)
         # the pose-preserving twist scales the lateral error's change by ~1/sin φ (3.9 at 165°)
@@ -254,7 +254,8 @@ def test_parents_turned_by_exactly_180_degrees():
             turned[:, j] = qt.multiply(HALF_TURNS, base.orientations[:, j])
     # the limb pairs' q_rel are unchanged; the parent's own q_rel (to chest/pelvis) is not
     motion = Motion(turned, skeleton=SKEL)
-    result, reference = edit_motion(motion), edit_motion(base)
+    result = edit_motion(motion, laxity=0.0)
+    reference = edit_motion(base, laxity=0.0)
     assert_sane(result.motion.orientations, turned)
     local, ref_local = result.motion.local(), reference.motion.local()
     for child in CHILDREN:
@@ -347,7 +348,8 @@ def test_sign_flips_frame_to_frame_change_nothing(alpha):
     signs = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None, None] * np.ones((1, 13, 1))
     signs *= np.random.default_rng(1).choice([-1.0, 1.0], size=(n, 13, 1))
     flipped = Motion(motion.orientations * signs, skeleton=SKEL)
-    a, b = edit_motion(motion, alpha=alpha), edit_motion(flipped, alpha=alpha)
+    a = edit_motion(motion, alpha=alpha, laxity=0.0)
+    b = edit_motion(flipped, alpha=alpha, laxity=0.0)
     assert_sane(b.motion.orientations, flipped.orientations)
     assert_continuous(b.motion.orientations, flipped.orientations)
     assert np.max(qt.angle_between(a.motion.orientations, b.motion.orientations)) < 1e-9
@@ -438,7 +440,7 @@ def test_profile_axis_near_bone(tmp_path):
     np.testing.assert_allclose(h, [1.0, 0.0, 0.0], atol=1e-12)  # its perpendicular part
     m = limb_motion("right_lower_leg", np.deg2rad(np.linspace(5, 140, 50)),
                     lateral=np.deg2rad(3.0), skeleton=skel)
-    out = edit_motion(m)
+    out = edit_motion(m, laxity=0.0)
     assert_sane(out.motion.orientations, m.orientations)
     assert np.max(np.abs(angles_of(out.motion, "right_lower_leg").lateral)) < 1e-9
 

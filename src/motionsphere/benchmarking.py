@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import quaternion as qt
-from .edit import DEFAULT_CONDITIONING, edit_orientations
+from .edit import DEFAULT_CONDITIONING, DEFAULT_LAXITY, TWIST_EPSILON, edit_orientations
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 #: Tolerance of the baseline/fast agreement check (radians of quaternion difference).
@@ -57,6 +57,7 @@ def baseline_edit_orientations(
     *,
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
 ) -> np.ndarray:
     """The edit written the straightforward way: a Python loop over frames and pairs, one
     scipy ``Rotation`` object per rotation (edit module docstring, steps 1–4).
@@ -94,10 +95,25 @@ def baseline_edit_orientations(
             sagittal = math.atan2(wn, wd)
             x = min(max((sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)
             z = min(max((math.pi - sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)  # anti-pole
-            gamma = alpha * x * x * (3.0 - 2.0 * x) * z * z * (3.0 - 2.0 * z) * psi
+            weight = alpha * x * x * (3.0 - 2.0 * x) * z * z * (3.0 - 2.0 * z)
+            # the laxity κ(θ) kept near extension and the azimuth ψ* that keeps it
+            u = min(max((theta - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+            kappa = laxity * (1.0 - u * u * (3.0 - 2.0 * u))
+            sb = min(max(wh, -math.sin(kappa)), math.sin(kappa))
+            psi_t = math.atan2(sb, math.sqrt(max(math.hypot(wh, wn) ** 2 - sb * sb, 0.0)))
+            gamma = 0.0 if abs(psi - psi_t) <= TWIST_EPSILON else weight * (psi - psi_t)
             rp_new = rp * R.from_rotvec(gamma * v_p)
             flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
-            child_rel = R.from_rotvec(min(max(flexion, lo), hi) * h) * q_rest
+            lateral = math.asin(min(max(math.sin(theta) * math.sin(psi - gamma), -1.0), 1.0))
+            kept = min(max(lateral, -kappa), kappa)
+            flexion = min(max(flexion, lo), hi)
+            u_dir = math.cos(kept) * (math.cos(flexion) * d0 + math.sin(flexion) * n)
+            u_dir = u_dir + math.sin(kept) * h
+            axis = np.cross(d0, u_dir)  # the shortest swing d0 → u_dir (never antiparallel)
+            angle = math.atan2(float(np.linalg.norm(axis)), float(d0 @ u_dir))
+            norm = float(np.linalg.norm(axis))
+            swing = R.from_rotvec(axis / norm * angle) if norm > 0 else R.identity()
+            child_rel = swing * q_rest
             if twist is not None:
                 residual = (child_rel.inv() * rp_new.inv() * rc).as_quat(scalar_first=True)
                 tau = 2.0 * math.atan2(float(residual[1:] @ v_c), residual[0])

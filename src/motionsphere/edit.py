@@ -8,18 +8,22 @@ the lateral swing β = asin(ŵ·ĥ).  The edit (DESIGN §4):
 
 1. ψ = atan2(ŵ·ĥ, ŵ·n̂) is how far ŵ lies around the parent's bone axis out of the flexion plane.
 2. The parent is twisted about its own bone axis, ``R_p' = R_p · rot(v̂_p, γ)`` with
-   ``γ = α_eff ψ``.  Seen from the twisted parent the child direction is
-   ``rot(v̂_p, −γ) ŵ``, whose azimuth is ψ − γ; with α_eff = 1 it lies exactly in the flexion
-   plane while its world direction — hence every joint position — is unchanged (paper step 2,
-   "compensate the negated swing by adding upper-segment twist").
+   ``γ = α_eff (ψ − ψ*)``.  Seen from the twisted parent the child direction is
+   ``rot(v̂_p, −γ) ŵ``, whose azimuth is ψ − γ; with α_eff = 1 it lies at ψ*, while its world
+   direction — hence every joint position — is unchanged (paper step 2, "compensate the negated
+   swing by adding upper-segment twist").  ψ* is the azimuth that keeps the lateral swing the
+   joint may keep, λ* = clip(β, ±κ(θ)) (see *near full extension*): sin λ* = sin θ sin ψ*;
+   where κ = 0 (all flexions beyond 30°) ψ* = 0 and the child ends in the flexion plane.
 3. Any remainder is negated by projecting onto the flexion plane (paper step 1, "negate the lateral
    swing"): flexion ``φ' = atan2(sin θ cos(ψ − γ), cos θ)`` with θ the angle between ŵ and v̂_p,
-   clamped to the segment's flexion range.
-4. The child is rebuilt on the hinge: ``R_c' = R_p' · rot(ĥ, φ') · Q_rest · rot(v̂_c, τ')`` with
-   τ' = 0 for the knee (one DoF) and, for the elbow (hinge + pronation/supination, paper §II/§VI),
-   the forearm's measured twist about its own axis relative to the new hinge frame, limited to the
-   pronation/supination range.  With α = 1 and τ within range the forearm's world orientation is
-   untouched: only the upper arm's twist changes.
+   clamped to the segment's flexion range; the lateral swing ``λ = clip(asin(sin θ sin(ψ − γ)),
+   ±κ(θ))`` is kept (λ = 0 beyond 30° of flexion).
+4. The child is rebuilt on the hinge: ``R_c' = R_p' · S · Q_rest · rot(v̂_c, τ')`` with S the
+   shortest swing from d0 to ``cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ`` (``rot(ĥ, φ')`` for
+   λ = 0), τ' = 0 for the knee (one DoF) and, for the elbow (hinge + pronation/supination, paper
+   §II/§VI), the forearm's measured twist about its own axis relative to the new hinge frame,
+   limited to the pronation/supination range.  With α = 1 and τ within range the forearm's world
+   orientation is untouched: only the upper arm's twist changes.
 
 Relation to the printed equations.  Eq. 4–5 are the azimuth/polar split of ŵ used in steps 1 and
 3 (φ of eq. 4 is our ψ measured from the flexion side, θ of eq. 5 our θ).  Eq. 6 left-multiplies
@@ -36,11 +40,24 @@ parent by it would flip the upper segment between frames.  The correction is the
 the (sagittal) flexion: ``α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀))``
 (S the smoothstep), φ_s = atan2(ŵ·n̂, ŵ·d0) — the second factor fades it out again where ŵ nears
 the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too,
-default φ₀ = 10°, φ₁ = 30°.  Below φ₀ the lateral swing is removed by projection alone (the distal
-joint moves by at most L·sin β); between φ₁ and 180° − φ₁ (which contains the flexion ranges,
+default φ₀ = 10°, φ₁ = 30°.  Between φ₁ and 180° − φ₁ (which contains the flexion ranges,
 0–150°) the edit is fully pose-preserving.  γ is continuous in time because ψ is discontinuous
 only where φ_s ≤ 0 or φ_s = 180° (the poles and the back of the hinge), where the weight is
 zero; the edit is per-frame (causal), so the streaming editor gives the same result.
+
+Near full extension a lateral bend can only become flexion by a large parent twist (ψ → 90° as
+φ_s → 0), so part of it must either move the distal joint or stay.  It stays, up to the joint's
+*laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 5° by default (a straight knee has a
+few degrees of varus–valgus laxity; 5° is the default half-width of the KCA's hinge band, so an
+edited frame lies in the KCA).  Only the lateral swing beyond κ is removed, by parent twist where
+the weight allows and by projection otherwise; a frame whose lateral swing is within κ is left
+as it is (parent bits untouched: a twist below 1e-12 rad counts as none), so the distal joint
+moves only by ``L sin(|β| − κ)`` at most, where |β| > κ and the weight is below 1.  κ is a
+function of θ, which neither the parent twist nor the kept swing changes (and projection only
+lowers), so a second edit finds nothing left to do.  ``laxity=0`` removes every lateral swing
+(the paper's strict hinge).  Bounds of the parent twist: |γ| ≤ |ψ − ψ*| < 90° (ŵ on the flexion
+side wherever the weight is non-zero); it is zero below φ₀ and grows smoothly (C¹) with φ_s
+through the band, so its rate is bounded by that of ψ there, ≈ |β̇| / sin φ₀.
 Hyperextension (the child on the wrong side of the hinge, ŵ·n̂ < 0, |ψ| > 90°) is never "fixed"
 by a ±180° parent twist: the weight is zero there, flexion is clamped at 0 and the frame is
 reported.
@@ -67,6 +84,57 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Default flexion band (radians) over which the pose-preserving correction fades in.
 DEFAULT_CONDITIONING = (np.deg2rad(10.0), np.deg2rad(30.0))
 
+#: Default lateral laxity κ₀ (radians) kept near full extension: the lateral swing a straight
+#: knee or elbow may keep (real knees have a few degrees of varus–valgus laxity there), equal to
+#: the default half-width of the hinge band of the KCA, so an edited frame lies in the KCA.
+DEFAULT_LAXITY = np.deg2rad(5.0)
+
+
+def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float]) -> np.ndarray:
+    """κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀))): the lateral swing kept at angle θ from d0.
+
+    Full laxity below φ₀, none beyond φ₁ (S the smoothstep).  A function of θ, the angle of ŵ
+    from the parent's bone axis, which neither the parent twist nor keeping ŵ changes — so a
+    second edit finds nothing left to do (idempotence).
+    """
+    lo_c, hi_c = conditioning
+    return float(laxity) * (1.0 - _smoothstep((theta - lo_c) / (hi_c - lo_c)))
+
+
+#: A parent twist below this (radians) is none: the lateral swing is already within κ, and the
+#: parent keeps its input bits (ψ and ψ* then differ by rounding only).
+TWIST_EPSILON = 1e-12
+
+
+def _twist_needed(psi: np.ndarray, psi_target: np.ndarray) -> np.ndarray:
+    """ψ − ψ*, exactly 0 where it is below :data:`TWIST_EPSILON`."""
+    d = psi - psi_target
+    return np.where(np.abs(d) <= TWIST_EPSILON, 0.0, d)
+
+
+def _hinge_swing(flexion: np.ndarray, kept: np.ndarray, h: np.ndarray, n: np.ndarray
+                 ) -> np.ndarray:
+    """Shortest swing from d0 to u = cos λ (cos φ d0 + sin φ n̂) + sin λ ĥ (unit quaternions).
+
+    (1 + d0·u, d0 × u) normalized, with d0·u = cos λ cos φ and d0 × u = cos λ sin φ ĥ − sin λ n̂
+    (d0 × n̂ = ĥ, d0 × ĥ = −n̂); for λ = 0 it is rot(ĥ, φ).  u ≠ −d0 as |φ| ≤ 150°, |λ| < 90°.
+    """
+    cl, sl = np.cos(kept), np.sin(kept)
+    q = np.concatenate([(1.0 + cl * np.cos(flexion))[..., None],
+                        (cl * np.sin(flexion))[..., None] * h - sl[..., None] * n], axis=-1)
+    return qt.normalize(q)
+
+
+def _target_azimuth(sin_beta: np.ndarray, sin_theta: np.ndarray, kappa: np.ndarray
+                    ) -> np.ndarray:
+    """ψ*: the azimuth about d0 at which ŵ keeps the lateral swing λ* = clip(β, ±κ).
+
+    sin λ* = sin θ sin ψ*, on the flexion side (cos ψ* ≥ 0): ψ* = atan2(sin λ*,
+    √(sin²θ − sin²λ*)).  With κ = 0 it is 0 (the whole swing is removed).
+    """
+    s = np.clip(sin_beta, -np.sin(kappa), np.sin(kappa))
+    return np.arctan2(s, np.sqrt(np.maximum(sin_theta * sin_theta - s * s, 0.0)))
+
 
 @dataclass
 class PairReport:
@@ -76,6 +144,7 @@ class PairReport:
     child: str
     parent_twist: np.ndarray  #: γ applied to the parent (radians)
     lateral_before: np.ndarray  #: β before the edit (radians)
+    lateral_kept: np.ndarray  #: λ, the lateral swing kept near extension (radians, |λ| ≤ κ(θ))
     weight: np.ndarray  #: α_eff per frame
     hyperextended: np.ndarray  #: bool: child on the wrong side of the hinge, flexion clamped at 0
     flexion_clamped: np.ndarray  #: bool: flexion beyond the range's upper limit, clamped
@@ -85,6 +154,7 @@ class PairReport:
     def summary(self) -> dict[str, float | int]:
         valid = ~self.missing
         twist = np.abs(np.rad2deg(self.parent_twist[valid]))
+        kept = np.abs(np.rad2deg(self.lateral_kept[valid]))
         return {
             "frames_edited": int(valid.sum()),
             "missing_frames": int(self.missing.sum()),
@@ -94,6 +164,8 @@ class PairReport:
             "ill_conditioned_frames": int(((self.weight < 1.0) & valid).sum()),
             "parent_twist_deg_median": float(np.median(twist)) if twist.size else 0.0,
             "parent_twist_deg_max": float(np.max(twist)) if twist.size else 0.0,
+            "lateral_kept_frames": int((kept > 1e-9).sum()),
+            "lateral_kept_deg_max": float(np.max(kept)) if kept.size else 0.0,
         }
 
 
@@ -164,6 +236,7 @@ def edit_pair_reference(
     *,
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair: the readable definition of the edit (module docstring, steps 1–4).
 
@@ -179,7 +252,9 @@ def edit_pair_reference(
     parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
-    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in.
+    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in (and the laxity
+        fades out).
+    laxity : κ₀, the lateral swing (radians) kept near full extension (module docstring).
 
     Returns
     -------
@@ -215,16 +290,25 @@ def edit_pair_reference(
         * _smoothstep((sagittal - lo_c) / (hi_c - lo_c))
         * _smoothstep((np.pi - sagittal - lo_c) / (hi_c - lo_c))
     )
-    gamma = weight * psi
+    # step 2: twist the parent towards ψ*, where ŵ keeps only the lateral swing allowed at θ
+    kappa = laxity_at(theta, laxity, conditioning)
+    psi_target = _target_azimuth(wh, np.hypot(wh, wn), kappa)
+    gamma = weight * _twist_needed(psi, psi_target)
     p_new = qt.multiply(p, qt.from_axis_angle(v_p, gamma))
 
+    # step 3: flexion and lateral swing of ŵ seen from the twisted parent; the lateral swing
+    # beyond κ(θ) is projected away, the rest kept
     remainder = psi - gamma
     flexion = np.arctan2(np.sin(theta) * np.cos(remainder), np.cos(theta))
+    kept = np.clip(np.arcsin(np.clip(np.sin(theta) * np.sin(remainder), -1.0, 1.0)),
+                   -kappa, kappa)
     hyperextended = flexion < lo
     flexion_clamped = flexion > hi
     flexion = np.clip(flexion, lo, hi)
 
-    hinge = qt.multiply(qt.from_axis_angle(h, flexion), q_rest)
+    # step 4: the shortest swing from d0 to cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ, then Q_rest
+    # (no twist about the bone: for λ = 0 the swing is rot(ĥ, φ'))
+    hinge = qt.multiply(_hinge_swing(flexion, kept, h, n), q_rest)
     twist_limited = np.zeros(flexion.shape, dtype=bool)
     if seg_c.kind == JointKind.HINGE_TWIST:
         residual = qt.multiply(qt.conjugate(hinge), qt.multiply(qt.conjugate(p_new), c))
@@ -248,6 +332,7 @@ def edit_pair_reference(
         child=child,
         parent_twist=np.where(missing, 0.0, gamma),
         lateral_before=np.where(missing, np.nan, np.arcsin(np.clip(wh, -1.0, 1.0))),
+        lateral_kept=np.where(missing, np.nan, kept),
         weight=np.where(missing, zero, weight),
         hyperextended=hyperextended & ~missing & (theta > 1e-9),
         flexion_clamped=flexion_clamped & ~missing,
@@ -377,6 +462,7 @@ class _Hinge:
     v_p: tuple[float, float, float]
     v_c: tuple[float, float, float]
     h: tuple[float, float, float]
+    minus_n: tuple[float, float, float]
     q_rest: tuple[float, float, float, float]
     #: ŵ·d0, ŵ·ĥ, ŵ·n̂ times |q_rel|²: per row, the (monomial, coefficient) terms
     w_terms: tuple[tuple[tuple[int, float], ...], ...]
@@ -384,6 +470,7 @@ class _Hinge:
     hi: float
     c_lo: float
     c_scale: float
+    laxity: float
     alpha: float
     twist: bool
     t_lo: float
@@ -391,7 +478,7 @@ class _Hinge:
 
     @classmethod
     def of(cls, skeleton: Skeleton, parent: str, child: str, alpha: float,
-           conditioning: tuple[float, float]) -> _Hinge:
+           conditioning: tuple[float, float], laxity: float = DEFAULT_LAXITY) -> _Hinge:
         seg_c = skeleton[child]
         i_p, i_c = skeleton.index(parent), skeleton.index(child)
         v_p, v_c = skeleton.bone_axes[i_p], skeleton.bone_axes[i_c]
@@ -403,10 +490,11 @@ class _Hinge:
         lo_c, hi_c = conditioning
         t_lo, t_hi = seg_c.twist_range
         return cls(
-            v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h),
+            v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h), minus_n=_consts(-n),
             q_rest=_consts(skeleton.rest_relative(child)), w_terms=w_terms,
             lo=float(seg_c.flexion_range[0]), hi=float(seg_c.flexion_range[1]),
-            c_lo=float(lo_c), c_scale=1.0 / (hi_c - lo_c), alpha=float(alpha),
+            c_lo=float(lo_c), c_scale=1.0 / (hi_c - lo_c), laxity=float(laxity),
+            alpha=float(alpha),
             twist=seg_c.kind == JointKind.HINGE_TWIST, t_lo=float(t_lo), t_hi=float(t_hi),
         )
 
@@ -464,15 +552,25 @@ def _edit_block(
     weight *= z * z * (3.0 - (z + z))
     if g.alpha != 1.0:
         weight *= g.alpha
-    # step 2: γ = α_eff ψ and rot(v̂_p, γ) = (cg, sg v̂_p)
+    # step 2: γ = α_eff (ψ − ψ*) and rot(v̂_p, γ) = (cg, sg v̂_p); ψ* keeps the laxity κ(θ)
     gamma = rep["parent_twist"]
-    np.multiply(weight, psi, out=gamma)
+    kept = rep["lateral_kept"]
+    if g.laxity > 0.0:
+        kappa = g.laxity * (1.0 - _smoothstep((np.arctan2(rperp, wd) - g.c_lo) * g.c_scale))
+        inv_k2 = 1.0 / k2
+        np.multiply(weight, _twist_needed(psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
+                                                                kappa)), out=gamma)
+    else:
+        np.multiply(weight, psi, out=gamma)
     cg, sg = _half_angle(np.tan(0.25 * gamma))
-    # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range
-    t = np.tan(0.5 * (psi - gamma))
-    t *= t
-    y = rperp * (1.0 - t)
-    y /= 1.0 + t  # sin θ cos(ψ − γ)
+    # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range; the lateral
+    # swing λ = clip(asin(sin θ sin(ψ − γ)), ±κ) is kept
+    cr, sr = _half_angle(np.tan(0.5 * (psi - gamma)))
+    y = rperp * cr  # sin θ cos(ψ − γ)
+    if g.laxity > 0.0:
+        np.clip(np.arcsin(np.clip(rperp * sr * inv_k2, -1.0, 1.0)), -kappa, kappa, out=kept)
+    else:
+        kept[...] = 0.0
     flexion = np.arctan2(y, wd)
     hyper = flexion < g.lo
     np.logical_and(hyper, rperp > 1e-9 * wd, out=rep["hyperextended"])  # and θ > 1e-9
@@ -489,7 +587,24 @@ def _edit_block(
         half = np.where(hyper[fix], 0.5 * g.lo, np.where(over[fix], 0.5 * g.hi, 0.0))
         ch[fix] = np.cos(half)
         sh[fix] = np.sin(half)
-    hinge = _qmul(_axis_quat(ch, sh, g.h), g.q_rest)
+    if g.laxity > 0.0:
+        # the shortest swing from d0 to cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ, from the
+        # half angle (ch, sh) of φ': (1 + cos λ cos φ', cos λ sin φ' ĥ − sin λ n̂), normalized
+        cl, sl = np.cos(kept), np.sin(kept)
+        cf = ch * ch - sh * sh
+        sf = ch * sh
+        sf += sf
+        sw = cl * sf
+        qw = 1.0 + cl * cf
+        qn = 1.0 / np.sqrt(qw * qw + sw * sw + sl * sl)  # ĥ ⟂ n̂, both unit
+        qw *= qn
+        sw *= qn
+        sl *= qn
+        swing = (qw, *(_lin((1, _mul(sw, hk)), (1, _mul(sl, nk)))
+                       for hk, nk in zip(g.h, g.minus_n, strict=True)))
+        hinge = _qmul(swing, g.q_rest)
+    else:
+        hinge = _qmul(_axis_quat(ch, sh, g.h), g.q_rest)
     if g.twist:
         # forearm twist τ about v̂_c of rot(ĥ, φ')⁻¹ rot(v̂_p, γ)⁻¹ q_rel, limited to its range
         need = (0,) + tuple(k + 1 for k in range(3) if g.v_c[k] != 0.0)
@@ -538,6 +653,7 @@ def _edit_block(
         gamma[keep] = weight[keep] = 0.0
         gamma[nan] = weight[nan] = np.nan
         rep["lateral_before"][bad] = np.nan
+        kept[bad] = np.nan
         for key in ("hyperextended", "flexion_clamped", "twist_limited"):
             rep[key][bad] = False
     return p_new, c_new
@@ -545,7 +661,8 @@ def _edit_block(
 
 def _new_report_arrays(n: int) -> dict[str, np.ndarray]:
     return {
-        "parent_twist": np.empty(n), "lateral_before": np.empty(n), "weight": np.empty(n),
+        "parent_twist": np.empty(n), "lateral_before": np.empty(n), "lateral_kept": np.empty(n),
+        "weight": np.empty(n),
         "hyperextended": np.empty(n, dtype=bool), "flexion_clamped": np.empty(n, dtype=bool),
         "twist_limited": np.empty(n, dtype=bool), "missing": np.empty(n, dtype=bool),
     }
@@ -584,6 +701,7 @@ def edit_pair(
     *,
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair; global orientations ``(..., 4)`` in, edited ones out.
 
@@ -595,6 +713,7 @@ def edit_pair(
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
     conditioning : flexion band (φ₀, φ₁) in radians over which α fades in.
+    laxity : κ₀, the lateral swing kept near full extension (radians; 0 removes it all).
 
     Returns
     -------
@@ -604,7 +723,7 @@ def edit_pair(
     child_q = np.asarray(child_q, dtype=np.float64)
     shape = np.broadcast_shapes(parent_q.shape, child_q.shape)
     both = np.stack(np.broadcast_arrays(parent_q, child_q), axis=-2).reshape(-1, 2, 4)
-    g = _Hinge.of(skeleton, parent, child, alpha, conditioning)
+    g = _Hinge.of(skeleton, parent, child, alpha, conditioning, laxity)
     rep = _new_report_arrays(both.shape[0])
     for start in range(0, both.shape[0], BLOCK):
         _edit_columns(both, [(0, 1, g)], [rep], start, start + BLOCK)
@@ -622,6 +741,7 @@ def edit_orientations(
     constraints: ConstraintSet | None = None,
     clamp_rom: bool = False,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
     block: int = BLOCK,
 ) -> tuple[np.ndarray, EditReport]:
     """Edit global orientations (T, S, 4); returns a new array and the report.
@@ -640,7 +760,8 @@ def edit_orientations(
     block = max(1, int(block))
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
     hinges = [
-        (skeleton.index(p), skeleton.index(c), _Hinge.of(skeleton, p, c, alpha, conditioning))
+        (skeleton.index(p), skeleton.index(c),
+         _Hinge.of(skeleton, p, c, alpha, conditioning, laxity))
         for p, c in pairs
     ]
     n = src.shape[0]
@@ -697,6 +818,7 @@ def edit_motion(
     clamp_rom: bool = False,
     pairs: Sequence[tuple[str, str]] | None = None,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
     hinge_axes: Mapping[str, np.ndarray] | None = None,
 ) -> EditResult:
     """Edit a capture into kinematically admissible data (EHMD).
@@ -726,6 +848,7 @@ def edit_motion(
     orientations, report = edit_orientations(
         motion.orientations, skeleton, alpha=alpha, pairs=pairs,
         constraints=constraints, clamp_rom=clamp_rom, conditioning=conditioning,
+        laxity=laxity,
     )
     edited = replace(motion, orientations=orientations)
     return EditResult(motion=edited, report=report)

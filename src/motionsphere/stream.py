@@ -41,7 +41,13 @@ import numpy as np
 
 from . import quaternion as qt
 from . import stream_protocol as proto
-from .edit import DEFAULT_CONDITIONING, _checked_hinge_frame, edit_orientations
+from .edit import (
+    DEFAULT_CONDITIONING,
+    DEFAULT_LAXITY,
+    TWIST_EPSILON,
+    _checked_hinge_frame,
+    edit_orientations,
+)
 from .kinematics import (
     _DEFAULT,
     _Anchor,
@@ -121,9 +127,12 @@ class PairKernel:
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
     α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with
-    φ_s = atan2(ŵ·n̂, ŵ·d0); R_p' = R_p · rot(v̂_p, α_eff ψ);
-    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range);
-    R_c' = R_p' · rot(ĥ, φ') · Q_rest · rot(v̂_c, τ'), τ' the limited forearm twist (elbow) or 0
+    φ_s = atan2(ŵ·n̂, ŵ·d0); κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps
+    it; R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
+    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range), λ = clip(asin(sin θ sin(ψ − γ)), ±κ);
+    R_c' = R_p' · S · Q_rest · rot(v̂_c, τ'), S the shortest swing from d0 to
+    cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ (rot(ĥ, φ') for λ = 0), τ' the limited forearm twist
+    (elbow) or 0
     (knee); signs follow the input's hemisphere, and an untwisted parent (γ = 0) keeps its
     input bits.  Verified against ``edit_orientations`` (the blockwise path) in
     ``tests/test_stream.py`` (hypothesis, 1e-12).
@@ -131,7 +140,7 @@ class PairKernel:
 
     __slots__ = (
         "parent", "child", "i_p", "i_c", "v_p", "v_c", "d0", "h", "n", "q_rest",
-        "lo", "hi", "c_lo", "c_span", "alpha", "twist", "t_lo", "t_hi",
+        "lo", "hi", "c_lo", "c_span", "laxity", "alpha", "twist", "t_lo", "t_hi",
     )
 
     def __init__(
@@ -142,6 +151,7 @@ class PairKernel:
         *,
         alpha: float = 1.0,
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+        laxity: float = DEFAULT_LAXITY,
     ) -> None:
         seg_c = skeleton[child]
         self.parent, self.child = skeleton.resolve(parent), skeleton.resolve(child)
@@ -156,6 +166,7 @@ class PairKernel:
         self.lo, self.hi = (float(x) for x in seg_c.flexion_range)
         self.c_lo = float(conditioning[0])
         self.c_span = float(conditioning[1] - conditioning[0])
+        self.laxity = float(laxity)
         self.alpha = float(alpha)
         self.twist = seg_c.kind == JointKind.HINGE_TWIST
         self.t_lo, self.t_hi = (float(x) for x in seg_c.twist_range)
@@ -184,17 +195,36 @@ class PairKernel:
         z = (math.pi - sagittal - self.c_lo) / self.c_span  # fade-out near the anti-pole
         z = 0.0 if z < 0.0 else (1.0 if z > 1.0 else z)
         weight = self.alpha * (x * x * (3.0 - 2.0 * x)) * (z * z * (3.0 - 2.0 * z))
-        gamma = weight * psi
+        # the lateral swing κ(θ) kept near extension, and the azimuth ψ* that keeps it
+        u = (theta - self.c_lo) / self.c_span
+        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        kappa = self.laxity * (1.0 - u * u * (3.0 - 2.0 * u))
+        sin_theta = math.hypot(wh, wn)
+        sk = sin(kappa)
+        sb = -sk if wh < -sk else (sk if wh > sk else wh)
+        psi_target = atan2(sb, sqrt(max(sin_theta * sin_theta - sb * sb, 0.0)))
+        need = psi - psi_target
+        gamma = 0.0 if abs(need) <= TWIST_EPSILON else weight * need
         half = 0.5 * gamma
         sh = sin(half)
         vp = self.v_p
         pn = _qmul((pw, px, py, pz), (cos(half), sh * vp[0], sh * vp[1], sh * vp[2]))
         flexion = atan2(sin(theta) * cos(psi - gamma), cos(theta))
+        lateral = math.asin(max(-1.0, min(1.0, sin(theta) * sin(psi - gamma))))
+        kept = -kappa if lateral < -kappa else (kappa if lateral > kappa else lateral)
         hyper = flexion < self.lo and theta > 1e-9
         flexion = self.lo if flexion < self.lo else (self.hi if flexion > self.hi else flexion)
         half = 0.5 * flexion
         sh = sin(half)
-        hinge = _qmul((cos(half), sh * h[0], sh * h[1], sh * h[2]), self.q_rest)
+        if kept == 0.0:
+            hinge = _qmul((cos(half), sh * h[0], sh * h[1], sh * h[2]), self.q_rest)
+        else:  # shortest swing from d0 to cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ, then Q_rest
+            cl, sl = cos(kept), sin(kept)
+            qw, sw = 1.0 + cl * cos(flexion), cl * sin(flexion)
+            qn = sqrt(qw * qw + sw * sw + sl * sl)
+            qw, sw, sl = qw / qn, sw / qn, sl / qn
+            hinge = _qmul((qw, sw * h[0] - sl * n[0], sw * h[1] - sl * n[1],
+                           sw * h[2] - sl * n[2]), self.q_rest)
         if self.twist:
             inv_pn = (pn[0], -pn[1], -pn[2], -pn[3])
             residual = _qmul((hinge[0], -hinge[1], -hinge[2], -hinge[3]),
