@@ -60,7 +60,8 @@ def test_edit_then_inspect_shows_hinges(walk, tmp_path, capsys):
     assert main(["inspect", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     for name in ("right_lower_leg", "left_lower_leg"):
-        assert report["segments"][name]["lateral_swing_deg"]["max"] < 1e-6
+        # near full extension the knee keeps up to the default 5° laxity (the KCA's band)
+        assert report["segments"][name]["lateral_swing_deg"]["max"] <= 5.0 + 1e-6
         assert report["segments"][name]["relative_twist_deg"]["max"] < 1e-6
         assert report["segments"][name]["kua_fraction"] == 0.0
     # accelerations and every other channel survive bit-for-bit
