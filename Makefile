@@ -12,8 +12,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[viewer,test]'
 	touch $(STAMP)
 
+# demo-output/ belongs to this target, so a second `make demo` replaces the first (--force).
 demo: $(STAMP)
-	$(VENV)/bin/motionsphere demo -o demo-output
+	$(VENV)/bin/motionsphere demo -o demo-output --force
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks

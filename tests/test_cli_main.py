@@ -145,6 +145,126 @@ def test_demo_writes_everything(tmp_path):
                 "pelvis_trajectory.png", "sphere_right_lower_leg.png"):
         assert (out / rel).exists(), rel
     assert "EHMD" in result.stdout and "pelvis_trajectory.png" in result.stdout
+    # the whole report on stdout (table, drift, joint error), only progress on stderr
+    assert "pelvis drift" in result.stdout and "joint position error" in result.stdout
+    assert "synthesizing" in result.stderr
+    for word in ("drift", "joint position", "EHMD", "SHMD", "cm"):
+        assert word not in result.stderr, word
+
+    # an earlier demo is never replaced silently: refused, nothing written …
+    from motionsphere.cli.demo_cmd import demo_files
+
+    files = demo_files(out, "walk")
+    assert all(f.exists() for f in files)  # the list is what the demo writes
+    before = {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files}
+    again = run_cli("demo", "-o", "out", "--seconds", "4", "--seed", "3", cwd=tmp_path)
+    assert again.returncode == 2
+    assert again.stderr.strip().splitlines() == [again.stderr.strip()]
+    assert "--force" in again.stderr and again.stdout == ""
+    assert {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files} == before
+    # … and --force (what `make demo` passes) replaces it
+    forced = run_cli("demo", "-o", "out", "--seconds", "4", "--seed", "3", "--force",
+                     cwd=tmp_path)
+    assert forced.returncode == 0, forced.stderr
+    assert (out / "capture/s1_walk_Xsens.sensors").read_bytes() != before[files[0]][0]
+
+
+def test_synth_refuses_to_overwrite_a_capture(walk, tmp_path):
+    """A 30 s capture must not silently become a 5 s one: exit 2, every file as it was."""
+    from motionsphere.cli.synth_cmd import capture_files
+
+    files = capture_files(walk, "walk")
+    assert sorted(files) == sorted(p for p in walk.iterdir())  # exactly what synth wrote
+    before = {f: f.read_bytes() for f in files}
+    result = run_cli("synth", "-o", str(walk), "--seconds", "5")
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.startswith("motionsphere synth: error: ")
+    assert "--force" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert {f: f.read_bytes() for f in files} == before
+    # a single existing file of the capture is enough to refuse
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / "truth.npz").write_bytes(b"keep me")
+    result = run_cli("synth", "-o", str(lone), "--motion", "rom", "--seconds", "1")
+    assert result.returncode == 2 and "truth.npz" in result.stderr
+    assert sorted(p.name for p in lone.iterdir()) == ["truth.npz"]
+    assert (lone / "truth.npz").read_bytes() == b"keep me"
+    forced = run_cli("synth", "-o", str(lone), "--motion", "rom", "--seconds", "1", "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert [Path(line) for line in forced.stdout.split()] == capture_files(lone, "rom")
+    assert io.read(lone / "s1_rom_Xsens.sensors").n_frames == 60
+
+
+def _into_closed_pipe(*args: str) -> subprocess.CompletedProcess:
+    """Run the command with stdout on a real pipe whose reader has already gone."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        return subprocess.run([sys.executable, "-m", "motionsphere", *args], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write_end)
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []], ids=["json", "table"])
+def test_a_closed_pipe_ends_quietly_with_141(walk, json_flag):
+    """``inspect … | head``: no message, status 128 + SIGPIPE as for other tools."""
+    from motionsphere.cli import EXIT_BROKEN_PIPE
+
+    assert EXIT_BROKEN_PIPE == 128 + 13
+    result = _into_closed_pipe("inspect", *json_flag, str(walk / "s1_walk_Xsens.sensors"))
+    assert result.returncode == EXIT_BROKEN_PIPE
+    assert result.stderr == ""
+
+
+def test_head_closing_the_pipe_through_a_shell(walk):
+    """The user's own pipeline: ``eval --json … | head -c 10``.  ``head`` may or may not have
+    gone by the time the report is written; either way the shell sees no error message and
+    the status is 0 or 141, never 2."""
+    import shlex
+
+    command = (f"{shlex.quote(sys.executable)} -m motionsphere eval --json "
+               f"{shlex.quote(str(walk / 's1_walk_Xsens.sensors'))} --truth "
+               f"{shlex.quote(str(walk))} | head -c 10; echo \" ${{PIPESTATUS[0]}}\"")
+    result = subprocess.run(["bash", "-c", command], capture_output=True, text=True,
+                            timeout=300)
+    assert result.stdout.startswith("{\n")
+    assert result.stdout.split()[-1] in ("0", "141")
+    assert result.stderr == ""
+
+
+def test_stderr_lines_are_not_wrapped_in_logs(walk, tmp_path):
+    """Piped stderr (a log, CI) keeps each message on one line, however long."""
+    result = run_cli("edit", str(walk / "walk.npz"), "-o", str(tmp_path / "e.npz"))
+    assert result.returncode == 0, result.stderr
+    lines = [ln for ln in result.stderr.splitlines() if "parent twist" in ln]
+    assert len(lines) == 4  # one per knee and elbow
+    for line in lines:
+        assert len(line) > 80 and line.rstrip().endswith("frames"), line
+
+
+def test_bvh_offsets_have_fixed_decimals(walk, tmp_path):
+    """Offsets in µm, never ``5.551115123125783e-17``; the same values within that."""
+    import re
+
+    from motionsphere import quaternion as qt
+
+    result = run_cli("edit", str(walk / "walk.npz"), "-o", str(tmp_path / "e.bvh"))
+    assert result.returncode == 0, result.stderr
+    text = (tmp_path / "e.bvh").read_text()
+    offsets = [line.split()[1:] for line in text.splitlines() if "OFFSET" in line]
+    assert offsets
+    for numbers in offsets:
+        assert all(re.fullmatch(r"-?\d+\.\d{6}", x) for x in numbers), numbers
+        assert not any(x.startswith("-") and float(x) == 0.0 for x in numbers)  # no -0.000000
+    # the joints' offsets (rotated into the world by the parent's rest pose) within 0.5 µm
+    sk = io.read(walk / "walk.npz").skeleton
+    world = [qt.rotate(sk.rest[p], sk.offsets()[i]) for i, p in enumerate(sk.parents) if p >= 0]
+    written = np.array([[float(x) for x in o] for o in offsets])
+    for w in world:
+        assert np.min(np.max(np.abs(written - w), axis=1)) <= 5e-7 + 1e-12
 
 
 def test_help_on_every_command():

@@ -152,8 +152,9 @@ def test_bvh_hierarchy_and_attention_pose(tmp_path):
     rest = Motion(np.tile(SKEL.rest, (2, 1, 1)), skeleton=SKEL)
     (path,) = io.write(rest, tmp_path / "rest.bvh")
     text = path.read_text()
-    assert text.startswith("HIERARCHY\nROOT pelvis\n{\n\tOFFSET 0.0 0.0 0.0\n\tCHANNELS 6 "
-                           "Xposition Yposition Zposition Zrotation Xrotation Yrotation\n")
+    assert text.startswith("HIERARCHY\nROOT pelvis\n{\n\tOFFSET 0.000000 0.000000 0.000000\n"
+                           "\tCHANNELS 6 Xposition Yposition Zposition "
+                           "Zrotation Xrotation Yrotation\n")
     assert text.count("CHANNELS 3 Zrotation Xrotation Yrotation") == 12
     assert text.count("End Site") == 5  # leaves: forearms, head, feet
     assert "Frames: 2\nFrame Time: 0.016666666666666666\n" in text

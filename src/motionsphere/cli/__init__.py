@@ -3,17 +3,23 @@
 Each sub-command module in this package defines ``register(subparsers)`` (adds its parser and
 sets ``func``) and keeps its heavy imports inside the function it runs, so ``--help`` is quick.
 Bad input (:class:`~motionsphere.errors.InputError`, unreadable paths) ends with a one-line
-message on stderr and exit code 2, never a traceback.
+message on stderr and exit code 2, never a traceback.  A reader that goes away (``… | head``)
+is not a mistake of the user: no message, exit status 141 (128 + SIGPIPE), as other tools give.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
 from ..errors import InputError
+
+#: Exit status when stdout's reader has gone: 128 + SIGPIPE (13), what a shell shows for
+#: ``cat`` or ``grep`` killed by a closed pipe (spelled out: Windows has no SIGPIPE).
+EXIT_BROKEN_PIPE = 141
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = (
@@ -43,7 +49,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows up here rather than at interpreter exit
+        return status
+    except BrokenPipeError:
+        return _closed_pipe()
     except InputError as exc:
         print(f"motionsphere {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -62,6 +72,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"motionsphere {args.command}: interrupted", file=sys.stderr)
             return 130
         raise
+
+
+def _closed_pipe() -> int:
+    """Quietly end after stdout's reader closed the pipe.
+
+    Whatever is still buffered for stdout can never be written; pointing stdout at the null
+    device lets the interpreter's final flush succeed instead of printing an error.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout already closed or not a real file
+        pass
+    return EXIT_BROKEN_PIPE
 
 
 def _caused_by_interrupt(exc: BaseException) -> bool:

@@ -71,18 +71,35 @@ def apply_profile(
     return prof.skeleton, prof.constraints
 
 
+def _pipe_aware(console):
+    """Let a closed pipe reach the entry point as :class:`BrokenPipeError` (which ends quietly
+    with status 141) instead of rich's own ``SystemExit(1)``."""
+
+    def closed() -> None:
+        console.quiet = True
+        raise BrokenPipeError
+
+    console.on_broken_pipe = closed
+    return console
+
+
 def stderr_console():
+    """Progress and warnings on stderr. Not a terminal (a log file, CI): lines are never
+    wrapped, so a message stays one line, and tables get 120 columns instead of 80."""
     from rich.console import Console
 
-    return Console(stderr=True, highlight=False)
+    tty = sys.stderr.isatty()
+    return _pipe_aware(Console(stderr=True, highlight=False, soft_wrap=not tty,
+                               width=None if tty else 120))
 
 
 def stdout_console():
     """Tables on stdout; piped or captured output gets 120 columns instead of rich's 80, so the
-    tables stay readable in logs and CI."""
+    tables stay readable in logs and CI, and lines of text are not wrapped at all."""
     from rich.console import Console
 
-    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+    tty = sys.stdout.isatty()
+    return _pipe_aware(Console(highlight=False, soft_wrap=not tty, width=None if tty else 120))
 
 
 def _clean(value: Any) -> Any:

@@ -10,6 +10,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+TRAJECTORY_PNG = "pelvis_trajectory.png"
+SPHERE_PNG = "sphere_right_lower_leg.png"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -18,7 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run the main job on a built-in synthetic sample: a walk with ground truth "
         "is written in the TotalCapture layout, read back, edited (α = 1), evaluated against "
         "the truth (SHMD vs EHMD table), and the edited capture, the pelvis trajectory plot "
-        "and a Motion-sphere figure are written to the output folder.",
+        "and a Motion-sphere figure are written to the output folder. The report goes to "
+        "stdout, progress to stderr. An earlier demo in the folder is not replaced unless "
+        "--force is given.",
     )
     p.add_argument("-o", "--output", default="demo-output", metavar="DIR",
                    help="output folder (default: demo-output)")
@@ -26,7 +31,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=float, default=30.0, help="length of the sample")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--alpha", type=float, default=1.0, help="edit parameter α (default 1)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an earlier demo's files in the output folder")
     p.set_defaults(func=run)
+
+
+def demo_files(out: Path, motion: str) -> list[Path]:
+    """Every file the demo writes into ``out`` (the capture, the edited capture, the figures)."""
+    from .synth_cmd import capture_files
+
+    capture = capture_files(out / "capture", motion)
+    edited = [out / "edited" / p.name for p in capture[:3]]  # the .sensors and its calibration
+    return [*capture, *edited, out / TRAJECTORY_PNG, out / SPHERE_PNG]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,16 +53,19 @@ def run(args: argparse.Namespace) -> int:
     from ..metrics import compare_report, position_report
     from ..synth import synthesize, write_capture
     from ..viz.sphere_plot import plot_sphere_figure
-    from ._common import checked_alpha, stderr_console
+    from ._common import checked_alpha, stderr_console, stdout_console
     from .eval_cmd import plot_trajectories, print_table
+    from .synth_cmd import refuse_overwrite
 
     if not args.seconds > 0:
         raise InputError(None, f"--seconds must be positive, got {args.seconds}")
     alpha = checked_alpha(args.alpha)
-    console = stderr_console()
     out = Path(args.output)
+    files_out = demo_files(out, args.motion)
+    refuse_overwrite(files_out, args.force)
+    progress, report_out = stderr_console(), stdout_console()
     capture_dir = out / "capture"
-    console.print(f"synthesizing a {args.seconds:g} s {args.motion} (seed {args.seed}) …")
+    progress.print(f"synthesizing a {args.seconds:g} s {args.motion} (seed {args.seed}) …")
     capture = synthesize(args.motion, seconds=args.seconds, seed=args.seed)
     files = write_capture(capture, capture_dir)
     sensors_path = next(p for p in files if p.suffix == ".sensors")
@@ -64,19 +83,19 @@ def run(args: argparse.Namespace) -> int:
     print_table(str(sensors_path), report)
     drift = report.get("pelvis_drift_cm", {})
     if drift:
-        console.print(
+        report_out.print(
             "pelvis drift (horizontal, mean / max cm): "
             + ", ".join(f"{k} {v['mean']:.1f} / {v['max']:.1f}" for k, v in drift.items())
         )
     joint = report["joint_position_error_cm"]
-    console.print(
+    report_out.print(
         f"joint position error median: SHMD {joint['shmd']['median']:.2f} cm, "
         f"EHMD {joint['ehmd']['median']:.2f} cm"
     )
 
-    trajectory_png = out / "pelvis_trajectory.png"
+    progress.print("drawing the figures …")
+    trajectory_png, sphere_png = out / TRAJECTORY_PNG, out / SPHERE_PNG
     plot_trajectories(positions, alpha, shmd.fps, trajectory_png)
-    sphere_png = out / "sphere_right_lower_leg.png"
     plot_sphere_figure(
         shmd, shmd.skeleton, "right_lower_leg", sphere_png, edited=result.motion,
         frames=slice(0, min(shmd.n_frames, int(10 * shmd.fps))),

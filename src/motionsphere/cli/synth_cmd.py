@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 from ..errors import InputError
 
@@ -17,9 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Synthesize a capture whose ground truth is kinematically admissible (hinge "
         "knees, hinge + pronation elbows, feet fixed while they support) and whose sensor data "
         "carries the IMU errors of real captures (misalignment, soft-tissue twist, heading "
-        "drift, noise; DESIGN §6). Writes s1_<motion>_Xsens.sensors with its two calibration "
-        "files, gt_skel_gbl_ori.txt / gt_skel_gbl_pos.txt, truth.npz and <motion>.npz into "
-        "DIR and prints the paths written, one per line.",
+        "drift, noise; see docs/mathematics.md). Writes s1_<motion>_Xsens.sensors with its two "
+        "calibration files, gt_skel_gbl_ori.txt / gt_skel_gbl_pos.txt, truth.npz and "
+        "<motion>.npz into DIR and prints the paths written, one per line. If any of these "
+        "files exists already, nothing is written unless --force is given.",
     )
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory to write into (created if needed)")
@@ -33,7 +35,26 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frames per second (default 60)")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed; the same seed gives the same files (default 0)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing capture in DIR")
     p.set_defaults(func=run)
+
+
+def capture_files(directory: str | Path, motion: str) -> list[Path]:
+    """The paths :func:`motionsphere.synth.write_capture` writes for ``motion`` into
+    ``directory``, in its order (known before synthesizing, so a refusal writes nothing)."""
+    d = Path(directory)
+    return [d / f"s1_{motion}_Xsens.sensors", d / f"s1_{motion}_calib_imu_ref.txt",
+            d / f"s1_{motion}_calib_imu_bone.txt", d / "gt_skel_gbl_ori.txt",
+            d / "gt_skel_gbl_pos.txt", d / "truth.npz", d / f"{motion}.npz"]
+
+
+def refuse_overwrite(paths: list[Path], force: bool) -> None:
+    """Bad input unless ``force`` or none of ``paths`` exists: a capture is never replaced
+    silently (the same rule as ``edit``)."""
+    existing = [p for p in paths if p.exists()]
+    if existing and not force:
+        more = f" (as do {len(existing) - 1} more files it would write)" if existing[1:] else ""
+        raise InputError(existing[0], f"exists{more}; pass --force to overwrite")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--seconds", "--seconds × --fps must give at least 2 frames")
     if args.seed < 0:
         raise InputError("--seed", f"must be ≥ 0, got {args.seed}")
+    refuse_overwrite(capture_files(args.output, args.motion), args.force)
     from ..synth import synthesize, write_capture
 
     capture = synthesize(args.motion, args.seconds, args.fps, args.seed)

@@ -121,8 +121,8 @@ def bvh_text(motion: Motion) -> str:
 
     lines = ["HIERARCHY"]
 
-    def vec(v: np.ndarray) -> str:
-        return " ".join(format_floats(v))
+    def vec(v: np.ndarray) -> str:  # offsets in µm (6 decimals): no 5.551115123125783e-17
+        return " ".join(f"{x:.6f}" for x in (np.round(v, 6) + 0.0).tolist())
 
     def emit(i: int, depth: int) -> None:
         ind = "\t" * depth
