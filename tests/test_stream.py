@@ -703,3 +703,159 @@ def test_stream_cli_view_starts_the_viewer_and_ends(tmp_path):
     assert r.returncode == 0, r.stderr
     assert f"viewer at http://127.0.0.1:{port}/" in r.stderr
     assert json.loads((tmp_path / "s.json").read_text())["stopped_by"] == "max_seconds"
+
+
+# --------------------------------------------------------------------------- sessions
+def _datagrams(q: np.ndarray, frames: range) -> list[bytes]:
+    return [proto.encode_input_json(
+        f, f / 60, {n: tuple(q[k, j]) for j, n in enumerate(SKEL.names)})
+        for k, f in enumerate(frames)]
+
+
+def _send(sock: socket.socket, address, datagrams: list[bytes]) -> None:
+    for k, data in enumerate(datagrams):
+        sock.sendto(data, address)
+        if k % 20 == 19:
+            time.sleep(0.003)
+
+
+def _fresh_pelvis(q: np.ndarray, frames: range, editor: StreamEditor | None = None):
+    editor = editor if editor is not None else StreamEditor(SKEL)
+    return np.array([editor.push(f, f / 60, q[k]).pelvis_position
+                     for k, f in enumerate(frames)])
+
+
+def _pelvis_of(messages: list[dict]) -> np.ndarray:
+    return np.array([m["pelvis_position"] or [np.nan] * 3 for m in messages], dtype=float)
+
+
+def test_a_restarted_sender_is_a_new_session_with_fresh_state(server_thread):
+    """A second sender (a new address), then the same sender numbering from 0 again: each is
+    a new session whose output equals a freshly started editor's, and nothing is dropped."""
+    gait_q = gait(n_steps=6)  # positions depend on the support history: reset is visible
+    first, second = gait_q[:150], gait_q[40:140]
+    notices: list[str] = []
+    server, rx = server_thread(on_notice=notices.append)
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b.bind(("127.0.0.1", 0))
+    a.bind(("127.0.0.1", 0))
+    a_port, b_port = a.getsockname()[1], b.getsockname()[1]
+    try:
+        _send(a, server.address, _datagrams(first, range(500, 650)))
+        assert len(rx.collect(150)) == 150
+        # another process starts replaying from frame 0 while the stream runs
+        _send(b, server.address, _datagrams(second, range(100)))
+        got = rx.collect(100)
+        assert [m["frame"] for m in got] == list(range(100))
+        want = _fresh_pelvis(second, range(100))
+        np.testing.assert_allclose(_pelvis_of(got), want, atol=1e-9)
+        # the test has teeth: without the reset the estimator would carry the first run on
+        carried = StreamEditor(SKEL)
+        _fresh_pelvis(first, range(500, 650), carried)
+        assert np.nanmax(np.abs(_fresh_pelvis(second, range(100), carried) - want)) > 0.05
+        b_session = server.session
+        assert (b_session.number, b_session.began) == (2, "new source")
+        assert b_session.source == ("127.0.0.1", b_port)
+        assert (b_session.first_frame, b_session.last_frame, b_session.edited) == (0, 99, 100)
+        # the same sender restarts its numbering: a jump back of more than restart_frames
+        assert server.restart_frames == 120  # the default; 199 → 0 is more
+        _send(b, server.address, _datagrams(gait_q[140:240], range(100, 200)))
+        assert len(rx.collect(100)) == 100
+        _send(b, server.address, _datagrams(second[:30], range(30)))
+        got = rx.collect(30)
+        assert [m["frame"] for m in got] == list(range(30))
+        np.testing.assert_allclose(_pelvis_of(got), _fresh_pelvis(second[:30], range(30)),
+                                   atol=1e-9)
+    finally:
+        a.close()
+        b.close()
+    stats = server.stats.as_dict(server.editor)
+    assert stats["sessions"] == 3 and stats["dropped_total"] == 0
+    assert stats["edited"] == 150 + 100 + 100 + 30
+    assert stats["session"] == {
+        "number": 3, "source": f"127.0.0.1:{b_port}",
+        "began": "frames jumped back", "first_frame": 0, "last_frame": 29, "edited": 30,
+        "duplicate": 0, "out_of_order": 0,
+    }
+    assert notices[0].startswith(f"session 1 from 127.0.0.1:{a_port} begins at "
+                                 "frame 500")
+    assert notices[1].startswith("session 2 from ") and "a new source" in notices[1]
+    assert notices[2].endswith("frame numbers jumped back from 199 to 0")
+    assert len(notices) == 3  # nothing dropped, nothing else said
+
+
+def test_a_late_datagram_is_out_of_order_not_a_new_session(server_thread):
+    """Within restart_frames of the last frame, an older number is a late datagram, also from
+    the previous session's sender after a new one took over; the drop is told while the
+    stream runs, not only at the end."""
+    q = admissible_plus_noise(200, seed=21)
+    notices: list[str] = []
+    server, rx = server_thread(on_notice=notices.append, restart_frames=50)
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        late = _datagrams(q, range(200))
+        _send(a, server.address, late[:100])
+        assert len(rx.collect(100)) == 100
+        a.sendto(late[60], server.address)  # 39 frames late: out of order, same session
+        a.sendto(late[99], server.address)  # the last again: duplicate
+        _send(a, server.address, late[100:120])
+        assert [m["frame"] for m in rx.collect(20)] == list(range(100, 120))
+        assert server.session.number == 1
+        assert (server.session.out_of_order, server.session.duplicate) == (1, 1)
+        deadline = time.monotonic() + 5
+        while not any(n.startswith("dropped") for n in notices) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        live = [n for n in notices if n.startswith("dropped")]
+        assert live, notices  # told while the server still runs
+        assert "out_of_order" in " ".join(live) or "duplicate" in " ".join(live)
+        # a second sender takes over; then a straggler of the first arrives
+        _send(b, server.address, late[:10])
+        assert len(rx.collect(10)) == 10
+        a.sendto(late[115], server.address)  # within 50 of the first sender's last (119)
+        b.sendto(late[10], server.address)
+        assert [m["frame"] for m in rx.collect(1)] == [10]
+    finally:
+        a.close()
+        b.close()
+    server.stop()  # serve() then tells what is still untold
+    deadline = time.monotonic() + 5
+    while "3 dropped in all" not in notices[-1] and time.monotonic() < deadline:
+        time.sleep(0.02)
+    stats = server.stats
+    assert stats.sessions == 2
+    assert stats.dropped["out_of_order"] == 2 and stats.dropped["duplicate"] == 1
+    assert stats.edited == 120 + 11
+    assert server.session.out_of_order == 0  # the straggler was the old session's
+    said = " ".join(n for n in notices if n.startswith("dropped"))
+    assert "3 dropped in all" in said  # every drop told by the end
+
+
+def test_two_replays_into_a_running_stream_lose_nothing(tmp_path):
+    """The reported case: a second ``replay`` into a running ``stream``: two sessions, every
+    frame of both edited, and the new session announced on stderr."""
+    q = admissible_plus_noise(120, seed=22)
+    capture = write_capture(tmp_path / "take.npz", q)
+    rx = Receiver()
+    stats = tmp_path / "stats.json"
+    proc, addr = start_stream("--forward", f"127.0.0.1:{rx.address[1]}", "--stats-json",
+                              str(stats), "--max-frames", str(2 * len(q)), "--max-seconds", "60")
+    for _ in range(2):
+        replay = subprocess.run(
+            [sys.executable, "-m", "motionsphere", "replay", str(capture), "--to",
+             f"{addr[0]}:{addr[1]}", "--rate", "4"],
+            capture_output=True, text=True, timeout=40,
+        )
+        assert replay.returncode == 0, replay.stderr
+    got = rx.collect(2 * len(q), timeout=15)
+    err = finish(proc)
+    rx.close()
+    assert proc.returncode == 0, err
+    assert [m["frame"] for m in got] == [*range(len(q)), *range(len(q))]
+    s = json.loads(stats.read_text())
+    assert s["edited"] == 2 * len(q) and s["dropped_total"] == 0 and s["sessions"] == 2
+    assert s["session"]["began"] == "new source" and s["session"]["edited"] == len(q)
+    lines = err.splitlines()
+    assert any(ln.startswith("motionsphere stream: session 2 from 127.0.0.1:") for ln in lines)
+    assert "2 session(s)" in lines[-1]

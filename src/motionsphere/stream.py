@@ -66,6 +66,7 @@ __all__ = [
     "LiveView",
     "LivePositionEstimator",
     "PairKernel",
+    "Session",
     "StreamEditor",
     "StreamServer",
     "StreamStats",
@@ -777,6 +778,7 @@ class StreamStats:
     last_datagram: float | None = None
     cpu_last_datagram: float | None = None
     stopped_by: str = ""
+    session: Session | None = None  #: the current (last) session
 
     def as_dict(self, editor: StreamEditor | None = None) -> dict[str, Any]:
         now, cpu = time.perf_counter(), time.process_time()
@@ -794,6 +796,7 @@ class StreamStats:
             "internal_errors": self.internal_errors,
             "unknown_sensors": 0 if editor is None else editor.unknown_sensors,
             "sessions": self.sessions,
+            "session": None if self.session is None else self.session.as_dict(),
             "formats": dict(self.formats),
             "latency_us": {"edit": self.edit_us.summary(), "server": self.server_us.summary()},
             "wall_seconds": now - self.started,
@@ -808,6 +811,42 @@ class StreamStats:
 # ----------------------------------------------------------------------------- server
 Address = tuple[str, int]
 
+#: Why a session began (``Session.began``).
+SESSION_STARTS = ("first datagram", "new source", "frames jumped back", "silence")
+
+
+@dataclass
+class Session:
+    """One uninterrupted run of one sender: what belongs to it starts afresh with it.
+
+    ``number`` counts from 1; ``source`` is the sender's address; ``began`` one of
+    :data:`SESSION_STARTS`; ``first_frame`` / ``last_frame`` the frame numbers edited;
+    ``edited``, ``duplicate`` and ``out_of_order`` count this session's datagrams only.
+    """
+
+    number: int
+    source: Any
+    began: str
+    first_frame: int
+    last_frame: int
+    last_valid: float
+    edited: int = 0
+    duplicate: int = 0
+    out_of_order: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "number": self.number, "source": _address_text(self.source), "began": self.began,
+            "first_frame": self.first_frame, "last_frame": self.last_frame,
+            "edited": self.edited, "duplicate": self.duplicate,
+            "out_of_order": self.out_of_order,
+        }
+
+
+def _address_text(address: Any) -> str:
+    host, port = address[:2]
+    return f"[{host}]:{port}" if ":" in str(host) else f"{host}:{port}"
+
 
 class StreamServer:
     """UDP stream editor: one frame per datagram in, one edited frame per datagram out.
@@ -820,15 +859,29 @@ class StreamServer:
     forward : where edited frames go (``None``: not sent).
     max_datagram : larger datagrams are dropped as ``oversized``.  UDP over IPv4 cannot carry
         more than 65 507 bytes, so the default is 16 KiB (a 13-sensor JSON frame is ~1 KiB).
-    session_gap : after this many seconds without a valid frame, frame numbers may start
-        again (a restarted sender) and the position estimator is reset.
+    session_gap : after this many seconds without a valid frame the next frame starts a new
+        session.
+    restart_frames : a frame number more than this many frames below the last one starts a
+        new session (a restarted sender); at most this far below, it is a late datagram.
     on_frame : called with every :class:`EditedFrame` (e.g. the viewer); exceptions are counted
         as internal errors, never raised.
+    on_notice : called with a one-line message when a session begins and, at most once per
+        ``notice_interval`` seconds, with the datagrams dropped since the last such line, so
+        drops are seen while they happen; exceptions are counted as internal errors.
 
-    Frames must arrive with increasing frame numbers: a repeated number is dropped as
-    ``duplicate``, a smaller one as ``out_of_order`` (a late frame is useless to a live
-    consumer, and an editor without look-ahead never needs it).  Nothing is queued: memory is
-    the receive buffer, one preallocated latency ring per statistic and the editor's state.
+    Sessions.  A *session* is one run of one sender; the editor's state (the position
+    estimate, anything carried from frame to frame) belongs to it and is reset when a new one
+    begins (:attr:`session`, counted in ``stats.sessions``).  A valid datagram begins a new
+    session when it is the first, when it comes from another source address than the
+    session's, when its frame number is more than ``restart_frames`` below the session's last,
+    or after ``session_gap`` seconds without a frame.  Otherwise frame numbers must increase:
+    the same number again is dropped as ``duplicate``, a number at most ``restart_frames``
+    below the last as ``out_of_order`` (a late frame is useless to a live consumer, and an
+    editor without look-ahead never needs it).  A datagram from the *previous* session's
+    source whose frame number is within ``restart_frames`` of that session's last is a late
+    datagram of that session, also ``out_of_order``, not a new session.  Nothing is queued:
+    memory is the receive buffer, one preallocated latency ring per statistic and the editor's
+    state.
     """
 
     def __init__(
@@ -839,12 +892,20 @@ class StreamServer:
         *,
         max_datagram: int = 16384,
         session_gap: float = 2.0,
+        restart_frames: int = 120,
         on_frame: Callable[[EditedFrame], None] | None = None,
+        on_notice: Callable[[str], None] | None = None,
+        notice_interval: float = 1.0,
     ) -> None:
         self.editor = editor
         self.max_datagram = int(max_datagram)
         self.session_gap = float(session_gap)
+        if restart_frames < 0:
+            raise ValueError(f"restart_frames must be >= 0, got {restart_frames}")
+        self.restart_frames = int(restart_frames)
         self.on_frame = on_frame
+        self.on_notice = on_notice
+        self.notice_interval = float(notice_interval)
         family = socket.AF_INET6 if ":" in listen[0] else socket.AF_INET
         self.sock = socket.socket(family, socket.SOCK_DGRAM)
         try:
@@ -864,8 +925,10 @@ class StreamServer:
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_w, False)
         self.stats = StreamStats()
-        self._last_frame: int | None = None
-        self._last_valid: float = 0.0
+        self.session: Session | None = None
+        self._previous: tuple[Any, int] | None = None  # (source, last frame) of the last session
+        self._unreported = dict.fromkeys(proto.DROP_REASONS, 0)  # drops not yet in a notice
+        self._noticed_at = -math.inf
 
     @property
     def address(self) -> Address:
@@ -916,57 +979,57 @@ class StreamServer:
                     stats.stopped_by = "max_seconds"
                     break
                 timeout_ms = min(timeout_ms, max(1, int(left * 1000) + 1))
-            if not poll.poll(timeout_ms):
+            ready = poll.poll(timeout_ms)
+            self._notice_drops(time.perf_counter())  # drops of a stream that went quiet
+            if not ready:
                 continue
             # drain everything that is ready, then look at the stop conditions again
             while True:
                 try:
-                    nbytes = sock.recv_into(view)
+                    nbytes, source = sock.recvfrom_into(view)
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:  # e.g. ICMP errors surfaced on the socket: never fatal
                     stats.internal_errors += 1
                     break
-                self._handle(view[:nbytes])
+                self._handle(view[:nbytes], source)
                 if max_frames is not None and stats.edited >= max_frames:
                     break
                 if self._stop:
                     break
+        self._notice_drops(math.inf)
         return stats
 
-    def _handle(self, data: memoryview) -> None:
+    def _handle(self, data: memoryview, source: Any = None) -> None:
         t_recv = time.perf_counter()
         stats = self.stats
         stats.received += 1
         if stats.first_datagram is None:
             stats.first_datagram, stats.cpu_first_datagram = t_recv, time.process_time()
         try:
-            self._process(data, t_recv)
+            self._process(data, t_recv, source)
         except Exception:  # the process never dies on input
             stats.internal_errors += 1
         stats.last_datagram, stats.cpu_last_datagram = time.perf_counter(), time.process_time()
 
-    def _process(self, data: memoryview, t_recv: float) -> None:
+    def _process(self, data: memoryview, t_recv: float, source: Any) -> None:
         stats = self.stats
         if len(data) > self.max_datagram:
-            stats.dropped["oversized"] += 1
+            self._drop("oversized", t_recv)
             return
         msg = proto.decode(data)
         if isinstance(msg, proto.Rejected):
-            stats.dropped[msg.reason] += 1
+            self._drop(msg.reason, t_recv)
             return
-        if self._last_frame is not None and t_recv - self._last_valid > self.session_gap:
-            self._last_frame = None  # a new session: numbering may restart
-        if self._last_frame is None:
-            stats.sessions += 1
-            self.editor.reset()
-        elif msg.frame == self._last_frame:
-            stats.dropped["duplicate"] += 1
+        verdict = self._classify(msg.frame, source, t_recv)
+        if verdict in ("duplicate", "out_of_order"):
+            self._drop(verdict, t_recv)
             return
-        elif msg.frame < self._last_frame:
-            stats.dropped["out_of_order"] += 1
-            return
-        self._last_frame, self._last_valid = msg.frame, t_recv
+        if verdict is not None:
+            self._begin_session(verdict, source, msg.frame, t_recv)
+        session = self.session
+        session.last_frame, session.last_valid = msg.frame, t_recv
+        session.edited += 1
         stats.formats["binary" if msg.binary else "json"] += 1
         ef = self.editor.push(msg.frame, msg.time, msg.sensors)
         stats.edited += 1
@@ -984,6 +1047,82 @@ class StreamServer:
                 self.on_frame(ef)
             except Exception:
                 stats.internal_errors += 1
+
+
+    # ------------------------------------------------------------------ sessions
+    def _classify(self, frame: int, source: Any, t_recv: float) -> str | None:
+        """The session rule (class docstring): ``None`` for the next frame of this session,
+        ``"duplicate"`` / ``"out_of_order"`` for a drop, else why a new session begins."""
+        session = self.session
+        if session is None:
+            return "first datagram"
+        if source != session.source:
+            previous = self._previous
+            if (previous is not None and source == previous[0]
+                    and abs(frame - previous[1]) <= self.restart_frames):
+                return "out_of_order"  # a straggler of the session before
+            return "new source"
+        if t_recv - session.last_valid > self.session_gap:
+            return "silence"
+        if frame == session.last_frame:
+            session.duplicate += 1
+            return "duplicate"
+        if frame < session.last_frame:
+            if session.last_frame - frame > self.restart_frames:
+                return "frames jumped back"
+            session.out_of_order += 1
+            return "out_of_order"
+        return None
+
+    def _begin_session(self, began: str, source: Any, frame: int, t_recv: float) -> None:
+        old = self.session
+        detail = ""
+        if old is not None:
+            self._previous = (old.source, old.last_frame)
+            if began == "frames jumped back":
+                detail = f": frame numbers jumped back from {old.last_frame} to {frame}"
+            elif began == "silence":
+                detail = f": after {t_recv - old.last_valid:.1f} s without a frame"
+            elif began == "new source":
+                detail = f": a new source (the last was {_address_text(old.source)})"
+        self.stats.sessions += 1
+        self.session = Session(self.stats.sessions, source, began, frame, frame, t_recv)
+        self.stats.session = self.session
+        self.editor.reset()
+        self._notice_drops(math.inf)  # the old session's drops, before the new session's line
+        where = "" if source is None else f" from {_address_text(source)}"
+        self._notice(f"session {self.session.number}{where} begins at frame {frame}{detail}")
+
+    # ------------------------------------------------------------------- notices
+    def _drop(self, reason: str, t_recv: float) -> None:
+        self.stats.dropped[reason] += 1
+        self._unreported[reason] += 1
+        if self.on_notice is not None and t_recv - self._noticed_at >= self.notice_interval:
+            self._notice_drops(t_recv)
+
+    def _notice_drops(self, now: float) -> None:
+        """Report the drops not yet reported, if there are some and the last report is at
+        least ``notice_interval`` old (``now = inf``: whatever is pending)."""
+        pending = self._unreported
+        count = sum(pending.values())
+        if not count or self.on_notice is None:
+            return
+        if now != math.inf and now - self._noticed_at < self.notice_interval:
+            return
+        reasons = ", ".join(f"{k} {v}" for k, v in pending.items() if v)
+        total = sum(self.stats.dropped.values())
+        self._noticed_at = time.perf_counter() if now == math.inf else now
+        for k in pending:
+            pending[k] = 0
+        self._notice(f"dropped {count} datagram{'s' if count > 1 else ''} ({reasons}); "
+                     f"{total} dropped in all")
+
+    def _notice(self, text: str) -> None:
+        if self.on_notice is not None:
+            try:
+                self.on_notice(text)
+            except Exception:
+                self.stats.internal_errors += 1
 
 
 # ----------------------------------------------------------------------------- replay

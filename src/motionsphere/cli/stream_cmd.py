@@ -36,7 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Receive frames over UDP (JSON or the compact binary form, see "
         "docs/stream.md), edit knees and elbows frame by frame exactly as `edit` does, estimate "
         "the pelvis and foot positions live, and forward one edited frame per datagram. Bad "
-        "datagrams are counted and dropped; the process never stops on input. Ends on "
+        "datagrams are counted and dropped, with a line on stderr at most once a second "
+        "while it happens; the process never stops on input. A new sender address, frame "
+        "numbers jumping back by more than --restart-frames, or 2 s without a frame begin a "
+        "new session (its state starts afresh; a line on stderr says so). Ends on "
         "--max-seconds, --max-frames, Ctrl-C or SIGTERM, then writes --stats-json.",
     )
     p.add_argument("--listen", default=f"127.0.0.1:{DEFAULT_PORT}", metavar="HOST:PORT",
@@ -62,7 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-frames", type=int, metavar="N", help="stop after N edited frames")
     p.add_argument("--max-datagram", type=int, default=16384, metavar="BYTES",
                    help="drop larger datagrams as oversized (default 16384)")
-    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.add_argument("--restart-frames", type=int, default=120, metavar="N",
+                   help="a frame number more than N below the last begins a new session (a "
+                   "restarted sender); up to N below is a late datagram, dropped as "
+                   "out_of_order (default 120: 2 s at 60 Hz)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no session, drop or summary lines on stderr")
     p.set_defaults(func=run)
 
 
@@ -76,6 +84,10 @@ def _calibration(args: argparse.Namespace) -> dict | None:
     return {"ref": read_calibration(args.calib_ref), "bone": read_calibration(args.calib_bone)}
 
 
+def _notice(text: str) -> None:
+    print(f"motionsphere stream: {text}", file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..skeleton import totalcapture_skeleton
     from ..stream import StreamEditor, StreamServer
@@ -85,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     checked_alpha(args.alpha)
     if args.max_datagram < 1:
         raise InputError(None, "--max-datagram must be positive")
+    if args.restart_frames < 0:
+        raise InputError(None, f"--restart-frames must be >= 0, got {args.restart_frames}")
     if args.stats_json is not None and not Path(args.stats_json).resolve().parent.is_dir():
         raise InputError(args.stats_json, "its directory does not exist")
     calibration = _calibration(args)
@@ -93,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
                           constraints=constraints)
     viewer = None
     try:
-        server = StreamServer(editor, listen, forward, max_datagram=args.max_datagram)
+        server = StreamServer(editor, listen, forward, max_datagram=args.max_datagram,
+                              restart_frames=args.restart_frames,
+                              on_notice=None if args.quiet else _notice)
     except OSError as exc:
         raise InputError(None, f"--listen {args.listen}: {exc.strerror or exc}") from None
     try:
@@ -133,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
             med, p99 = fmt(lat["median"], 0), fmt(lat["p99"], 0)
             print(f"motionsphere stream: {summary['received']} received, {summary['edited']} "
                   f"edited, {summary['forwarded']} forwarded, {summary['dropped_total']} "
-                  f"dropped {summary['dropped']}; edit latency median {med} µs, p99 {p99} µs "
+                  f"dropped {summary['dropped']}, {summary['sessions']} session(s); "
+                  f"edit latency median {med} µs, p99 {p99} µs "
                   f"({summary['stopped_by']})", file=sys.stderr)
     finally:
         server.close()
