@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -42,7 +43,7 @@ def test_inspect_json_on_totalcapture_layout(walk, capsys):
             assert set(seg[key]) == STATS
         assert 0.0 < seg["kua_fraction"] <= 1.0
         assert seg["missing_frames"] == 0
-    # issue 2: knee lateral swing p95 in the 8–11° range measured on real data (DESIGN §6)
+    # knee lateral swing p95 in the 8–11° range measured on real data (docs/mathematics.md)
     knees = [report["segments"][n]["lateral_swing_deg"]["p95"]
              for n in ("right_lower_leg", "left_lower_leg")]
     assert 8.0 <= float(np.mean(knees)) <= 11.0
@@ -311,3 +312,70 @@ def test_an_error_raised_while_handling_ctrl_c_still_counts_as_interrupted():
     except ValueError as exc:
         assert _caused_by_interrupt(exc)
     assert not _caused_by_interrupt(ValueError("a real bug"))
+
+
+#: What a clone of the project cannot follow: notes outside it, and numbers of issues in a
+#: tracker it does not have ("#12"; colours such as "#1f3f73" are not matched).
+OUTSIDE_REFERENCE = re.compile(r"DESIGN|\.\./shared|\b[Ii]ssues? ?#?\d+|(?<![\w&#/])#\d{1,4}\b")
+
+
+def _self_contained(text: str, where: str) -> None:
+    for number, line in enumerate(text.splitlines(), 1):
+        found = OUTSIDE_REFERENCE.search(line)
+        assert found is None, f"{where}:{number}: {found.group(0)!r} in {line.strip()!r}"
+
+
+def test_the_project_explains_itself():
+    """Package sources, README and docs/ point only inside the project."""
+    root = Path(__file__).resolve().parents[1]
+    texts = [*sorted((root / "src").rglob("*.py")), root / "README.md",
+             *sorted((root / "docs").glob("*.md"))]
+    assert len(texts) > 40
+    for path in texts:
+        _self_contained(path.read_text(encoding="utf-8"), str(path.relative_to(root)))
+    # the documents the README promises exist
+    for name in ("architecture", "conventions", "mathematics", "reports"):
+        assert (root / "docs" / f"{name}.md").is_file(), name
+    assert OUTSIDE_REFERENCE.search("see DESIGN §4") and OUTSIDE_REFERENCE.search("(issue 8)")
+    assert OUTSIDE_REFERENCE.search("fixed in #12") and not OUTSIDE_REFERENCE.search("#1f3f73")
+
+
+def test_every_help_text_is_self_contained(capsys):
+    from motionsphere.cli import COMMANDS
+
+    for argv in ([], *([c] for c in COMMANDS)):
+        with pytest.raises(SystemExit) as done:
+            main([*argv, "--help"])
+        assert done.value.code == 0
+        text = capsys.readouterr().out
+        assert text.startswith("usage: motionsphere")
+        _self_contained(text, f"motionsphere {' '.join(argv)} --help")
+
+
+def _json_keys(obj, prefix: str = "") -> set[str]:
+    """Every key of a report, with segment names and file paths left out."""
+    from motionsphere import totalcapture_skeleton
+
+    names = set(totalcapture_skeleton().names)
+    keys: set[str] = set()
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k not in names:
+                keys.add(k)
+            keys |= _json_keys(v)
+    return keys
+
+
+def test_the_report_documentation_has_every_key(walk, capsys):
+    """docs/reports.md names every key that inspect, eval (with key frames) and edit print."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "reports.md").read_text()
+    documented = {*re.findall(r"`([a-z0-9_]+)", doc), *re.findall(r"\.([a-z0-9_]+)", doc),
+                  *re.findall(r'"([a-z0-9_]+)"', doc)}  # `key`, `a.key`, {"key": …}
+    source = walk / "s1_walk_Xsens.sensors"
+    keys: set[str] = set()
+    for argv in (["inspect", str(source)],
+                 ["eval", str(source), "--truth", str(walk), "--keyframes", "0,600,1799"]):
+        assert main([*argv, "--json"]) == 0
+        keys |= _json_keys(json.loads(capsys.readouterr().out))
+    missing = sorted(keys - documented)
+    assert not missing, f"keys without a line in docs/reports.md: {missing}"

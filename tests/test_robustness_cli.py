@@ -1,4 +1,4 @@
-"""Issue 9 at the level a user sees: the ``motionsphere`` command on bad, odd and huge inputs.
+"""Robustness at the level a user sees: the ``motionsphere`` command on bad, odd and huge inputs.
 
 The reader-level corpus and the hypothesis fuzzing live in ``test_io_bad_input.py``; this file
 runs the committed corpus ``tests/data/bad/`` (malformed) and ``tests/data/odd/`` (odd but valid)

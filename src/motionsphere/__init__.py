@@ -5,7 +5,7 @@ Read captures (:mod:`motionsphere.io`), look at them on the Motion-sphere
 admissible data (:mod:`motionsphere.edit`), and measure the effect against ground truth
 (:mod:`motionsphere.metrics`, :mod:`motionsphere.kinematics`).
 
-Conventions (DESIGN §3): quaternions (w, x, y, z), Hamilton product, arrays (T, S, 4),
+Conventions (docs/conventions.md): quaternions (w, x, y, z), Hamilton product, arrays (T, S, 4),
 SI units, Y up.
 """
 

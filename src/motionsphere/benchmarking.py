@@ -61,7 +61,7 @@ def baseline_edit_orientations(
     """The edit written the straightforward way: a Python loop over frames and pairs, one
     scipy ``Rotation`` object per rotation (edit module docstring, steps 1–4).
 
-    Only a yardstick for the benchmark (DESIGN §3 forbids per-frame loops in the product); it
+    Only a yardstick for the benchmark (the product never loops over frames in Python); it
     computes what :func:`~motionsphere.edit.edit_orientations` computes, including the
     near-extension and anti-pole fades, the flexion clamp, the forearm twist limit, the input's
     hemisphere and untouched missing samples.
@@ -257,7 +257,7 @@ def bench_eval(seconds: float = 600.0, repeats: int = 1) -> dict[str, float]:
 def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict:
     """Every figure of ``motionsphere bench`` (``--quick``: 10⁵ instead of 10⁶ edit frames).
 
-    Keys (DESIGN §7 and more): ``edit_frames_per_s``, ``baseline_frames_per_s``,
+    Keys (every one is listed in docs/reports.md): ``edit_frames_per_s``, ``baseline_frames_per_s``,
     ``speedup_vs_baseline``, ``parse_mb_per_s``, ``read_mb_per_s``, ``write_mb_per_s``,
     ``npz_read_mb_per_s``, ``peak_memory_ratio``, ``eval_10min_s`` and the details.
     """

@@ -1,7 +1,7 @@
 """KCA/KUA regions on the Motion-sphere, subject profiles (TOML) and violation detection.
 
 The *kinematically constrained area* (KCA) of a segment is the set of bone directions ŵ it may
-take in its parent's frame (paper §III–IV, Figs. 1, 2, 4, 5; DESIGN §4); the rest of its
+take in its parent's frame (paper §III–IV, Figs. 1, 2, 4, 5); the rest of its
 Motion-sphere is the *unconstrained area* (KUA), where a human joint cannot go.  A region is
 an object with vectorized methods on unit directions ``w`` of shape ``(..., 3)`` in the parent
 frame (``sphere.direction(local, skeleton, name)``):
@@ -87,7 +87,7 @@ WORLD_BASIS = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 BORDER_TOL = 1e-9
 
 #: Default lateral tolerance of knee and elbow bands, degrees.  A true hinge has none; a few
-#: degrees absorb the soft-tissue and calibration error a good capture still has (DESIGN §6:
+#: degrees absorb the soft-tissue and calibration error a good capture still has (measured:
 #: median knee lateral swing 1.5–3° on real data).
 DEFAULT_LATERAL_TOLERANCE_DEG = 5.0
 
@@ -389,7 +389,7 @@ class HingeBand(Region):
 
     In the hinge frame ``(d0, ĥ, n̂)`` (parent frame, :meth:`Skeleton.hinge_frame`), with
     ``x = ŵ·d0, y = ŵ·n̂, z = ŵ·ĥ``: flexion ``φ = atan2(y, x)`` and lateral swing
-    ``β = asin(z)`` (DESIGN §4).  The KCA is ``φ ∈ [φ_min, φ_max]`` and ``|β| ≤ tol``: a
+    ``β = asin(z)`` (docs/mathematics.md).  The KCA is ``φ ∈ [φ_min, φ_max]`` and ``|β| ≤ tol``: a
     "rectangle" in the coordinates that have ĥ as pole, bounded by two small circles
     ``β = ±tol`` and two meridian arcs ``φ = φ_min``, ``φ = φ_max``.  Outside, the distance is
     the minimum over these four arcs, each in closed form (exact, not an approximation):

@@ -4,7 +4,7 @@ For each limb pair (parent p, child c) — (b2, b3), (b4, b5), (b6, b7), (b8, b9
 bone direction in the parent frame, ŵ = q_rel v̂_c q_rel⁻¹ (eq. 1), should lie in the flexion plane
 spanned by the rest direction ``d0`` (the parent's bone axis v̂_p) and the flexion side ``n̂``
 (:meth:`~motionsphere.skeleton.Skeleton.hinge_frame`).  Sensor data leaves it out of the plane by
-the lateral swing β = asin(ŵ·ĥ).  The edit (DESIGN §4):
+the lateral swing β = asin(ŵ·ĥ).  The edit (docs/mathematics.md):
 
 1. ψ = atan2(ŵ·ĥ, ŵ·n̂) is how far ŵ lies around the parent's bone axis out of the flexion plane.
 2. The parent is twisted about its own bone axis, ``R_p' = R_p · rot(v̂_p, γ)`` with

@@ -1221,7 +1221,7 @@ def pelvis_drift(
     align: bool = True,
     **align_kwargs: float,
 ) -> dict[str, dict[str, float]]:
-    """Pelvis drift against the truth, centimetres (DESIGN §7 ``pelvis_drift_cm``).
+    """Pelvis drift against the truth, centimetres (``eval``'s ``pelvis_drift_cm``).
 
     After :func:`align_start` (start position and initial heading only), the error
     ``e(t) = |r̂(t) − r(t)|`` horizontally (x, z) and in 3-D; returns

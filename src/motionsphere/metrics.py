@@ -1,4 +1,4 @@
-"""Everything ``inspect`` and ``eval`` report (DESIGN §7), as plain JSON-ready dicts.
+"""Everything ``inspect`` and ``eval`` report, as plain JSON-ready dicts (keys: docs/reports.md).
 
 Angles are reported in degrees as absolute values, summarized by ``{"median", "p95", "max"}``
 over the frames where the sample is present (missing samples are counted, not summarized).
@@ -93,7 +93,7 @@ def segment_statistics(
 
 
 def inspect_report(motion: Motion, constraints: ConstraintSet | None = None) -> dict[str, Any]:
-    """The ``inspect --json`` object: the capture as it is (DESIGN §7)."""
+    """The ``inspect --json`` object: the capture as it is (keys: docs/reports.md)."""
     return {
         "frames": motion.n_frames,
         "fps": motion.fps,
@@ -151,7 +151,7 @@ def compare_report(
 class PositionComparison:
     """Position errors of SHMD, EHMD and the truth's own orientations (paper §V-B).
 
-    ``summary`` holds the DESIGN §7 keys: ``joint_position_error_cm`` (forward kinematics
+    ``summary`` holds the report keys: ``joint_position_error_cm`` (forward kinematics
     from the true root with the truth's fitted skeleton: every segment's distal end),
     ``pelvis_drift_cm`` (horizontal drift of the vector-based estimator after aligning the
     start position and heading only; ``truth_orientations`` is the estimator's floor),

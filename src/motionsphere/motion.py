@@ -1,7 +1,7 @@
 """`Motion`: a capture as global segment orientations over time.
 
 ``orientations`` has shape ``(T, S, 4)`` — frames, segments of the skeleton in its order —
-unit quaternions (w, x, y, z) mapping segment-local vectors to the world (DESIGN §3).  A
+unit quaternions (w, x, y, z) mapping segment-local vectors to the world (docs/conventions.md).  A
 missing sample is a NaN (or all-zero) quaternion and is never invented or dropped.
 """
 

@@ -1,6 +1,6 @@
 """Vectorized quaternion algebra on ``(..., 4)`` float64 arrays.
 
-Convention (DESIGN §3): unit quaternions, **scalar first** ``(w, x, y, z)``, Hamilton
+Convention (docs/conventions.md): unit quaternions, **scalar first** ``(w, x, y, z)``, Hamilton
 product, and ``q v q⁻¹`` rotates the vector ``v``.  Every function broadcasts over leading
 axes, so an array of shape ``(T, S, 4)`` (frames, segments) is handled in one call.  Other
 orders (scipy's, TotalCapture's calibration files) are converted only in :mod:`motionsphere.io`

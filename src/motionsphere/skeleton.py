@@ -1,6 +1,6 @@
 """Segments, parents, bone axes, joint kinds and the rest (attention) pose.
 
-World frame (DESIGN §3, §5): metres, **Y up**; the built-in skeleton faces **+z** in its rest
+World frame (docs/conventions.md): metres, **Y up**; the built-in skeleton faces **+z** in its rest
 pose, so the subject's left is **+x** and right is **−x**.  The segment frames follow
 TotalCapture's Vicon skeleton: leg bones (and feet) point along local **+z**, the right arm
 bones along **+x**, the left along **−x**, pelvis/chest/head along **+y**.
@@ -8,7 +8,7 @@ bones along **+x**, the left along **−x**, pelvis/chest/head along **+y**.
 Rest pose = the paper's *attention pose* (§III): standing, limbs pointing down, forearms
 neutral (thumb forward).  It is the reference of every Motion-sphere.
 
-Hinge geometry of a child ``c`` under parent ``p`` (DESIGN §4), all vectors in the parent's
+Hinge geometry of a child ``c`` under parent ``p``, all vectors in the parent's
 frame: the rest direction of the child bone ``d0 = Q_rest v̂_c`` (equal to the parent's bone
 axis for knees and elbows), the hinge axis ``ĥ`` (⟂ ``d0``) and the flexion side
 ``n̂ = ĥ × d0``; flexing by φ is ``rot(ĥ, φ)`` and moves the bone to ``cos φ d0 + sin φ n̂``.
@@ -24,7 +24,7 @@ import numpy as np
 
 from . import quaternion as qt
 
-# Paper indices b0–b9 (DESIGN §3).
+# Paper indices b0–b9.
 PAPER_ALIASES: dict[str, str] = {
     "b0": "pelvis",
     "b1": "chest",
@@ -261,7 +261,7 @@ _FOOT_CONTACTS = {"heel": (0.0, -0.075, -0.05), "toe": (0.0, -0.075, 0.17)}
 
 
 def totalcapture_skeleton(height: float = DEFAULT_HEIGHT) -> Skeleton:
-    """The 13-segment skeleton of TotalCapture's Xsens IMUs on its Vicon skeleton (DESIGN §5).
+    """The 13-segment skeleton of TotalCapture's Xsens IMUs on its Vicon skeleton.
 
     Segment order is the paper's b0–b9 followed by head and feet, so ``index("b7") == 7``.
     Hinges: knees flex backwards about local +x of the upper leg; elbows flex forwards, about

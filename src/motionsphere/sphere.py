@@ -10,7 +10,7 @@ Angles reported per segment (all radians here, degrees only at the user interfac
 * ``flexion`` φ — angle of ŵ in the flexion plane spanned by the rest direction ``d0`` and the
   flexion side ``n̂`` (knees flex backwards, elbows forwards; for ball joints "flexion" is the
   forward swing), negative when the segment points to the other side (hyperextension).
-* ``lateral`` β = asin(ŵ · ĥ) — swing out of that plane (DESIGN §4).  For ball joints ĥ is the
+* ``lateral`` β = asin(ŵ · ĥ) — swing out of that plane.  For ball joints ĥ is the
   subject's left seen from the parent.
 * ``azimuth`` ψ = atan2(ŵ·ĥ, ŵ·n̂) — how far around ``d0`` ŵ lies out of the flexion plane.
 * ``twist`` τ — the rotation about the own bone axis left after the shortest swing from the

@@ -8,7 +8,7 @@ Paper §V-C applies the method "on Motion-Capture in real time".  Three layers:
   streaming editor therefore gives *exactly* the batch result
   (:func:`~motionsphere.edit.edit_orientations`) for every frame, with zero added latency.
   Numpy costs tens of µs per call on a one-frame array, so the streaming path evaluates the
-  same equations (edit module docstring, steps 1–4; DESIGN §4) on plain Python floats:
+  same equations (edit module docstring, steps 1–4) on plain Python floats:
   :class:`PairKernel`.  It is a second transcription of those equations, kept honest by
   ``tests/test_stream.py``, which compares it with ``edit_orientations`` on thousands of random
   frames (hypothesis) to 1e-12.  The ROM clamp (``clamp_rom=True``) has no scalar
@@ -22,7 +22,7 @@ Paper §V-C applies the method "on Motion-Capture in real time".  Three layers:
   memory and latency statistics.
 
 Inputs are bone orientations, or raw IMU orientations with a calibration
-(TotalCapture, DESIGN §5): ``R_bone = R_ref · R_imu · R_bone_calib⁻¹`` (:func:`bone_from_raw`,
+(TotalCapture): ``R_bone = R_ref · R_imu · R_bone_calib⁻¹`` (:func:`bone_from_raw`,
 inverse :func:`raw_from_bone`).
 """
 

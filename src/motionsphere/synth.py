@@ -1,4 +1,4 @@
-"""Synthetic captures: admissible ground truth plus the IMU errors of real data (DESIGN §6).
+"""Synthetic captures: admissible ground truth plus the IMU errors of real data.
 
 :func:`synthesize` builds a motion on :func:`~motionsphere.skeleton.totalcapture_skeleton` and
 returns a :class:`Capture`: the **truth** (kinematically admissible, with positions) and the
@@ -11,7 +11,7 @@ Ground truth
 Built from relative orientations (``Motion.from_local``) that are admissible by construction:
 
 * knees are strict hinges, ``q_rel = rot(ĥ, φ) · Q_rest`` with φ in [0°, 150°] (no lateral
-  swing, no twist; DESIGN §4);
+  swing, no twist);
 * elbows are hinge + pronation, ``q_rel = rot(ĥ, φ) · Q_rest · rot(v̂, τ)``, |τ| ≤ 90°
   (paper §II, §VI);
 * hips and shoulders are ball joints inside a human range, spine and neck move a little, the
@@ -29,7 +29,7 @@ horizontal pelvis path integrates the walking speed along a slowly turning headi
 are laid along it.  ``truth.motion.channels["support"]`` (T,) says which foot carries the body
 (0 right, 1 left, −1 none) and ``channels["contact"]`` (T, 2) which feet touch the floor.
 
-Sensor errors (DESIGN §6)
+Sensor errors (docs/mathematics.md)
 -------------------------
 For every segment s the simulated calibrated IMU reports ::
 
@@ -47,7 +47,7 @@ The magnitudes (:data:`ERROR_MODEL`) were tuned so that :func:`error_statistics`
 gives knee lateral swing median 1.5–3° / p95 8–11°, elbow lateral swing median ≈ 3° / p95
 11–13°, knee relative twist p95 13–21°, forearm relative twist p95 44–54° (it includes the true
 pronation) and per-segment orientation errors with a median of 2–10°, the numbers measured on
-real TotalCapture data (DESIGN §6).  The range-of-motion pieces bend knees and elbows much
+real TotalCapture data.  The range-of-motion pieces bend knees and elbows much
 further (to 120–140°), where the same soft-tissue model gives far larger lateral swing, as in
 the paper's ROM figures (Fig. 8: ≈ 35° in the lower leg).
 """
@@ -82,7 +82,7 @@ __all__ = [
 #: Motions :func:`synthesize` knows.
 MOTIONS: tuple[str, ...] = ("walk", "rom", "mixed")
 
-#: Segment → TotalCapture IMU name (DESIGN §5).
+#: Segment → TotalCapture IMU name.
 IMU_NAMES: dict[str, str] = {
     "pelvis": "Pelvis",
     "chest": "Sternum",
@@ -104,7 +104,7 @@ _DEG = np.pi / 180.0
 _SIDES = ("right", "left")
 #: Lateral sign of each side in the body frame (the subject's left is +x).
 _SIDE_SIGN = {"right": -1.0, "left": 1.0}
-#: Sign of pronation as a twist about each forearm's bone axis (right +x, left −x, DESIGN §3).
+#: Sign of pronation as a twist about each forearm's bone axis (right +x, left −x).
 _PRONATION_SIGN = {"right": -1.0, "left": 1.0}
 
 
@@ -122,7 +122,7 @@ class Capture:
     truth : the admissible reference (orientations, pelvis positions, joints, ends; heel and
         toe positions in ``extra_joints``; ``support``/``contact`` channels on its motion).
     calibration : ``{"ref": {imu: q}, "bone": {imu: q}}`` (w, x, y, z), TotalCapture IMU names,
-        with R_bone = R_ref · R_imu · R_bone_calib⁻¹ (DESIGN §5).
+        with R_bone = R_ref · R_imu · R_bone_calib⁻¹.
     imu_acc : (T, S, 3) specific force in each IMU's own frame, m/s², skeleton segment order.
     motion_name, seed : how it was made.
     """
@@ -1094,7 +1094,7 @@ def _accelerations(truth: GroundTruth, phys: np.ndarray, bone_calib: np.ndarray,
     """Specific force (a − g, with g pointing down) in each IMU's frame, noisy, (T, S, 3).
 
     The IMU sits mid-segment; its physical frame in the world is R_phys · R_bone_calib
-    (R_ref · R_imu = R_bone · R_bone_calib, DESIGN §5).
+    (R_ref · R_imu = R_bone · R_bone_calib).
     """
     sk = truth.motion.skeleton
     fps = truth.motion.fps
@@ -1207,7 +1207,7 @@ def write_capture(capture: Capture, directory: str | os.PathLike[str],
 # ============================================================================ statistics
 def error_statistics(sensors: Motion, truth: Motion | None = None,
                      pooled: bool = False) -> dict[str, dict]:
-    """DESIGN §6 statistics of a capture, degrees (median / p95 / max of absolute values).
+    """The real-data statistics of a capture, degrees (median / p95 / max of absolute values).
 
     ``lateral``, ``twist`` and ``flexion``: lateral swing β, relative twist τ and flexion φ of
     each knee and elbow (the lower leg / lower arm segment) from

@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         f"or a truth .npz file; '{TRUTH_BESIDE}': each capture's own folder (for datasets)",
     )
     add_edit_arguments(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
+    p.add_argument("--json", action="store_true", help="print one JSON object (docs/reports.md); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     p.add_argument("--plot", metavar="FILE", help="write the pelvis trajectory figure (png/svg)")
     add_batch_arguments(p)
@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
-    """The eval report (DESIGN §7) for one capture."""
+    """The eval report for one capture (keys: docs/reports.md)."""
     from .. import io
     from ..metrics import compare_report, position_report
 

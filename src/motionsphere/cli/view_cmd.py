@@ -1,4 +1,4 @@
-"""``motionsphere view``: the browser viewer/editor of a capture (issue 5)."""
+"""``motionsphere view``: the browser viewer/editor of a capture."""
 
 from __future__ import annotations
 

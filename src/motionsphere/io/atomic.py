@@ -5,7 +5,7 @@ file: the data goes to a temporary file in the same directory (so the final rena
 on one file system), is flushed and ``fsync``-ed, and is then moved over ``path`` with
 :func:`os.replace` (atomic on POSIX and Windows).  On *any* exception — including
 ``KeyboardInterrupt`` from Ctrl-C — the temporary file is removed and ``path`` is left
-untouched (DESIGN §7; issue 9: "an interrupted run leaves no partial file").
+untouched: an interrupted run leaves no partial file.
 """
 
 from __future__ import annotations

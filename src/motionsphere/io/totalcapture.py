@@ -1,6 +1,6 @@
 """TotalCapture: Xsens ``.sensors`` captures, IMU calibration files and Vicon ground truth.
 
-Formats (DESIGN §5, Trumble et al., BMVC 2017):
+Formats (Trumble et al., BMVC 2017; docs/formats.md):
 
 ``<seq>_Xsens.sensors`` / ``<seq>_Xsens_AuxFields.sensors``
     First line ``<sensors> <frames>``; then, per frame, a line with the frame number followed by
@@ -12,7 +12,7 @@ Formats (DESIGN §5, Trumble et al., BMVC 2017):
     A header of the 21 Vicon joint names, then one line per frame with a tab-separated group per
     joint: ``x y z w`` (orientation, scalar last) or ``x y z`` (position, **inches**, Y up).
 
-Bone orientation in the Vicon world (DESIGN §5)::
+Bone orientation in the Vicon world::
 
     R_bone = R_ref · R_imu · R_bone_calib⁻¹          (read)
     R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
@@ -65,7 +65,7 @@ __all__ = [
     "write_ground_truth",
 ]
 
-#: The 13 Xsens IMUs of TotalCapture, in the order of DESIGN §5 (the order we write).
+#: The 13 Xsens IMUs of TotalCapture, in the dataset's order (the order we write).
 IMU_NAMES: tuple[str, ...] = (
     "Head", "Sternum", "Pelvis", "L_UpArm", "R_UpArm", "L_LowArm", "R_LowArm",
     "L_UpLeg", "R_UpLeg", "L_LowLeg", "R_LowLeg", "L_Foot", "R_Foot",
@@ -89,7 +89,7 @@ IMU_TO_SEGMENT: dict[str, str] = {
 }
 SEGMENT_TO_IMU: dict[str, str] = {v: k for k, v in IMU_TO_SEGMENT.items()}
 
-#: The 21 joints of TotalCapture's Vicon skeleton, in the files' order (DESIGN §5).
+#: The 21 joints of TotalCapture's Vicon skeleton, in the files' order.
 VICON_JOINTS: tuple[str, ...] = (
     "Hips", "Spine", "Spine1", "Spine2", "Spine3", "Neck", "Head",
     "RightShoulder", "RightArm", "RightForeArm", "RightHand",
@@ -97,7 +97,7 @@ VICON_JOINTS: tuple[str, ...] = (
     "RightUpLeg", "RightLeg", "RightFoot", "LeftUpLeg", "LeftLeg", "LeftFoot",
 )  # fmt: skip
 
-#: Segment → the Vicon joint at its proximal end, whose orientation is the segment's (DESIGN §5).
+#: Segment → the Vicon joint at its proximal end, whose orientation is the segment's.
 SEGMENT_TO_VICON: dict[str, str] = {
     "pelvis": "Hips",
     "chest": "Spine3",
@@ -892,7 +892,7 @@ def _calibration_arrays(
 
 
 def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> np.ndarray:
-    """R_bone = R_ref · R_imu · R_bone_calib⁻¹ (DESIGN §5), vectorized; missing → NaN.
+    """R_bone = R_ref · R_imu · R_bone_calib⁻¹, vectorized; missing → NaN.
 
     ``quaternions`` (T, n, 4) raw IMU orientations, ``ref`` / ``bone`` (n, 4).  The raw
     quaternion is normalized first (files print 4–6 decimals).

@@ -1,7 +1,7 @@
 """The avatar at key frames: stick figure and parametric ellipsoids (paper Figs. 6(a), 7(a)).
 
 The paper reconstructs a capture on "a stick model comprising parametric ellipsoids" and shows
-key frames of SHMD and EHMD superimposed: the pose-preserving edit (α = 1, DESIGN §4) changes
+key frames of SHMD and EHMD superimposed: the pose-preserving edit (α = 1) changes
 only twists about bone axes, which an ellipsoid avatar does not show, so the two coincide.  This
 module draws that figure: the key frames in a row, each pose from
 :func:`motionsphere.kinematics.forward_kinematics` (joints ``p_s`` and bone ends ``e_s``), with
@@ -16,7 +16,7 @@ trunk and head centred mid-bone with half the bone length along it, feet resting
 and toe points.  They are drawn as one depth-sorted polygon collection per panel (matplotlib's
 3-D axes sort faces within a collection but not across collections).
 
-World coordinates are Y up (DESIGN §3); plotted as ``(x, −z, y)`` so matplotlib's vertical axis
+World coordinates are Y up; plotted as ``(x, −z, y)`` so matplotlib's vertical axis
 is up, seen from the subject's front-left.
 """
 

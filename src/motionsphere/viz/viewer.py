@@ -1,4 +1,4 @@
-"""The interactive browser viewer/editor (issue 5): avatar + Motion-spheres + timeline + edit.
+"""The interactive browser viewer/editor: avatar + Motion-spheres + timeline + edit.
 
 One viser page (a three.js client served from the viser wheel, nothing else from disk):
 
@@ -12,7 +12,7 @@ One viser page (a three.js client served from the viser wheel, nothing else from
 * a timeline (slider, play/pause, speed, next violation), the edit (α, the KCA of a segment,
   apply), export of the edited capture and a PNG of the view into one export directory, and a
   uPlot panel of lateral swing β and twist τ over time, SHMD vs EHMD;
-* key frames (issue 6, :mod:`motionsphere.keyframes`): a list with the reason of each key,
+* key frames (:mod:`motionsphere.keyframes`): a list with the reason of each key,
   previous/next key frame, add/remove the current frame, auto-select a count; rings on the
   Motion-spheres at the key frames' points; the interpolation mode and ease; *Apply edit*
   *through key frames* edits only the keys (:func:`~motionsphere.keyframes.edit_keyframes`),
@@ -56,7 +56,7 @@ from ..motion import Motion
 from ..sphere import SegmentAngles, segment_angles
 from . import viewer_geometry as vg
 
-#: Segments whose spheres are shown by default (issue 5): both lower arms and lower legs.
+#: Segments whose spheres are shown by default: both lower arms and lower legs.
 DEFAULT_SEGMENTS: tuple[str, ...] = (
     "right_lower_arm",
     "left_lower_arm",

@@ -1,7 +1,7 @@
 """Pure-numpy geometry for the browser viewer (no viser import, so it is testable alone).
 
 Everything the viewer draws is precomputed here once, vectorized over frames, so that a
-frame change only moves transforms (DESIGN §2: data flows one way; the viewer never
+frame change only moves transforms (data flows one way; the viewer never
 recomputes geometry per frame).
 
 Display frame of a Motion-sphere
@@ -10,7 +10,7 @@ A segment's sphere lives in its parent's frame (paper §III).  It is drawn fixed
 oriented like the attention pose: with ``B = skeleton.sphere_basis(name)`` (rows front, left,
 up, in the parent frame) a sphere point ŵ is shown at world coordinates
 
-``x = ŵ·left,  y = ŵ·up,  z = ŵ·front``            (world: Y up, +z front, +x left; DESIGN §3)
+``x = ŵ·left,  y = ŵ·up,  z = ŵ·front``            (world: Y up, +z front, +x left)
 
 so limbs rest at the south pole and the Front/Back/Left/Right labels are the body's.
 """
