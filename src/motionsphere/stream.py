@@ -1023,6 +1023,13 @@ class StreamServer:
             return
         verdict = self._classify(msg.frame, source, t_recv)
         if verdict in ("duplicate", "out_of_order"):
+            session = self.session
+            if source != session.source:
+                pass  # a straggler of the session before: counted in stats only
+            elif verdict == "duplicate":
+                session.duplicate += 1
+            else:
+                session.out_of_order += 1
             self._drop(verdict, t_recv)
             return
         if verdict is not None:
@@ -1065,12 +1072,10 @@ class StreamServer:
         if t_recv - session.last_valid > self.session_gap:
             return "silence"
         if frame == session.last_frame:
-            session.duplicate += 1
             return "duplicate"
         if frame < session.last_frame:
             if session.last_frame - frame > self.restart_frames:
                 return "frames jumped back"
-            session.out_of_order += 1
             return "out_of_order"
         return None
 
