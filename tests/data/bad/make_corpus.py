@@ -468,7 +468,7 @@ def build_bad(out: Path) -> None:  # noqa: C901 - one flat list of cases reads b
         "one closing brace too many before MOTION", f":{n_motion}")
     bvh("joint_without_name", good_bvh.replace("JOINT chest", "JOINT", 1),
         "JOINT keyword without a name", ":7")
-    bvh("offset_non_numeric", good_bvh.replace("OFFSET 0.0", "OFFSET zero", 1),
+    bvh("offset_non_numeric", good_bvh.replace("OFFSET 0.000000", "OFFSET zero", 1),
         "OFFSET zero ...", ":4")
     bvh("no_motion", good_bvh[: good_bvh.index("MOTION")], "the MOTION section is absent",
         f":{n_motion - 1}")
