@@ -170,6 +170,13 @@ def test_demo_writes_everything(tmp_path):
     assert (out / "capture/s1_walk_Xsens.sensors").read_bytes() != before[files[0]][0]
 
 
+def test_make_demo_owns_its_folder():
+    """`make demo` twice in a row must work: its demo command passes --force."""
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    recipe = makefile.split("\ndemo:", 1)[1].split("\n\n", 1)[0]
+    assert "motionsphere demo -o demo-output --force" in recipe
+
+
 def test_synth_refuses_to_overwrite_a_capture(walk, tmp_path):
     """A 30 s capture must not silently become a 5 s one: exit 2, every file as it was."""
     from motionsphere.cli.synth_cmd import capture_files
