@@ -11,7 +11,7 @@ them, every module reads them from the :class:`Skeleton`.
 Rest pose = the paper's *attention pose* (§III): standing, limbs pointing down, forearms
 neutral (thumb forward).  It is the reference of every Motion-sphere.
 
-Hinge geometry of a child ``c`` under parent ``p`` (DESIGN §4), all vectors in the parent's
+Hinge geometry of a child ``c`` under parent ``p``, all vectors in the parent's
 frame: the rest direction of the child bone ``d0 = Q_rest v̂_c`` (equal to the parent's bone
 axis for knees and elbows), the hinge axis ``ĥ`` (⟂ ``d0``) and the flexion side
 ``n̂ = ĥ × d0``; flexing by φ is ``rot(ĥ, φ)`` and moves the bone to ``cos φ d0 + sin φ n̂``.
@@ -27,7 +27,7 @@ import numpy as np
 
 from . import quaternion as qt
 
-# Paper indices b0–b9 (DESIGN §3).
+# Paper indices b0–b9.
 PAPER_ALIASES: dict[str, str] = {
     "b0": "pelvis",
     "b1": "chest",
