@@ -52,7 +52,9 @@ __all__ = [
     "estimate_positions",
     "forward_kinematics",
     "heading_angle",
+    "ideal_anchor_root",
     "joint_position_errors",
+    "path_length",
     "pelvis_drift",
     "position_rmse_cm",
     "skeleton_for_height",
@@ -1213,6 +1215,26 @@ def align_start(
     return qt.rotate(q, est - est[t0]) + tru[t0]
 
 
+#: Below this pelvis path length (m) drift per metre is not reported (standing still).
+MIN_PATH_M = 0.5
+
+
+def _usable_path(length: float) -> float:
+    return length if length >= MIN_PATH_M else math.nan
+
+
+def path_length(positions: np.ndarray, axes: Sequence[int] = (0, 1, 2)) -> float:
+    """Length (m) of a trajectory over consecutive finite frames, in the given world axes.
+
+    ``Σ_t |x(t) − x(t−1)|`` over the pairs of consecutive frames where both are finite (a gap
+    contributes nothing: the path across it is not known).
+    """
+    x = np.asarray(positions, dtype=np.float64)[:, list(axes)]
+    with np.errstate(invalid="ignore"):
+        steps = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    return float(np.sum(steps[np.isfinite(steps)]))
+
+
 def pelvis_drift(
     estimate_root: np.ndarray,
     truth_root: np.ndarray,
@@ -1221,12 +1243,15 @@ def pelvis_drift(
     align: bool = True,
     **align_kwargs: float,
 ) -> dict[str, dict[str, float]]:
-    """Pelvis drift against the truth, centimetres (DESIGN §7 ``pelvis_drift_cm``).
+    """Pelvis drift against the truth, centimetres (``eval``'s ``pelvis_drift_cm``).
 
     After :func:`align_start` (start position and initial heading only), the error
     ``e(t) = |r̂(t) − r(t)|`` horizontally (x, z) and in 3-D; returns
-    ``{"horizontal": D, "3d": D}`` with ``D = {"mean", "max", "rmse"}`` over the frames
-    where both are finite (NaN when there are none).
+    ``{"horizontal": D, "3d": D}`` with ``D = {"mean", "max", "rmse", "per_metre_pct"}``
+    over the frames where both are finite (NaN when there are none).  ``per_metre_pct`` is
+    the mean drift per metre of the truth's pelvis path, ``100 · mean e / L`` with ``L`` the
+    :func:`path_length` of ``truth_root`` (horizontal, resp. 3-D), so takes of different
+    lengths compare; NaN when the truth moves less than :data:`MIN_PATH_M`.
     """
     est = np.asarray(estimate_root, dtype=np.float64)
     tru = np.asarray(truth_root, dtype=np.float64)
@@ -1234,9 +1259,47 @@ def pelvis_drift(
         est = align_start(est, tru, fps, **align_kwargs)
     diff = est - tru
     return {
-        "horizontal": summarize_drift(np.linalg.norm(diff[:, [0, 2]], axis=1), empty=math.nan),
-        "3d": summarize_drift(np.linalg.norm(diff, axis=1), empty=math.nan),
+        "horizontal": summarize_drift(np.linalg.norm(diff[:, [0, 2]], axis=1), empty=math.nan,
+                                      path_m=_usable_path(path_length(tru, (0, 2)))),
+        "3d": summarize_drift(np.linalg.norm(diff, axis=1), empty=math.nan,
+                              path_m=_usable_path(path_length(tru))),
     }
+
+
+def ideal_anchor_root(truth_root: np.ndarray, ankles: np.ndarray) -> np.ndarray:
+    """Pelvis path of the simplest anchor: the lower of the two **true** ankles stays put.
+
+    The floor an orientation-only estimator can be compared with on a given take.  While
+    ankle ``k`` supports (the lower one, world height y, over each frame interval) its world
+    position is taken as fixed, so the pelvis moves by the true pelvis-to-ankle vector only:
+
+    ``r(t) − r(t−1) = (p(t) − p(t−1)) − (a_k(t) − a_k(t−1))``,  ``r(0) = p(0)``
+
+    (``p`` the true pelvis, ``a_k`` the true ankle), i.e. ``r(t) = p(t) − Σ slip``: the error
+    is exactly the slip of the supporting ankle accumulated over the take (heel and toe rolls,
+    pivots, shuffles), which a vector-based estimator cannot avoid either.  Vectorized (a
+    cumulative sum).  Intervals where the pelvis or either ankle is missing add no slip (the
+    anchor holds across the gap); frames with a missing pelvis are NaN in the result.
+
+    Parameters
+    ----------
+    truth_root : (T, 3) true pelvis (root joint) positions, metres.
+    ankles : (T, 2, 3) true ankle positions (right, left), metres.
+    """
+    p = np.asarray(truth_root, dtype=np.float64)
+    a = np.asarray(ankles, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or a.shape != (p.shape[0], 2, 3):
+        raise ValueError(f"need (T, 3) pelvis and (T, 2, 3) ankles, got {p.shape}, {a.shape}")
+    if p.shape[0] == 0:
+        return p.copy()
+    with np.errstate(invalid="ignore"):
+        mid_height = 0.5 * (a[1:, :, 1] + a[:-1, :, 1])  # (T-1, 2)
+        support = np.where(mid_height[:, 1] < mid_height[:, 0], 1, 0)
+        step = np.diff(a, axis=0)[np.arange(p.shape[0] - 1), support]  # (T-1, 3)
+    known = np.all(np.isfinite(step), axis=1) & np.all(np.isfinite(np.diff(p, axis=0)), axis=1)
+    step = np.where(known[:, None], step, 0.0)
+    slip = np.concatenate([np.zeros((1, 3)), np.cumsum(step, axis=0)])
+    return p - slip
 
 
 def position_rmse_cm(estimated: np.ndarray, truth: np.ndarray) -> float:

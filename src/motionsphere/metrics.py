@@ -1,4 +1,4 @@
-"""Everything ``inspect`` and ``eval`` report (DESIGN §7), as plain JSON-ready dicts.
+"""Everything ``inspect`` and ``eval`` report, as plain JSON-ready dicts.
 
 Angles are reported in degrees as absolute values, summarized by ``{"median", "p95", "max"}``
 over the frames where the sample is present (missing samples are counted, not summarized).
@@ -6,16 +6,18 @@ over the frames where the sample is present (missing samples are counted, not su
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import quaternion as qt
-from .motion import GroundTruth, Motion
+from .motion import GroundTruth, Motion, global_to_local
 from .sphere import direction, flexion_frame, twist_about_rest
 
 if TYPE_CHECKING:  # pragma: no cover
     from .constraints import ConstraintSet
+    from .skeleton import Skeleton
 
 
 def summarize(values: np.ndarray, empty: float | None = None) -> dict[str, float | None]:
@@ -35,19 +37,28 @@ def summarize(values: np.ndarray, empty: float | None = None) -> dict[str, float
     }
 
 
-def summarize_drift(error_m: np.ndarray, empty: float | None = None) -> dict[str, float | None]:
-    """``{"mean", "max", "rmse"}`` of a distance series given in metres, reported in cm.
+def summarize_drift(
+    error_m: np.ndarray, empty: float | None = None, path_m: float | None = None
+) -> dict[str, float | None]:
+    """``{"mean", "max", "rmse", "per_metre_pct"}`` of a distance series given in metres,
+    reported in cm.
 
-    ``rmse = sqrt(mean e²)`` over the finite entries; every value is ``empty`` without any.
+    ``rmse = sqrt(mean e²)`` over the finite entries; ``per_metre_pct = 100 · mean e / L``
+    (percent of the path length ``path_m`` = L, in metres, travelled meanwhile), ``empty``
+    without a usable ``path_m``; every value is ``empty`` without any finite entry.
     """
     e = np.asarray(error_m, dtype=np.float64)
     e = e[np.isfinite(e)] * 100.0
     if e.size == 0:
-        return {"mean": empty, "max": empty, "rmse": empty}
+        return {"mean": empty, "max": empty, "rmse": empty, "per_metre_pct": empty}
+    mean = float(np.mean(e))
+    usable = path_m is not None and np.isfinite(path_m) and path_m > 0
     return {
-        "mean": float(np.mean(e)),
+        "mean": mean,
         "max": float(np.max(e)),
         "rmse": float(np.sqrt(np.mean(e * e))),
+        # mean in cm over the path in cm, times 100: cm per metre is exactly percent
+        "per_metre_pct": mean / path_m if usable else empty,
     }
 
 
@@ -93,7 +104,7 @@ def segment_statistics(
 
 
 def inspect_report(motion: Motion, constraints: ConstraintSet | None = None) -> dict[str, Any]:
-    """The ``inspect --json`` object: the capture as it is (DESIGN §7)."""
+    """The ``inspect --json`` object: the capture as it is."""
     return {
         "frames": motion.n_frames,
         "fps": motion.fps,
@@ -111,6 +122,144 @@ def orientation_errors(motion: Motion, truth: Motion) -> np.ndarray:
     return qt.angle_between(motion.orientations, truth.orientations)
 
 
+def hinge_flexion(local: np.ndarray, skeleton: Skeleton, child: str) -> np.ndarray:
+    """(T,) flexion angle (radians) of hinge ``child``: the twist about the hinge axis.
+
+    With ``K = R_p⁻¹ R_c`` the child's rotation relative to its parent and ``Q_rest`` its rest
+    value (:meth:`~motionsphere.skeleton.Skeleton.rest_relative`), ``K Q_rest⁻¹`` is the
+    rotation away from the rest pose, in the parent frame.  Its swing–twist decomposition
+    about ĥ (:meth:`~motionsphere.skeleton.Skeleton.hinge_frame`; paper eq. 1–3 with ĥ in
+    place of the bone axis) gives the flexion as the twist angle.  For an admissible joint,
+    ``K = rot(ĥ, φ) Q_rest rot(v̂_c, τ)``, so ``K Q_rest⁻¹ = rot(ĥ, φ) rot(d0, τ)`` whose twist
+    about ĥ is exactly φ whatever the forearm twist τ; lateral swing does not enter it either
+    (it is the swing part).
+    """
+    i = skeleton.index(child)
+    _d0, h, _n = skeleton.hinge_frame(child)
+    away = qt.multiply(local[:, i], qt.conjugate(skeleton.rest_relative(child)))
+    return qt.twist_angle(away, h)
+
+
+def hinge_children(skeleton: Skeleton) -> list[str]:
+    """The edited hinge segments (knees' and elbows' children) that have a hinge axis."""
+    return [c for _p, c in skeleton.limb_pairs if skeleton[c].hinge_axis is not None]
+
+
+def joint_angle_errors(
+    motion: Motion, truth: Motion
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per hinge child: ``(joint angle error, flexion error)``, each (T,) radians.
+
+    The joint angle error is the angle of ``K_truth⁻¹ K`` with ``K = R_parent⁻¹ R_child``: the
+    3-D rotation of the child relative to its parent against the truth's, independent of any
+    heading or world-frame error the two segments share.  The flexion error is
+    ``wrap(φ − φ_truth)`` with φ from :func:`hinge_flexion`, both about the hinge axis of
+    ``motion``'s skeleton.  NaN where either side is missing.
+    """
+    skeleton = motion.skeleton
+    orientation_errors(motion, truth)  # same frame count, or a clear error
+    local = motion.local()
+    local_true = global_to_local(truth.orientations, skeleton.parents)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for child in hinge_children(skeleton):
+        i = skeleton.index(child)
+        with np.errstate(invalid="ignore"):
+            angle = qt.angle_between(local[:, i], local_true[:, i])
+            dphi = hinge_flexion(local, skeleton, child) - hinge_flexion(
+                local_true, skeleton, child)
+            out[child] = (angle, np.angle(np.exp(1j * dphi)))
+    return out
+
+
+def rmse(values: np.ndarray, empty: float | None = None) -> float | None:
+    """``sqrt(mean v²)`` over the finite entries, ``empty`` without any."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(np.sqrt(np.mean(v * v))) if v.size else empty
+
+
+def distal_displacement(shmd: Motion, ehmd: Motion) -> dict[str, np.ndarray]:
+    """Per edited pair: (T,) displacement (m) of the distal joint by the edit, relative to the
+    proximal joint.
+
+    With forward kinematics of the capture's skeleton (:func:`~motionsphere.kinematics.
+    forward_kinematics`), the vector from the parent's proximal joint (hip, shoulder) to the
+    child's distal end (ankle, wrist) is ``u = R_p o_c + R_c L_c v̂_c``; the displacement is
+    ``|u_EHMD − u_SHMD|``.  Zero for a pose-preserving edit (the child's world bone direction
+    kept, paper §IV); ``L_c sin β`` where only the lateral swing β was projected out.
+    """
+    from .kinematics import forward_kinematics
+
+    skeleton = shmd.skeleton
+    joints_s, ends_s = forward_kinematics(shmd.orientations, skeleton)
+    joints_e, ends_e = forward_kinematics(ehmd.orientations, skeleton)
+    out: dict[str, np.ndarray] = {}
+    for parent, child in skeleton.limb_pairs:
+        p, c = skeleton.index(parent), skeleton.index(child)
+        with np.errstate(invalid="ignore"):
+            out[child] = np.linalg.norm(
+                (ends_e[:, c] - joints_e[:, p]) - (ends_s[:, c] - joints_s[:, p]), axis=-1
+            )
+    return out
+
+
+def distal_displacement_report(shmd: Motion, ehmd: Motion) -> dict[str, dict[str, Any]]:
+    """``{child: S}`` of :func:`distal_displacement` in centimetres (median, p95, max)."""
+    return {child: summarize(100.0 * d) for child, d in distal_displacement(shmd, ehmd).items()}
+
+
+#: ``truth_mismatch`` bounds (degrees).  A capture against its own truth stays far below both:
+#: real captures show per-segment median orientation errors of 2–10° and a root heading that
+#: follows the truth's within a few degrees; synthetic ones about 4° and 2°.  A synthetic walk
+#: against a range-of-motion truth of the same length gives 28° (median of the segments'
+#: medians) and 18°; against another walk 55° and 43°.
+MISMATCH_MEDIAN_ERROR_DEG = 20.0
+MISMATCH_HEADING_DEG = 30.0
+
+
+def truth_mismatch(motion: Motion, truth: Motion) -> str | None:
+    """Why ``truth`` cannot be this capture's ground truth, or None when it can.
+
+    Two tests, each far outside what a capture shows against its own truth:
+
+    * half the segments that the truth holds, or more, have a median orientation error above
+      :data:`MISMATCH_MEDIAN_ERROR_DEG` (the median over segments of the per-segment
+      medians exceeds it);
+    * the root's heading does not follow the truth's: the heading difference
+      ``θ(t)`` (the twist about world up of ``R(t) R_truth(t)⁻¹``, so no segment axis is
+      assumed) minus its circular mean has a median magnitude above
+      :data:`MISMATCH_HEADING_DEG`.  A constant heading offset (an uncalibrated world frame)
+      passes this test, a different motion does not.
+    """
+    from .skeleton import WORLD_UP
+
+    err = np.rad2deg(orientation_errors(motion, truth))
+    medians = {}
+    for i, name in enumerate(motion.skeleton.names):
+        col = err[:, i]
+        if np.any(np.isfinite(col)):
+            medians[name] = float(np.nanmedian(col))
+    if medians:
+        typical = float(np.median(list(medians.values())))
+        if typical > MISMATCH_MEDIAN_ERROR_DEG:
+            above = sum(v > MISMATCH_MEDIAN_ERROR_DEG for v in medians.values())
+            return (f"{above} of {len(medians)} segments have a median orientation error above "
+                    f"{MISMATCH_MEDIAN_ERROR_DEG:g}° (median over segments {typical:.1f}°)")
+    root = int(np.flatnonzero(motion.skeleton.parents < 0)[0])
+    with np.errstate(invalid="ignore"):
+        theta = qt.twist_angle(qt.multiply(motion.orientations[:, root],
+                                           qt.conjugate(truth.orientations[:, root])), WORLD_UP)
+    theta = theta[np.isfinite(theta)]
+    if theta.size:
+        mean = np.angle(np.mean(np.exp(1j * theta)))
+        spread = float(np.rad2deg(np.median(np.abs(np.angle(np.exp(1j * (theta - mean)))))))
+        if spread > MISMATCH_HEADING_DEG:
+            return (f"the {motion.skeleton.names[root]} heading does not follow the truth's "
+                    f"(median {spread:.1f}° apart after removing a constant offset, bound "
+                    f"{MISMATCH_HEADING_DEG:g}°)")
+    return None
+
+
 def compare_report(
     shmd: Motion,
     ehmd: Motion,
@@ -120,8 +269,12 @@ def compare_report(
 ) -> dict[str, Any]:
     """SHMD and EHMD side by side: per-segment statistics, and errors against the truth.
 
-    ``positions`` may be given when the caller needs the trajectories too (it is computed
-    from ``truth`` otherwise).
+    With a truth, per segment ``orientation_error_deg`` {shmd, ehmd: S}; per hinge child
+    ``joint_angle_error_deg`` {shmd, ehmd: S} and ``flexion_error_deg`` {shmd, ehmd:
+    {"rmse"}} (:func:`joint_angle_errors`); the position keys of
+    :class:`PositionComparison`; ``truth_mismatch`` (:func:`truth_mismatch`, None without a
+    truth).  ``positions`` may be given when the caller needs the trajectories too (it is
+    computed from ``truth`` otherwise).
     """
     before = segment_statistics(shmd, constraints)
     after = segment_statistics(ehmd, constraints)
@@ -133,8 +286,10 @@ def compare_report(
         }
         entry["missing_frames"] = before[name]["missing_frames"]
         segments[name] = entry
-    report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments}
+    report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments,
+                              "truth_mismatch": None}
     if truth is not None:
+        report["truth_mismatch"] = truth_mismatch(shmd, truth.motion)
         positions = positions if positions is not None else position_report(shmd, ehmd, truth)
         report.update(positions.summary)
         err_s = np.rad2deg(orientation_errors(shmd, truth.motion))
@@ -145,41 +300,51 @@ def compare_report(
                     "shmd": summarize(err_s[:, i]),
                     "ehmd": summarize(err_e[:, i]),
                 }
+        joints = {key: joint_angle_errors(m, truth.motion)
+                  for key, m in (("shmd", shmd), ("ehmd", ehmd))}
+        for child in joints["shmd"]:
+            segments[child]["joint_angle_error_deg"] = {
+                key: summarize(np.rad2deg(joints[key][child][0])) for key in joints
+            }
+            segments[child]["flexion_error_deg"] = {
+                key: {"rmse": rmse(np.rad2deg(joints[key][child][1]))} for key in joints
+            }
     return report
 
 
 class PositionComparison:
     """Position errors of SHMD, EHMD and the truth's own orientations (paper §V-B).
 
-    ``summary`` holds the DESIGN §7 keys: ``joint_position_error_cm`` (forward kinematics
-    from the true root with the truth's fitted skeleton: every segment's distal end),
-    ``pelvis_drift_cm`` (horizontal drift of the vector-based estimator after aligning the
-    start position and heading only; ``truth_orientations`` is the estimator's floor),
-    ``pelvis_drift_3d_cm`` and ``foot_position_rmse_cm`` (ankles, 3-D).  ``roots`` keeps the
-    estimated pelvis trajectories for the Fig. 9 plot.
+    ``summary`` holds: ``joint_position_error_cm`` (forward kinematics from the true root
+    with the truth's fitted skeleton: every segment's distal end), ``pelvis_drift_cm``
+    (horizontal drift of the vector-based estimator after aligning the start position and
+    heading only, :func:`~motionsphere.kinematics.pelvis_drift`; ``truth_orientations`` is the
+    estimator's floor with perfect orientations, ``ideal_anchor`` the floor of any
+    foot-anchored estimate on this take, :func:`~motionsphere.kinematics.ideal_anchor_root`),
+    ``pelvis_drift_3d_cm`` (the same in 3-D) and ``foot_position_rmse_cm`` (ankles, 3-D).
+    ``roots`` keeps the estimated pelvis trajectories for the Fig. 9 plot; ``fitted`` is the
+    truth's fitted skeleton.
     """
 
     def __init__(self, shmd: Motion, ehmd: Motion, truth: GroundTruth) -> None:
         from .kinematics import (
-            estimate_positions,
+            ideal_anchor_root,
             joint_position_errors,
             pelvis_drift,
             position_rmse_cm,
             skeleton_from_truth,
         )
 
-        fitted = skeleton_from_truth(truth, shmd.skeleton)
+        self.fitted = fitted = skeleton_from_truth(truth, shmd.skeleton)
+        self.truth = truth
         sources = {"shmd": shmd, "ehmd": ehmd, "truth_orientations": truth.motion}
         self.truth_root = truth.motion.root_positions
         self.roots: dict[str, np.ndarray] = {}
         drift: dict[str, Any] = {}
         drift_3d: dict[str, Any] = {}
         feet: dict[str, Any] = {}
-        initial = None if self.truth_root is None else self.truth_root[0]
         for key, motion in sources.items():
-            est = estimate_positions(
-                motion.orientations, fitted, motion.fps, initial_root=initial
-            )
+            est = self.estimate(motion)
             self.roots[key] = est.root
             if self.truth_root is None:
                 continue
@@ -191,6 +356,12 @@ class PositionComparison:
                 )
                 for side in ("right", "left")
             }
+        if self.truth_root is not None and all(f"{s}_foot" in fitted for s in ("right", "left")):
+            ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")]
+                               for s in ("right", "left")], axis=1)
+            anchored = ideal_anchor_root(self.truth_root, ankles)
+            d = pelvis_drift(anchored, self.truth_root, shmd.fps)
+            drift["ideal_anchor"], drift_3d["ideal_anchor"] = d["horizontal"], d["3d"]
         joint = {
             key: summarize(100.0 * joint_position_errors(m.orientations, fitted, truth,
                                                          fit=False))
@@ -202,7 +373,48 @@ class PositionComparison:
                 pelvis_drift_cm=drift, pelvis_drift_3d_cm=drift_3d, foot_position_rmse_cm=feet
             )
 
+    def estimate(self, motion: Motion):
+        """The vector-based estimate (:func:`~motionsphere.kinematics.estimate_positions`) of
+        ``motion``'s orientations with the fitted skeleton, started at the true root."""
+        from .kinematics import estimate_positions
+
+        initial = None if self.truth_root is None else self.truth_root[0]
+        return estimate_positions(motion.orientations, self.fitted, motion.fps,
+                                  initial_root=initial)
+
+    def drift(self, motion: Motion) -> dict[str, float | None]:
+        """Horizontal pelvis drift D of ``motion``'s estimate (as ``pelvis_drift_cm``)."""
+        from .kinematics import pelvis_drift
+
+        if self.truth_root is None:
+            raise ValueError("the ground truth has no root positions")
+        return pelvis_drift(self.estimate(motion).root, self.truth_root,
+                            motion.fps)["horizontal"]
+
 
 def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth) -> PositionComparison:
     """Joint position error and pelvis drift for SHMD, EHMD and the truth's orientations."""
     return PositionComparison(shmd, ehmd, truth)
+
+
+#: α values of ``eval``'s sweep: pure negation (0) to pose preserving (1), paper §IV.
+SWEEP_ALPHAS: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def alpha_sweep(
+    positions: PositionComparison,
+    edit: Callable[[float], Motion],
+    alphas: Sequence[float] = SWEEP_ALPHAS,
+) -> dict[str, Any]:
+    """EHMD pelvis drift at every α, and the α of the smallest mean drift.
+
+    ``edit(α)`` returns the edited capture at that α (same options otherwise).  Returns
+    ``{"pelvis_drift_cm": {"<α>": D}, "best_alpha": α}`` with the α keys written by ``:g``
+    (``"0"``, ``"0.25"``, …) and D as :func:`~motionsphere.kinematics.pelvis_drift`'s
+    horizontal drift; ``best_alpha`` is None when no drift could be measured.
+    """
+    drifts = {f"{a:g}": positions.drift(edit(float(a))) for a in alphas}
+    means = {a: d["mean"] for a, d in zip(alphas, drifts.values(), strict=True)
+             if d["mean"] is not None and np.isfinite(d["mean"])}
+    best = min(means, key=means.__getitem__) if means else None
+    return {"pelvis_drift_cm": drifts, "best_alpha": None if best is None else float(best)}
