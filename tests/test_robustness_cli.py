@@ -395,7 +395,7 @@ def test_a_million_frames(tmp_path):
     # the knee angle is missing where the shank or the thigh is
     assert report["segments"]["right_lower_leg"]["missing_frames"] == 150
     assert edit.returncode == 0, edit.stderr
-    assert "missing 150 frames" in edit.stderr
+    assert re.search(r"missing frames\s*│\s*150\s*│", edit.stderr), edit.stderr
     out = io.read(tmp_path / "out.npz").orientations
     assert out.shape == (n, 2, 4)
     np.testing.assert_array_equal(np.isnan(out), np.isnan(original))  # none invented

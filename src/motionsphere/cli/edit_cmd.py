@@ -213,7 +213,22 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     result = edit_capture(motion, args, constraints, progress=progress)
     written = io.write(result.motion, output)
     return {"input": str(input_path), "written": [str(p) for p in written],
-            "frames": motion.n_frames, **result.report.summary()}
+            "frames": motion.n_frames, **edit_summary(motion, result)}
+
+
+def edit_summary(motion, result) -> dict:
+    """The edit's JSON report, each pair with ``distal_displacement_cm`` (S, cm): how far the
+    edit moved the distal joint relative to the proximal one
+    (:func:`~motionsphere.metrics.distal_displacement`).  Through key frames it is measured
+    on the per-frame edit, as the pair counts are; what interpolation adds is ``eval``'s
+    ``keyframes.artifacts``."""
+    from ..metrics import distal_displacement_report
+
+    summary = result.report.summary()
+    edited = result.full_edit if result.full_edit is not None else result.motion
+    for child, shift in distal_displacement_report(motion, edited).items():
+        summary["pairs"][child]["distal_displacement_cm"] = shift
+    return summary
 
 
 def _edit_into_directory(input_path: Path, args: argparse.Namespace) -> dict:
@@ -270,21 +285,16 @@ def _summary_cells(report: dict) -> list[str]:
 
 
 def _print_single(report: dict, as_json: bool) -> None:
+    """The edit report: JSON; or the paths written on stdout, one per line (for scripts),
+    and every other figure labelled on stderr."""
     if as_json:
         print_json(report)
         return
+    from . import _report as r
+
     for path in report["written"]:
         print(path)
-    console = stderr_console()
-    for child, s in report["pairs"].items():
-        console.print(
-            f"{child}: parent twist median {s['parent_twist_deg_median']:.1f}°, "
-            f"max {s['parent_twist_deg_max']:.1f}°; hyperextended {s['hyperextended_frames']}, "
-            f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
-            f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
-        )
-    for child, info in report["hinge_axes"].items():
-        console.print(
-            f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "
-            f"skeleton's ({info['frames_used']} frames)"
-        )
+    out = stderr_console()
+    out.print(f"{r.label('input')}: {report['input']} · {r.label('frames')} {report['frames']}",
+              soft_wrap=True, markup=False)
+    r.print_edit(report, out)

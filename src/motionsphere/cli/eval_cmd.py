@@ -7,8 +7,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
-from ._common import expand_inputs, fmt, load_capture, stdout_console
-from .edit_cmd import add_edit_arguments, edit_capture
+from ._common import expand_inputs, fmt, load_capture, stderr_console
+from .edit_cmd import add_edit_arguments, edit_capture, edit_summary
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
 TRUTH_BESIDE = "beside"
@@ -41,9 +41,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
-    """The eval report (DESIGN §7) for one capture."""
+    """The eval report for one capture (the ``eval --json`` object).
+
+    Beside :func:`~motionsphere.metrics.compare_report`'s keys: ``alpha``; ``edit`` (the
+    edit's report, each pair with its ``distal_displacement_cm``); with --keyframes
+    ``keyframes`` (the selection and its interpolation ``artifacts``); with a truth that has
+    root positions ``alpha_sweep`` (EHMD pelvis drift at every α of
+    :data:`~motionsphere.metrics.SWEEP_ALPHAS`, per-frame edit, otherwise the same options).
+    """
     from .. import io
-    from ..metrics import compare_report, position_report
+    from ..metrics import alpha_sweep, compare_report, position_report
 
     truth = None
     if args.truth:
@@ -53,17 +60,36 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
     result = edit_capture(motion, args, constraints, progress=False)
     positions = position_report(motion, result.motion, truth) if truth is not None else None
     report = compare_report(motion, result.motion, truth, constraints, positions=positions)
+    if report.get("truth_mismatch"):
+        stderr_console().print(
+            f"warning: --truth {args.truth} does not look like this capture's ground truth: "
+            f"{report['truth_mismatch']}", soft_wrap=True, markup=False,
+        )
     report["alpha"] = result.report.alpha
-    report["edit"] = result.report.summary()
+    edit = edit_summary(motion, result)
+    edit.pop("keyframes", None)  # reported once, as the top-level "keyframes"
+    report["edit"] = edit
     if result.full_edit is not None:  # --keyframes: measure what interpolation costs
         from ..keyframes import keyframe_artifacts
 
-        report["keyframes"] = {
-            **result.report.keyframes,
-            "artifacts": keyframe_artifacts(result.motion, result.full_edit, truth),
-        }
+        artifacts = keyframe_artifacts(result.motion, result.full_edit, truth)
+        artifacts.pop("keyframes", None)  # not recorded there; the selection holds them
+        report["keyframes"] = {**result.report.keyframes, "artifacts": artifacts}
+    if positions is not None and positions.truth_root is not None:
+        # Each α costs one per-frame edit and one position estimate (a few % of eval's time).
+        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
+
+        def edit_at(alpha: float):
+            if alpha == result.report.alpha and result.full_edit is None:
+                return result.motion
+            per_frame.alpha = alpha
+            return edit_capture(motion, per_frame, constraints, progress=False).motion
+
+        report["alpha_sweep"] = alpha_sweep(positions, edit_at)
     if args.plot and positions is not None:
         plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
+        stderr_console().print(f"wrote the pelvis trajectory figure {args.plot}",
+                               soft_wrap=True, markup=False)
     return report
 
 
@@ -130,33 +156,107 @@ def _summary_cells(report: dict) -> list[str]:
 
 
 def print_table(path: str, report: dict) -> None:
-    from rich.table import Table
+    """The readable eval report: every figure of :func:`evaluate`'s JSON, labelled."""
+    from . import _report as r
 
-    table = Table(
-        title=f"{path}: SHMD → EHMD (α = {report['alpha']:g}), {report['frames']} frames",
-        title_justify="left",
-    )
-    table.add_column("segment", no_wrap=True)
-    table.add_column("lateral swing\np95 °", justify="right", no_wrap=True)
-    table.add_column("relative twist\np95 °", justify="right", no_wrap=True)
-    table.add_column("KUA", justify="right", no_wrap=True)
-    has_truth = any("orientation_error_deg" in s for s in report["segments"].values())
-    if has_truth:
-        table.add_column("orientation error\nmedian °", justify="right", no_wrap=True)
-        table.add_column("orientation error\np95 °", justify="right", no_wrap=True)
+    r.print_lines([f"{path}: SHMD → EHMD · " + r.line(
+        (r.label("frames"), r.number(report["frames"])),
+        (r.label("fps"), r.number(report["fps"], "fps")),
+        (r.label("alpha"), r.number(report["alpha"], "alpha")))])
+    if "truth_mismatch" in report:
+        r.print_lines([f"{r.label('truth_mismatch')}: {report['truth_mismatch'] or 'none'}"])
+    segments = report["segments"]
+    angles = ("lateral_swing_deg", "relative_twist_deg", "flexion_deg")
+    out = r.console()
+    t = r.table("per segment, SHMD and EHMD",
+                [r.label("segments"), "data", *(r.header(k, r.STATS) for k in angles),
+                 r.label("kua_fraction"), "missing\nframes"], label_columns=2)
+    for name, s in segments.items():
+        for src in r.SOURCES:
+            t.add_row(name, r.label(src), *(r.joined(s[k][src], r.STATS) for k in angles),
+                      r.number(s["kua_fraction"][src], "kua_fraction"),
+                      r.number(s["missing_frames"]) if src == "shmd" else "",
+                      end_section=src == r.SOURCES[-1])
+    out.print(t)
+    if any("orientation_error_deg" in s for s in segments.values()):
+        _print_truth_errors(segments)
+    if "joint_position_error_cm" in report:
+        _print_positions(report)
+    if "alpha_sweep" in report:
+        _print_alpha_sweep(report["alpha_sweep"])
+    r.print_edit(report["edit"])
+    if "keyframes" in report:
+        r.print_keyframes(report["keyframes"])
+        _print_artifacts(report["keyframes"]["artifacts"])
 
-    def arrow(entry, key):
-        return f"{fmt(entry['shmd'][key])} → {fmt(entry['ehmd'][key])}"
 
-    for name, s in report["segments"].items():
-        kua = s["kua_fraction"]
-        kua_cell = "–" if kua["shmd"] is None else (
-            f"{100 * kua['shmd']:.1f}% → {100 * kua['ehmd']:.1f}%"
-        )
-        row = [name, arrow(s["lateral_swing_deg"], "p95"), arrow(s["relative_twist_deg"], "p95"),
-               kua_cell]
-        if has_truth:
-            err = s.get("orientation_error_deg")
-            row += [arrow(err, "median"), arrow(err, "p95")] if err else ["", ""]
-        table.add_row(*row)
-    stdout_console().print(table)
+def _print_truth_errors(segments: dict) -> None:
+    from . import _report as r
+
+    t = r.table("errors against the truth, SHMD and EHMD",
+                [r.label("segments"), "data", r.header("orientation_error_deg", r.STATS),
+                 r.header("joint_angle_error_deg", r.STATS),
+                 r.header("flexion_error_deg", ("rmse",))], label_columns=2)
+    for name, s in segments.items():
+        if "orientation_error_deg" not in s:
+            continue
+        for src in r.SOURCES:
+            joint = s.get("joint_angle_error_deg")
+            flexion = s.get("flexion_error_deg")
+            t.add_row(name, r.label(src), r.joined(s["orientation_error_deg"][src], r.STATS),
+                      r.joined(joint[src], r.STATS) if joint else "",
+                      r.joined(flexion[src], ("rmse",)) if flexion else "",
+                      end_section=src == r.SOURCES[-1])
+    r.console().print(t)
+
+
+def _print_positions(report: dict) -> None:
+    from . import _report as r
+
+    joint = report["joint_position_error_cm"]
+    feet = report.get("foot_position_rmse_cm", {})
+    t = r.table("positions", ["data", r.header("joint_position_error_cm", r.STATS),
+                              r.header("foot_position_rmse_cm", ("right", "left"))])
+    for src in dict.fromkeys([*joint, *feet]):
+        t.add_row(r.label(src), r.joined(joint[src], r.STATS) if src in joint else "",
+                  r.joined(feet[src], ("right", "left")) if src in feet else "")
+    r.console().print(t)
+    drifts = [k for k in ("pelvis_drift_cm", "pelvis_drift_3d_cm") if k in report]
+    if not drifts:
+        return
+    t = r.table("pelvis drift (start position and heading aligned)",
+                ["data", "drift", *(r.label(k) for k in r.DRIFT)], label_columns=2)
+    sources = dict.fromkeys(src for k in drifts for src in report[k])
+    for src in sources:
+        for k in drifts:
+            if src in report[k]:
+                d = report[k][src]
+                t.add_row(r.label(src), r.label(k), *(r.number(d[s], s) for s in r.DRIFT),
+                          end_section=k == drifts[-1])
+    r.console().print(t)
+
+
+def _print_alpha_sweep(sweep: dict) -> None:
+    from . import _report as r
+
+    t = r.table(f"{r.label('alpha_sweep')}: EHMD, per-frame edit",
+                [r.label("alpha"), r.header("pelvis_drift_cm", r.DRIFT)])
+    for alpha, d in sweep["pelvis_drift_cm"].items():
+        t.add_row(alpha, r.joined(d, r.DRIFT))
+    r.console().print(t)
+    r.print_lines([f"{r.label('alpha_sweep')}: {r.label('best_alpha')} "
+                   f"{r.number(sweep['best_alpha'], 'best_alpha')} (smallest mean drift)"])
+
+
+def _print_artifacts(artifacts: dict) -> None:
+    from . import _report as r
+
+    keys = ("vs_full_edit_deg", "vs_truth_deg", "full_edit_vs_truth_deg")
+    t = r.table(f"{r.label('keyframes')}: interpolation {r.label('artifacts')} · "
+                f"{r.label('frames')} {artifacts['frames']}",
+                [r.label("segments"), *(r.header(k, r.STATS) for k in keys)])
+    rows = {**artifacts["segments"], "overall": artifacts["overall"]}
+    for name, s in rows.items():
+        t.add_row(name, *(r.joined(s[k], r.STATS) for k in keys),
+                  end_section=name == list(artifacts["segments"])[-1])
+    r.console().print(t)

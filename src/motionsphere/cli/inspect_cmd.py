@@ -62,27 +62,17 @@ def _summary_cells(report: dict) -> list[str]:
 
 
 def _print_table(path: str, report: dict) -> None:
-    from rich.table import Table
+    """The readable inspect report: every figure of the JSON, labelled."""
+    from . import _report as r
 
-    from ._common import stdout_console
-
-    table = Table(
-        title=f"{path}: {report['frames']} frames, {report['fps']:g} Hz "
-        f"({report['duration_s']:.1f} s)",
-        title_justify="left",
-    )
-    table.add_column("segment")
-    for label in ("lateral swing °", "relative twist °", "flexion °"):
-        table.add_column(label + "\nmedian / p95 / max", justify="right")
-    table.add_column("KUA", justify="right")
-    table.add_column("missing", justify="right")
+    r.print_lines([f"{path}: " + r.line(
+        (r.label("frames"), r.number(report["frames"])),
+        (r.label("fps"), r.number(report["fps"], "fps")),
+        (r.label("duration_s"), f"{r.number(report['duration_s'])} s"))])
+    angles = ("lateral_swing_deg", "relative_twist_deg", "flexion_deg")
+    t = r.table("per segment", [r.label("segments"), *(r.header(k, r.STATS) for k in angles),
+                                r.label("kua_fraction"), "missing\nframes"])
     for name, s in report["segments"].items():
-        cells = [
-            f"{fmt(s[k]['median'])} / {fmt(s[k]['p95'])} / {fmt(s[k]['max'])}"
-            for k in ("lateral_swing_deg", "relative_twist_deg", "flexion_deg")
-        ]
-        kua = s["kua_fraction"]
-        table.add_row(
-            name, *cells, "–" if kua is None else f"{100 * kua:.1f}%", str(s["missing_frames"])
-        )
-    stdout_console().print(table)
+        t.add_row(name, *(r.joined(s[k], r.STATS) for k in angles),
+                  r.number(s["kua_fraction"], "kua_fraction"), r.number(s["missing_frames"]))
+    r.console().print(t)
