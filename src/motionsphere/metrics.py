@@ -220,31 +220,22 @@ MISMATCH_HEADING_DEG = 30.0
 def truth_mismatch(motion: Motion, truth: Motion) -> str | None:
     """Why ``truth`` cannot be this capture's ground truth, or None when it can.
 
-    Two tests, each far outside what a capture shows against its own truth:
+    Two tests, each far outside what a capture shows against its own truth, the more specific
+    first:
 
+    * the root's heading does not follow the truth's (below);
     * half the segments that the truth holds, or more, have a median orientation error above
       :data:`MISMATCH_MEDIAN_ERROR_DEG` (the median over segments of the per-segment
-      medians exceeds it);
-    * the root's heading does not follow the truth's: the heading difference
-      ``θ(t)`` (the twist about world up of ``R(t) R_truth(t)⁻¹``, so no segment axis is
-      assumed) minus its circular mean has a median magnitude above
-      :data:`MISMATCH_HEADING_DEG`.  A constant heading offset (an uncalibrated world frame)
-      passes this test, a different motion does not.
+      medians exceeds it).
+
+    The heading test: the heading difference ``θ(t)`` (the twist about world up of
+    ``R(t) R_truth(t)⁻¹``, so no segment axis is assumed) minus its circular mean has a median
+    magnitude above :data:`MISMATCH_HEADING_DEG`.  A constant heading offset (an uncalibrated
+    world frame) passes this test, a different motion does not.
     """
     from .skeleton import WORLD_UP
 
-    err = np.rad2deg(orientation_errors(motion, truth))
-    medians = {}
-    for i, name in enumerate(motion.skeleton.names):
-        col = err[:, i]
-        if np.any(np.isfinite(col)):
-            medians[name] = float(np.nanmedian(col))
-    if medians:
-        typical = float(np.median(list(medians.values())))
-        if typical > MISMATCH_MEDIAN_ERROR_DEG:
-            above = sum(v > MISMATCH_MEDIAN_ERROR_DEG for v in medians.values())
-            return (f"{above} of {len(medians)} segments have a median orientation error above "
-                    f"{MISMATCH_MEDIAN_ERROR_DEG:g}° (median over segments {typical:.1f}°)")
+    err = np.rad2deg(orientation_errors(motion, truth))  # also: the same number of frames
     root = int(np.flatnonzero(motion.skeleton.parents < 0)[0])
     with np.errstate(invalid="ignore"):
         theta = qt.twist_angle(qt.multiply(motion.orientations[:, root],
@@ -257,6 +248,17 @@ def truth_mismatch(motion: Motion, truth: Motion) -> str | None:
             return (f"the {motion.skeleton.names[root]} heading does not follow the truth's "
                     f"(median {spread:.1f}° apart after removing a constant offset, bound "
                     f"{MISMATCH_HEADING_DEG:g}°)")
+    medians = {}
+    for i, name in enumerate(motion.skeleton.names):
+        col = err[:, i]
+        if np.any(np.isfinite(col)):
+            medians[name] = float(np.nanmedian(col))
+    if medians:
+        typical = float(np.median(list(medians.values())))
+        if typical > MISMATCH_MEDIAN_ERROR_DEG:
+            above = sum(v > MISMATCH_MEDIAN_ERROR_DEG for v in medians.values())
+            return (f"{above} of {len(medians)} segments have a median orientation error above "
+                    f"{MISMATCH_MEDIAN_ERROR_DEG:g}° (median over segments {typical:.1f}°)")
     return None
 
 
