@@ -274,9 +274,9 @@ def compare_report(
     With a truth, per segment ``orientation_error_deg`` {shmd, ehmd: S}; per hinge child
     ``joint_angle_error_deg`` {shmd, ehmd: S} and ``flexion_error_deg`` {shmd, ehmd:
     {"rmse"}} (:func:`joint_angle_errors`); the position keys of
-    :class:`PositionComparison`; ``truth_mismatch`` (:func:`truth_mismatch`, None without a
-    truth).  ``positions`` may be given when the caller needs the trajectories too (it is
-    computed from ``truth`` otherwise).
+    :class:`PositionComparison`; ``truth_mismatch`` (:func:`truth_mismatch`: a reason, or
+    None when the truth fits).  ``positions`` may be given when the caller needs the
+    trajectories too (it is computed from ``truth`` otherwise).
     """
     before = segment_statistics(shmd, constraints)
     after = segment_statistics(ehmd, constraints)
@@ -288,8 +288,7 @@ def compare_report(
         }
         entry["missing_frames"] = before[name]["missing_frames"]
         segments[name] = entry
-    report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments,
-                              "truth_mismatch": None}
+    report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments}
     if truth is not None:
         report["truth_mismatch"] = truth_mismatch(shmd, truth.motion)
         positions = positions if positions is not None else position_report(shmd, ehmd, truth)

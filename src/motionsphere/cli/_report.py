@@ -146,10 +146,18 @@ def line(*parts: tuple[str, str]) -> str:
     return " · ".join(f"{k} {v}" for k, v in parts)
 
 
-def console():
-    from ._common import stdout_console
+def console(stderr: bool = False):
+    """The console reports print on: stdout (:func:`~._common.stdout_console`), or stderr at
+    the same width rules (a terminal's width, else 120 columns, so tables stay whole in logs)."""
+    if not stderr:
+        from ._common import stdout_console
 
-    return stdout_console()
+        return stdout_console()
+    import sys
+
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False, width=None if sys.stderr.isatty() else 120)
 
 
 def print_lines(lines: Iterable[str], out=None) -> None:

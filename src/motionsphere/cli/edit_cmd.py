@@ -294,7 +294,7 @@ def _print_single(report: dict, as_json: bool) -> None:
 
     for path in report["written"]:
         print(path)
-    out = stderr_console()
+    out = r.console(stderr=True)
     out.print(f"{r.label('input')}: {report['input']} · {r.label('frames')} {report['frames']}",
               soft_wrap=True, markup=False)
     r.print_edit(report, out)
