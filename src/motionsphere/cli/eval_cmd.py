@@ -19,9 +19,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "eval",
         help="compare SHMD and EHMD: violations, orientation and position error vs ground truth",
         description="Edit the capture and report, side by side for the sensor data (SHMD) and "
-        "the edited data (EHMD): lateral swing, relative twist and KUA fraction per segment, "
-        "and with --truth the orientation error, the joint position error of forward kinematics "
-        "and the pelvis drift of the vector-based position estimator. Several INPUTs or globs "
+        "the edited data (EHMD): lateral swing, relative twist, flexion and KUA fraction per "
+        "segment, and what the edit did per limb (including how far it moved the ankles and "
+        "wrists relative to the hips and shoulders). With --truth also: the orientation error "
+        "per segment, the knee and elbow joint angle and flexion errors, the joint position "
+        "error of forward kinematics, the pelvis drift of the vector-based position estimator "
+        "(also per metre of path, with the truth's own orientations, and for an ideal anchor on "
+        "the lower true ankle) and that drift at alpha 0, 0.25, 0.5, 0.75 and 1; a warning when "
+        "the truth does not look like this capture's. Several INPUTs or globs "
         "(quoted: \"captures/**/*.sensors\") evaluate a whole dataset: --jobs N in parallel, a "
         "progress bar, a summary table; a file that fails is reported and the others go on "
         "(exit code 1).",
@@ -33,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         f"or a truth .npz file; '{TRUTH_BESIDE}': each capture's own folder (for datasets)",
     )
     add_edit_arguments(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
+    p.add_argument("--json", action="store_true",
+                   help="print the report as one JSON object (the figures of the text report); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     p.add_argument("--plot", metavar="FILE", help="write the pelvis trajectory figure (png/svg)")
     add_batch_arguments(p)

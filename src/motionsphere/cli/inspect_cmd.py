@@ -22,7 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "and the others go on (exit code 1).",
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="capture file(s) or glob(s)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
+    p.add_argument("--json", action="store_true",
+                   help="print the report as one JSON object (the figures of the text report); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
     add_batch_arguments(p)
