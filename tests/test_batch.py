@@ -161,3 +161,23 @@ def test_existing_output_fails_that_file_only(dataset, tmp_path, capsys):
     assert "exists" in rep["failed"][str(first)]
     assert len(rep["files"]) == 2
     assert (out / first.with_suffix(".csv").name).read_text() == "keep me"
+
+
+def test_batch_eval_summary_has_joint_angles_and_drift(dataset, capsys):
+    """The dataset summary of eval shows, per file, the knee/elbow joint angle error and the
+    pelvis drift (SHMD → EHMD) of that file's JSON report."""
+    paths = sensors(dataset)[:2]
+    code, rep = run_json(capsys, ["eval", *map(str, paths), "--truth", "beside", "--json"])
+    assert code == 0
+    assert main(["eval", *map(str, paths), "--truth", "beside"]) == 0
+    out = capsys.readouterr().out
+    assert "joint angle error" in out and "pelvis drift" in out
+    for path in paths:
+        r = rep["files"][str(path)]
+        drift = r["pelvis_drift_cm"]
+        assert f"{drift['shmd']['mean']:.1f} → {drift['ehmd']['mean']:.1f}" in out
+        hinges = [s["joint_angle_error_deg"] for s in r["segments"].values()
+                  if "joint_angle_error_deg" in s]
+        shmd = sum(h["shmd"]["median"] for h in hinges) / len(hinges)
+        ehmd = sum(h["ehmd"]["median"] for h in hinges) / len(hinges)
+        assert f"{shmd:.1f} → {ehmd:.1f}" in out

@@ -269,3 +269,12 @@ def test_a_figure_without_a_label_is_caught(capture, capsys):
     report, text, _err = both(capsys, ["inspect", str(capture)])
     report["segments"]["chest"]["new_figure_deg"] = {"median": 1.234}
     assert missing_from_text(report, text) == ["segments.chest.new_figure_deg.median = 1.234"]
+
+
+def test_eval_plot_says_it_wrote_the_file(capture, tmp_path, capsys):
+    figure = tmp_path / "drift.png"
+    assert main(["eval", str(capture), "--truth", str(capture.parent), "--plot",
+                 str(figure), "--json"]) == 0
+    err = capsys.readouterr().err
+    assert figure.stat().st_size > 0
+    assert f"wrote the pelvis trajectory figure {figure}" in err.splitlines()

@@ -129,9 +129,10 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         raise InputError(None, "--plot takes one INPUT")
     return _batch.report_batch(
-        paths, evaluate_file, args, label="evaluating", title="eval",
-        columns=("frames", "knee/elbow lateral swing p95 ° (worst) SHMD → EHMD",
-                 "knee/elbow orientation error median ° (mean) SHMD → EHMD"),
+        paths, evaluate_file, args, label="evaluating",
+        title="eval, SHMD → EHMD (knees and elbows: the worst, or the mean of their medians)",
+        columns=("frames", "lateral swing\np95 ° (worst)", "orientation error\nmedian ° (mean)",
+                 "joint angle error\nmedian ° (mean)", "pelvis drift\nmean cm"),
         cells=_summary_cells, print_report=print_table,
     )
 
@@ -153,12 +154,17 @@ def _summary_cells(report: dict) -> list[str]:
         vals = values(key, side, stat)
         return sum(vals) / len(vals) if vals else None
 
-    err = (f"{fmt(mean('orientation_error_deg', 'shmd', 'median'))} → "
-           f"{fmt(mean('orientation_error_deg', 'ehmd', 'median'))}")
+    def arrow(key: str) -> str:
+        if not any(key in s for s in segs):
+            return "–"
+        return f"{fmt(mean(key, 'shmd', 'median'))} → {fmt(mean(key, 'ehmd', 'median'))}"
+
+    drift = report.get("pelvis_drift_cm")
     return [str(report["frames"]),
             f"{fmt(worst('lateral_swing_deg', 'shmd', 'p95'))} → "
             f"{fmt(worst('lateral_swing_deg', 'ehmd', 'p95'))}",
-            err if any("orientation_error_deg" in s for s in segs) else "–"]
+            arrow("orientation_error_deg"), arrow("joint_angle_error_deg"),
+            f"{fmt(drift['shmd']['mean'])} → {fmt(drift['ehmd']['mean'])}" if drift else "–"]
 
 
 def print_table(path: str, report: dict) -> None:
