@@ -196,7 +196,8 @@ def print_table(path: str, report: dict) -> None:
         _print_positions(report)
     if "alpha_sweep" in report:
         _print_alpha_sweep(report["alpha_sweep"])
-    r.print_edit(report["edit"])
+    if "edit" in report:
+        r.print_edit(report["edit"])
     if "keyframes" in report:
         r.print_keyframes(report["keyframes"])
         _print_artifacts(report["keyframes"]["artifacts"])
