@@ -63,6 +63,8 @@ LABELS: dict[str, str] = {
     "ill_conditioned_frames": "ill-conditioned frames",
     "parent_twist_deg_median": "parent twist °, median",
     "parent_twist_deg_max": "parent twist °, max",
+    "lateral_kept_frames": "frames keeping laxity",
+    "lateral_kept_deg_max": "laxity kept °, max",
     "distal_displacement_cm": "distal displacement cm",
     "rom_clamped_frames": "ROM clamped frames",
     "hinge_axes": "estimated axis",
@@ -173,7 +175,8 @@ def print_lines(lines: Iterable[str], out=None) -> None:
 # ------------------------------------------------------------------------ the edit (per pair)
 _PAIR_ROWS = ("frames_edited", "missing_frames", "hyperextended_frames",
               "flexion_clamped_frames", "twist_limited_frames", "ill_conditioned_frames",
-              "parent_twist_deg_median", "parent_twist_deg_max")
+              "parent_twist_deg_median", "parent_twist_deg_max", "lateral_kept_frames",
+              "lateral_kept_deg_max")
 
 
 def print_edit(edit: Mapping[str, Any], out=None) -> None:
