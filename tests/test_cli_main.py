@@ -95,7 +95,9 @@ def test_eval_json_has_the_design_keys(walk, tmp_path, capsys):
         assert set(seg[key]) >= {"shmd", "ehmd"}
         assert set(seg[key]["shmd"]) == STATS
     assert set(seg["kua_fraction"]) >= {"shmd", "ehmd"}
-    assert seg["lateral_swing_deg"]["ehmd"]["max"] < 1e-6 < seg["lateral_swing_deg"]["shmd"]["p95"]
+    # at most the 5° laxity kept near full extension, none where the knee is bent
+    assert seg["lateral_swing_deg"]["ehmd"]["max"] <= 5.0 + 1e-6
+    assert seg["lateral_swing_deg"]["ehmd"]["p95"] < seg["lateral_swing_deg"]["shmd"]["p95"]
     assert set(report["joint_position_error_cm"]) >= {"shmd", "ehmd"}
     assert set(report["joint_position_error_cm"]["ehmd"]) == STATS
     drift = report["pelvis_drift_cm"]
