@@ -251,9 +251,9 @@ def test_stderr_lines_are_not_wrapped_in_logs(walk, tmp_path):
     result = run_cli("edit", str(walk / "walk.npz"), "-o", str(tmp_path / "e.npz"))
     assert result.returncode == 0, result.stderr
     lines = [ln for ln in result.stderr.splitlines() if "parent twist" in ln]
-    assert len(lines) == 4  # one per knee and elbow
-    for line in lines:
-        assert len(line) > 80 and line.rstrip().endswith("frames"), line
+    assert len(lines) == 2  # the median and max rows of the per-pair table
+    for line in lines:  # each row whole on one line, wider than 80 columns
+        assert len(line) > 80 and line.startswith("│") and line.rstrip().endswith("│"), line
 
 
 def test_bvh_offsets_have_fixed_decimals(walk, tmp_path):
@@ -380,7 +380,7 @@ def test_the_report_documentation_has_every_key(walk, capsys):
     """docs/reports.md names every key that inspect, eval (with key frames) and edit print."""
     doc = (Path(__file__).resolve().parents[1] / "docs" / "reports.md").read_text()
     documented = {*re.findall(r"`([a-z0-9_]+)", doc), *re.findall(r"\.([a-z0-9_]+)", doc),
-                  *re.findall(r'"([a-z0-9_]+)"', doc)}  # `key`, `a.key`, {"key": …}
+                  *re.findall(r'"([a-z0-9_.]+)"', doc)}  # `key`, `a.key`, {"key": …}, "0.25"
     source = walk / "s1_walk_Xsens.sensors"
     keys: set[str] = set()
     for argv in (["inspect", str(source)],
