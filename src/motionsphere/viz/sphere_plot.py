@@ -20,6 +20,13 @@ everything on it is split by the sign of ``p·v`` (``v`` the unit vector towards
 the visible half is drawn over the surface, the hidden half faint and dashed (trajectory, beads)
 or not at all (grid).  Draw order is set explicitly (``computed_zorder = False``).
 
+The grid is labelled every 30° like a map's graticule, where the labels cover no data: each
+meridian facing the camera is labelled where it leaves the disc, just outside the rim (the
+four sides of the parent by name: Front 0°, Left 90°, Back 180°, Right −90°), and the
+parallels just inside the rim on the side with less trajectory and KCA.  The markers of the
+attention pose, the first and the last frame are nested — each drawn smaller than the one
+under it, the middle one hollow — so all three show when they coincide.
+
 matplotlib is imported inside the functions; figures are made with
 :class:`matplotlib.figure.Figure` on an Agg canvas, so pyplot's global state and any interactive
 backend a notebook uses stay untouched.
@@ -56,6 +63,12 @@ PLAIN_COLOR = "#e6eaf0"
 GRID_COLOR = "#8c939c"
 BOUNDARY_COLOR = "#a36f00"
 TRAJECTORY_COLOR = "#111111"
+#: Name of :data:`TRAJECTORY_COLOR` in the legend.
+TRAJECTORY_COLOR_NAME = "black"
+LABEL_COLOR = "#1d2530"
+FIRST_COLOR = "#2ca02c"
+#: Marker sizes (points², as ``scatter``'s ``s``), from the bottom of the stack to the top.
+REST_SIZE, LAST_SIZE, FIRST_SIZE = 240.0, 100.0, 40.0
 #: Diverging colormap for twist, centred at 0°.
 TWIST_CMAP = "coolwarm"
 #: Lambert shading of the surface: brightness runs from ``1 - SHADE`` (rim) to 1 (facing light).
@@ -69,18 +82,26 @@ MAX_BEADS = 80
 SUFFIXES = (".png", ".svg", ".pdf")
 
 _GRID_STEP_DEG = 10.0
+#: A trajectory longer than this (degrees travelled) is drawn thin: many passes over one arc.
+THIN_TRAVEL_DEG = 1500.0
+#: Step of the grid's angle labels (degrees) and the parallels that get one.
+_LABEL_STEP_DEG = 30
+_LABEL_LATS_DEG = (-60, -30, 0, 30, 60)
+_SIDE_NAMES = {0: "Front", 90: "Left", 180: "Back", -90: "Right"}
 _MESH_STEP_DEG = 3.0
 _SUPERSAMPLE = 3
 
 
 @dataclass(frozen=True)
 class SpherePlot:
-    """What :func:`plot_sphere` drew: the side it was seen from and the twist colour scale."""
+    """What :func:`plot_sphere` drew: the side it was seen from, the twist colour scale, and
+    ``drawn``, the labels of the legend entries (:func:`legend_handles`) it has artists for."""
 
     view: str
     mappable: ScalarMappable
     twist_limit_deg: float
     constrained: bool
+    drawn: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------------------------- geometry
@@ -353,6 +374,7 @@ def plot_sphere(
     twist_limit_deg: float | None = None,
     colorbar: bool = True,
     rest_label: bool = True,
+    thin_trajectory: bool | None = None,
 ) -> SpherePlot:
     """Draw the Motion-sphere of ``segment`` on a 3-D axes (paper §III, Fig. 1(b, d)).
 
@@ -374,11 +396,13 @@ def plot_sphere(
         10°); pass the same value to panels that are compared.
     colorbar : add a colour bar for the twist to the axes' figure.
     rest_label : write "attention pose" beside its marker.
+    thin_trajectory : draw the trajectory thin (many passes over the same arc); None decides
+        by its length (over 1500° travelled); pass one value to panels that are compared.
 
     Returns
     -------
     SpherePlot : the side used, the twist ``ScalarMappable`` (for a shared colour bar), the
-        colour limit and whether a KCA was drawn.
+        colour limit, whether a KCA was drawn and which legend entries have artists.
     """
     import matplotlib.patheffects as pe
     from matplotlib.cm import ScalarMappable
@@ -416,14 +440,15 @@ def plot_sphere(
     ax.set_xlim(-r, r)
     ax.set_ylim(-r, r)
     ax.set_zlim(-r, r)
-    ax.set_box_aspect((1, 1, 1), zoom=1.7)
+    ax.set_box_aspect((1, 1, 1), zoom=1.55)
     ax.set_axis_off()
     ax.computed_zorder = False
 
     # --- surface with KCA/KUA shading (rasterized: vector output stays small)
     region = _region_of(constraints, segment)
     quads, rgba = _surface(v, basis, region)
-    surf = Poly3DCollection(quads, facecolors=rgba, edgecolors=rgba, linewidths=0.3, zorder=1)
+    surf = Poly3DCollection(quads, facecolors=rgba, edgecolors=rgba, linewidths=0.3, zorder=1,
+                            label="KCA/KUA" if region is not None else None)
     surf.set_rasterized(True)
     ax.add_collection3d(surf)
 
@@ -457,46 +482,25 @@ def plot_sphere(
                 ax, Line3DCollection(border, colors=BOUNDARY_COLOR, linewidths=1.3, zorder=4)
             )
 
-    # --- Front/Back/Left/Right of the parent, on the equator: the ones facing the camera on
-    # the surface (nudged off the equator, away from the rest pole), the ones on the rim just
-    # outside it, the ones behind the sphere not at all (the opposite label tells the side).
-    up = np.array([0.0, 0.0, 1.0])
-    screen_right = np.cross(up, v)
-    screen_right /= np.linalg.norm(screen_right)
-    nudge = np.deg2rad(6.0) * -up_sign
-    for text, lon_deg in (("Front", 0.0), ("Left", 90.0), ("Back", 180.0), ("Right", -90.0)):
-        d = _from_lat_lon(np.array(0.0), np.deg2rad(np.array(lon_deg)))
-        facing = float(d @ v)
-        if facing < -0.3:
-            continue
-        if facing > 0.5:
-            pos, ha = _from_lat_lon(np.array(nudge), np.deg2rad(np.array(lon_deg))), "center"
-        else:
-            pos, ha = d * 1.03, ("left" if d @ screen_right > 0 else "right")
-        ax.text(
-            *pos,
-            text,
-            ha=ha,
-            va="center",
-            fontsize=10,
-            fontweight="bold",
-            color="#1d2530",
-            zorder=5,
-            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
-        )
+    # --- angle labels every 30°, off the data: meridians outside the rim, parallels inside it
+    crowd = points[shown]
+    if region is not None:
+        crowd = np.concatenate([crowd, _region_samples(region, basis)])
+    _angle_labels(ax, v, SIDES[view], crowd)
+    screen_right, screen_up = _screen_frame(v)
 
     # --- trajectory (all shown frames; NaN frames break the line)
     traj, travelled = _thin_trajectory(points[shown])
-    busy = travelled > 1500.0  # degrees: many passes over the same arc — a thinner line
+    busy = travelled > THIN_TRAVEL_DEG if thin_trajectory is None else bool(thin_trajectory)
+    style = trajectory_style(busy)
     vis_runs, hid_runs = _split_polyline(traj * 1.003, v)
-    hidden = Line3DCollection(hid_runs, colors=TRAJECTORY_COLOR, linewidths=0.8 if busy else 1.0,
-                              linestyles="--", alpha=0.35, zorder=6)  # fmt: skip
+    drawn = ["swing trajectory"] if vis_runs else []
+    hidden = Line3DCollection(hid_runs, colors=style["color"], linewidths=style["hidden_lw"],
+                              ls="--", alpha=0.35, zorder=6, label="hidden side")  # fmt: skip
     _add_lines(ax, hidden)
-    lw = 0.8 if busy else 1.6
-    line = Line3DCollection(vis_runs, colors=TRAJECTORY_COLOR, linewidths=lw, zorder=7,
-                            alpha=0.8 if busy else 1.0)  # fmt: skip
-    halo = {"linewidth": lw + 1.2, "alpha": 0.45} if busy else {"linewidth": lw + 1.8, "alpha": 0.8}
-    line.set_path_effects([pe.withStroke(foreground="white", **halo)])
+    line = Line3DCollection(vis_runs, colors=style["color"], linewidths=style["lw"], zorder=7,
+                            alpha=style["alpha"], label="swing trajectory")  # fmt: skip
+    line.set_path_effects([pe.withStroke(foreground="white", **style["halo"])])
     _add_lines(ax, line)
 
     # --- beads coloured by twist
@@ -505,6 +509,8 @@ def plot_sphere(
     vis = ok & (bp @ v >= 0.0)
     hid = ok & ~vis
     common = {"cmap": TWIST_CMAP, "norm": norm, "depthshade": False, "edgecolors": "#1a1a1a"}
+    if hid_runs or hid.any():
+        drawn.append("hidden side")
     if hid.any():
         ax.scatter(
             *(bp[hid] * 1.004).T, c=bt[hid], s=14, alpha=0.35, linewidths=0.3, zorder=8, **common
@@ -527,14 +533,14 @@ def plot_sphere(
                 zorder=10,
             )
 
-    # --- attention pose, first and last frame
-    _marker(ax, rest, v, "*", 170, "white", zorder=11)
+    # --- attention pose, last and first frame, nested: each smaller than the one under it and
+    # the middle one hollow, so all three show when a capture starts and ends at rest
+    _marker(ax, rest, v, "*", REST_SIZE, "white", zorder=11, label="attention pose")
+    drawn.append("attention pose")
     if rest_label:
-        up = np.array([0.0, 0.0, 1.0])
-        screen_up = up - np.dot(up, v) * v
-        screen_up /= np.linalg.norm(screen_up)
+        # beyond the marker, away from the sphere's centre: off the disc, where no data is
         ax.text(
-            *(rest + 0.15 * up_sign * screen_up),
+            *(rest + 0.17 * up_sign * screen_up),
             "attention pose",
             fontsize=9,
             ha="center",
@@ -545,18 +551,20 @@ def plot_sphere(
         )
     finite = shown[np.all(np.isfinite(points[shown]), axis=1)]
     if finite.size:
-        # last under first, so a capture that ends where it started shows both
-        _marker(ax, points[finite[-1]], v, "s", 64, "#111111", zorder=12)
-        _marker(ax, points[finite[0]], v, "^", 70, "#2ca02c", zorder=13)
+        _marker(ax, points[finite[-1]], v, "s", LAST_SIZE, "none", zorder=12, label="last frame")
+        _marker(ax, points[finite[0]], v, "^", FIRST_SIZE, FIRST_COLOR, zorder=13,
+                label="first frame")  # fmt: skip
+        drawn += ["last frame", "first frame"]
+    if region is not None:
+        drawn += ["KCA", "KUA"]
 
     if title is not None:
         where = f"seen from the {view}"
         ax.set_title(f"{title}\n{where}" if title else where, fontsize=12, pad=0)
     if colorbar:
         _twist_colorbar(ax.figure, mappable, ax, shrink=0.62, pad=0.02)
-    return SpherePlot(
-        view=view, mappable=mappable, twist_limit_deg=limit, constrained=region is not None
-    )
+    return SpherePlot(view=view, mappable=mappable, twist_limit_deg=limit,
+                      constrained=region is not None, drawn=tuple(drawn))  # fmt: skip
 
 
 def _twist_colorbar(fig: Figure, mappable: ScalarMappable, ax: Any, **kw: Any) -> Any:
@@ -576,7 +584,8 @@ def _add_lines(ax: Axes, collection: Any) -> None:
 
 
 def _marker(
-    ax: Axes, p: np.ndarray, v: np.ndarray, marker: str, size: float, color: str, zorder: int
+    ax: Axes, p: np.ndarray, v: np.ndarray, marker: str, size: float, color: str, zorder: int,
+    label: str,
 ) -> None:
     seen = float(p @ v) >= 0.0
     ax.scatter(
@@ -585,33 +594,114 @@ def _marker(
         s=size,
         c=color,
         edgecolors="#111111",
-        linewidths=1.0,
+        linewidths=1.5 if color == "none" else 1.0,
         depthshade=False,
         alpha=1.0 if seen else 0.4,
         zorder=zorder,
+        label=label,
     )
 
 
-def legend_handles(constrained: bool) -> list:
-    """Legend entries of a Motion-sphere figure (proxy artists)."""
+def trajectory_style(thin: bool) -> dict[str, Any]:
+    """How the visible swing trajectory is drawn (and shown in the legend): colour, width,
+    opacity and the white halo that lifts it off the dark KUA; ``thin`` for long captures."""
+    if thin:
+        return {"color": TRAJECTORY_COLOR, "lw": 0.7, "alpha": 0.9, "hidden_lw": 0.6,
+                "halo": {"linewidth": 1.5, "alpha": 0.35}}  # fmt: skip
+    return {"color": TRAJECTORY_COLOR, "lw": 1.6, "alpha": 1.0, "hidden_lw": 1.0,
+            "halo": {"linewidth": 3.4, "alpha": 0.8}}  # fmt: skip
+
+
+def legend_handles(drawn: Sequence[str], thin_trajectory: bool = False) -> list:
+    """Legend entries (proxy artists) of a Motion-sphere figure for the things ``drawn``
+    (:attr:`SpherePlot.drawn`), styled as they are drawn."""
+    import matplotlib.patheffects as pe
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [
-        Line2D([], [], color=TRAJECTORY_COLOR, lw=1.6, label="swing trajectory"),
-        Line2D([], [], color=TRAJECTORY_COLOR, lw=1.0, ls="--", alpha=0.5, label="hidden side"),
-        Line2D(
-            [], [], ls="", marker="*", ms=12, mfc="white", mec="#111111", label="attention pose"
-        ),
-        Line2D([], [], ls="", marker="^", ms=8, mfc="#2ca02c", mec="#111111", label="first frame"),
-        Line2D([], [], ls="", marker="s", ms=7, mfc="#111111", mec="#111111", label="last frame"),
-    ]
-    if constrained:
-        handles += [
-            Patch(fc=KCA_COLOR, ec=BOUNDARY_COLOR, label="KCA"),
-            Patch(fc=KUA_COLOR, ec="none", label="KUA"),
-        ]
-    return handles
+    style = trajectory_style(thin_trajectory)
+    line = Line2D([], [], color=style["color"], lw=style["lw"], alpha=style["alpha"],
+                  label=f"swing trajectory ({TRAJECTORY_COLOR_NAME})")  # fmt: skip
+    line.set_path_effects([pe.withStroke(foreground="white", **style["halo"])])
+    ms = {name: float(np.sqrt(s)) for name, s in
+          (("rest", REST_SIZE), ("last", LAST_SIZE), ("first", FIRST_SIZE))}  # fmt: skip
+    entries = {
+        "swing trajectory": line,
+        "hidden side": Line2D([], [], color=style["color"], lw=style["hidden_lw"], ls="--",
+                              alpha=0.35, label="trajectory behind the sphere"),  # fmt: skip
+        "attention pose": Line2D([], [], ls="", marker="*", ms=ms["rest"], mfc="white",
+                                 mec="#111111", label="attention pose"),  # fmt: skip
+        "first frame": Line2D([], [], ls="", marker="^", ms=ms["first"], mfc=FIRST_COLOR,
+                              mec="#111111", label="first frame"),  # fmt: skip
+        "last frame": Line2D([], [], ls="", marker="s", ms=ms["last"], mfc="none",
+                             mec="#111111", mew=1.5, label="last frame"),  # fmt: skip
+        "KCA": Patch(fc=KCA_COLOR, ec=BOUNDARY_COLOR, label="KCA"),
+        "KUA": Patch(fc=KUA_COLOR, ec="none", label="KUA"),
+    }
+    return [handle for key, handle in entries.items() if key in drawn]
+
+
+# ------------------------------------------------------------------------------ labels
+def _screen_frame(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (map coordinates) of screen right and screen up for the camera at ``v``."""
+    right = np.cross([0.0, 0.0, 1.0], v)
+    right /= np.linalg.norm(right)
+    return right, np.cross(v, right)
+
+
+def _region_samples(region: Any, basis: np.ndarray, step_deg: float = 5.0) -> np.ndarray:
+    """Map points of a ``step_deg`` latitude/longitude mesh that lie inside the KCA."""
+    lat, lon = np.meshgrid(np.deg2rad(np.arange(-90.0 + step_deg / 2, 90.0, step_deg)),
+                           np.deg2rad(np.arange(-180.0, 180.0, step_deg)))  # fmt: skip
+    pts = _from_lat_lon(lat.ravel(), lon.ravel())
+    return pts[np.asarray(region.contains(pts @ basis), dtype=bool)]
+
+
+def _angle_labels(ax: Axes, v: np.ndarray, azim_deg: float, crowd: np.ndarray) -> list:
+    """Label the grid every :data:`_LABEL_STEP_DEG` degrees, where the labels cover no data.
+
+    Camera elevation ``e`` (``sin e = v_up``), azimuth ``a``.  A meridian at longitude λ leaves
+    the disc where ``p·v = 0``: at latitude ``atan(−cos e cos(λ − a) / sin e)``; meridians with
+    ``|λ − a| ≤ 90°`` face the camera and get their label just outside the rim there.  A
+    parallel at latitude φ meets the rim where ``cos(λ − a) = −tan e tan φ``; its label sits
+    just inside the rim on the screen side (left or right) with fewer ``crowd`` points (map
+    coordinates of trajectory and KCA samples) near the rim.  Returns the text artists.
+    """
+    right, up = _screen_frame(v)
+    e, a = np.arcsin(v[2]), np.deg2rad(azim_deg)
+    texts = []
+    for lon in range(-180, 180, _LABEL_STEP_DEG):
+        rel = np.deg2rad(lon) - a
+        if np.cos(rel) < -1e-9:
+            continue
+        p = _from_lat_lon(np.arctan(-np.cos(e) * np.cos(rel) / np.sin(e)), np.deg2rad(lon))
+        lon = 180 if lon == -180 else lon
+        deg, name = f"{lon}°".replace("-", "\u2212"), _SIDE_NAMES.get(lon)
+        theta = np.arctan2(p @ up, p @ right)
+        c, s = np.cos(theta), np.sin(theta)
+        ha = "left" if c > 0.1 else "right" if c < -0.1 else "center"
+        texts.append(ax.text(
+            *(p * 1.045), deg if name is None else f"{name}\n{deg}",
+            ha=ha, va="bottom" if s > 0.35 else "top" if s < -0.35 else "center",
+            multialignment=ha, fontsize=9 if name else 8, color=LABEL_COLOR,
+            fontweight="bold" if name else "normal", zorder=5,
+        ))  # fmt: skip
+    crowd = crowd[np.all(np.isfinite(crowd), axis=1)]
+    x = (crowd @ right)[crowd @ v > 0.0]
+    side = -1.0 if np.sum(x < -0.5) <= np.sum(x > 0.5) else 1.0
+    for lat in _LABEL_LATS_DEG:
+        c = -np.tan(e) * np.tan(np.deg2rad(lat))
+        if abs(c) >= 1.0:
+            continue  # a parallel around the visible pole never reaches the rim
+        p = _from_lat_lon(np.deg2rad(lat), a + side * np.arccos(c))
+        sx, sy = p @ right - side * 0.035, p @ up
+        q = sx * right + sy * up + np.sqrt(max(0.0, 1.0 - sx * sx - sy * sy)) * v
+        texts.append(ax.text(
+            *(q * 1.006), f"{lat}°".replace("-", "\u2212"), ha="left" if side < 0 else "right",
+            va="center", fontsize=8, color=LABEL_COLOR, zorder=5,
+            bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85},
+        ))  # fmt: skip
+    return texts
 
 
 # ------------------------------------------------------------------------------- figures
@@ -669,6 +759,9 @@ def plot_sphere_figure(
 ) -> Path:
     """Save a Motion-sphere figure of ``segment``: SHMD alone, or SHMD and EHMD side by side.
 
+    The figure is :func:`motion_sphere_figure`'s; this checks the suffix first, so a bad
+    ``path`` fails before any drawing, and writes the file atomically.
+
     Parameters
     ----------
     motion_or_local : the capture (a :class:`~motionsphere.motion.Motion`, or relative
@@ -686,6 +779,30 @@ def plot_sphere_figure(
     -------
     Path : the file written.  A PNG is :func:`figure_size` × ``dpi`` pixels.
     """
+    if Path(path).suffix.lower() not in SUFFIXES:
+        raise ValueError(f"{path}: figures are saved as {', '.join(SUFFIXES)}")
+    fig = motion_sphere_figure(
+        motion_or_local, skeleton, segment, edited=edited, frames=frames, keyframes=keyframes,
+        constraints=constraints, view=view, title=title,
+    )  # fmt: skip
+    return save_figure(fig, path, dpi=dpi)
+
+
+def motion_sphere_figure(
+    motion_or_local: Motion | np.ndarray,
+    skeleton: Skeleton | None,
+    segment: str,
+    *,
+    edited: Motion | np.ndarray | None = None,
+    frames: slice | Sequence[int] | np.ndarray | None = None,
+    keyframes: Sequence[int] | np.ndarray | None = None,
+    constraints: Any = None,
+    view: str = "auto",
+    title: str | None = None,
+) -> Figure:
+    """The :class:`~matplotlib.figure.Figure` that :func:`plot_sphere_figure` saves (same
+    parameters but ``path`` and ``dpi``): one 3-D axes per panel, a shared twist colour bar
+    and one legend below the panels with an entry for each kind of mark a panel drew."""
     local, skeleton = _as_local(motion_or_local, skeleton)
     segment = skeleton.resolve(segment)
     panels = [("SHMD" if edited is not None else "", local)]
@@ -694,8 +811,6 @@ def plot_sphere_figure(
         if local_e.shape != local.shape:
             raise ValueError(f"edited capture has shape {local_e.shape}, expected {local.shape}")
         panels.append(("EHMD", local_e))
-    if Path(path).suffix.lower() not in SUFFIXES:
-        raise ValueError(f"{path}: figures are saved as {', '.join(SUFFIXES)}")
 
     shown = frame_indices(frames, local.shape[0])
     basis = skeleton.sphere_basis(segment)
@@ -709,10 +824,11 @@ def plot_sphere_figure(
     if view == "auto":  # one side for all panels so they compare
         view = choose_view(np.concatenate(pts), up_sign)
     limit = _nice_limit(np.concatenate(twist))
+    thin = any(_thin_trajectory(p)[1] > THIN_TRAVEL_DEG for p in pts)  # one line style
 
     fig = new_figure(*figure_size(len(panels)))
     axes = [fig.add_subplot(1, len(panels), k + 1, projection="3d") for k in range(len(panels))]
-    result = None
+    result, drawn = None, set()
     for ax, (name, loc) in zip(axes, panels, strict=True):
         result = plot_sphere(
             ax,
@@ -726,14 +842,16 @@ def plot_sphere_figure(
             title=name,
             twist_limit_deg=limit,
             colorbar=False,
+            thin_trajectory=thin,
         )
+        drawn.update(result.drawn)
     _twist_colorbar(fig, result.mappable, axes, shrink=0.6, pad=0.04, aspect=25)
     fig.suptitle(title or segment_label(skeleton, segment), fontsize=13)
     fig.legend(
-        handles=legend_handles(result.constrained),
+        handles=legend_handles(sorted(drawn), thin),
         loc="outside lower center",
         ncol=7 if len(panels) > 1 else 4,
         fontsize=9,
         frameon=False,
     )
-    return save_figure(fig, path, dpi=dpi)
+    return fig
