@@ -314,8 +314,8 @@ def test_cli_bad_output_and_input(tmp_path, capture_file, capsys):
 
 
 # ------------------------------------------- the figures as a reader sees them (artist API)
-def drawn_figure(motion, **kw):
-    fig = sp.motion_sphere_figure(motion, None, "right_lower_leg", **kw)
+def drawn_figure(motion, segment="right_lower_leg", **kw):
+    fig = sp.motion_sphere_figure(motion, None, segment, **kw)
     fig.canvas.draw()
     return fig, fig.canvas.get_renderer()
 
@@ -411,23 +411,33 @@ def grid_label_texts(ax):
     return [t for t in ax.texts if t.get_text().rstrip().endswith("°")]
 
 
-@pytest.mark.parametrize("view", ["back", "front", "left", "right"])
-def test_sphere_grid_labelled_every_30_degrees(motion, constraints, view):
-    fig, _ = drawn_figure(motion, constraints=constraints, view=view)
+@pytest.mark.parametrize(
+    "segment, view",
+    [("right_lower_leg", "back"), ("right_lower_leg", "front"), ("right_lower_leg", "left"),
+     ("right_lower_leg", "right"), ("chest", "back")],
+)  # fmt: skip
+def test_sphere_grid_labelled_every_30_degrees(motion, constraints, segment, view):
+    fig, _ = drawn_figure(motion, segment, constraints=constraints, view=view)
     ax = fig.axes[0]
     labels = {t.get_text().split("\n")[-1].replace("\u2212", "-") for t in grid_label_texts(ax)}
     azim = sp.SIDES[view]
     # every meridian on the camera's half (|λ − azimuth| ≤ 90°), every 30°
     lons = {int((azim + d + 180) % 360 - 180) for d in range(-90, 91, 30)}
     want = {f"{180 if lon == -180 else lon}°" for lon in lons}
-    # parallels every 30° (the camera is 20° below the equator: all five meet the rim)
-    want |= {f"{lat}°" for lat in (-60, -30, 0, 30, 60)}
+    # parallels every 30° from the pole the camera sees (a limb's south, the chest's north) to
+    # 30° beyond the equator (the 60° one there is a sliver along the rim, among the meridians')
+    south = sk_rest_is_south(motion.skeleton, segment)
+    want |= {f"{lat if south else -lat}°" for lat in (-60, -30, 0, 30)}
     assert labels == want
     # the four sides of the parent are named on the meridians facing the camera
     named = {t.get_text().split("\n")[0] for t in grid_label_texts(ax) if "\n" in t.get_text()}
     facing = {name for lon, name in ((0, "Front"), (90, "Left"), (180, "Back"), (-90, "Right"))
               if np.cos(np.deg2rad(lon - azim)) > -1e-9}  # fmt: skip
     assert named == facing
+
+
+def sk_rest_is_south(sk, segment):
+    return float(sk.sphere_basis(segment)[2] @ sk.rest_direction(segment)) < 0.0
 
 
 @pytest.mark.parametrize("edited_panel", [False, True])
@@ -446,7 +456,7 @@ def test_sphere_labels_cover_no_band_marker_or_other_label(
     assert len(band) > 100
     for ax in fig.axes[: 2 if edited_panel else 1]:
         texts = [t for t in ax.texts if t.get_text()]
-        assert len(texts) >= 13  # 7 meridians, 5 parallels, the attention pose
+        assert len(texts) >= 12  # 7 meridians, 4 parallels, the attention pose
         boxes = [text_box(ax, t, renderer) for t in texts]
         band_px = to_display(ax, band)
         markers = marker_boxes(ax, renderer)

@@ -665,7 +665,8 @@ def _angle_labels(ax: Axes, v: np.ndarray, azim_deg: float, crowd: np.ndarray) -
     ``|λ − a| ≤ 90°`` face the camera and get their label just outside the rim there.  A
     parallel at latitude φ meets the rim where ``cos(λ − a) = −tan e tan φ``; its label sits
     just inside the rim on the screen side (left or right) with fewer ``crowd`` points (map
-    coordinates of trajectory and KCA samples) near the rim.  Returns the text artists.
+    coordinates of trajectory and KCA samples) near the rim; the parallels from the camera's
+    pole up to 30° beyond the equator are labelled.  Returns the text artists.
     """
     right, up = _screen_frame(v)
     e, a = np.arcsin(v[2]), np.deg2rad(azim_deg)
@@ -691,8 +692,10 @@ def _angle_labels(ax: Axes, v: np.ndarray, azim_deg: float, crowd: np.ndarray) -
     side = -1.0 if np.sum(x < -0.5) <= np.sum(x > 0.5) else 1.0
     for lat in _LABEL_LATS_DEG:
         c = -np.tan(e) * np.tan(np.deg2rad(lat))
-        if abs(c) >= 1.0:
-            continue  # a parallel around the visible pole never reaches the rim
+        if abs(c) >= 1.0 or (lat * v[2] < 0.0 and abs(lat) >= 60):
+            # one around the visible pole never reaches the rim; the 60° parallel beyond the
+            # equator is a sliver along the rim, its label would sit among the meridians'
+            continue
         p = _from_lat_lon(np.deg2rad(lat), a + side * np.arccos(c))
         sx, sy = p @ right - side * 0.035, p @ up
         q = sx * right + sy * up + np.sqrt(max(0.0, 1.0 - sx * sx - sy * sy)) * v
