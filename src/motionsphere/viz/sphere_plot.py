@@ -23,7 +23,9 @@ or not at all (grid).  Draw order is set explicitly (``computed_zorder = False``
 The grid is labelled every 30° like a map's graticule, where the labels cover no data: each
 meridian facing the camera is labelled where it leaves the disc, just outside the rim (the
 four sides of the parent by name: Front 0°, Left 90°, Back 180°, Right −90°), and the
-parallels just inside the rim on the side with less trajectory and KCA.  The markers of the
+parallels from the camera's pole to 30° beyond the equator just inside the rim, boxed, on the
+side with less trajectory and KCA.  The legend has an entry for each kind of mark a panel drew,
+styled as drawn (the trajectory's colour named).  The markers of the
 attention pose, the first and the last frame are nested — each drawn smaller than the one
 under it, the middle one hollow — so all three show when they coincide.
 
