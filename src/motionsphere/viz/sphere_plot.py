@@ -1,4 +1,4 @@
-"""Publication figures of the Motion-sphere (paper §III, Figs. 1–10; DESIGN §1 item 2).
+"""Publication figures of the Motion-sphere (paper §III, Figs. 1–10).
 
 A segment's Motion-sphere is the unit sphere of bone directions in its **parent's** frame.  A
 frame's sphere point is ŵ = q_rel v̂ q_rel⁻¹ (paper eq. 1, :func:`motionsphere.sphere.direction`);
