@@ -49,6 +49,9 @@ def test_truth_is_admissible(name, walk, mixed, rom):
     local = truth.local()
     for knee in KNEES:
         a = segment_angles(local, sk, knee)
+        if name == "walk":  # a hinge about the person's own zero (_check_own_knee_zero)
+            _check_own_knee_zero(cap, knee, local)
+            continue
         assert np.abs(a.lateral).max() <= 1e-9
         assert np.abs(a.twist).max() <= 1e-9
         assert a.flexion.min() >= -1e-9 and a.flexion.max() <= 150 * DEG
@@ -70,6 +73,29 @@ def test_truth_is_admissible(name, walk, mixed, rom):
     # the truth is smooth: no segment turns by more than 15° between frames
     step = qt.angle_between(truth.orientations[1:], truth.orientations[:-1])
     assert step.max() < 15 * DEG
+
+
+def _check_own_knee_zero(cap, knee, local):
+    """The truth's knee flexes about the skeleton's hinge axis ĥ from the person's own
+    straight-knee direction, tilted outwards by δ (between the unloaded offset and the
+    offset plus laxity): ``q_rel = rot(ĥ, φ) · rot(n̂, −β) · Q_rest`` with β = asin(ŵ·ĥ)."""
+    sk = cap.truth.motion.skeleton
+    d0, h, n = sk.hinge_frame(knee)
+    beta = segment_angles(local, sk, knee).lateral
+    lo = cap.info["knee_zero_lateral_deg"] * DEG
+    hi = lo + cap.info["knee_laxity_deg"] * DEG
+    assert 2.5 * DEG < lo < 5.0 * DEG and 1.5 * DEG < hi - lo < 3.5 * DEG
+    assert lo - 1e-9 <= np.abs(beta).min() and np.abs(beta).max() <= hi + 1e-9
+    # outwards: towards the hip's side of the body (the hip offset, seen in the thigh frame)
+    thigh = sk.parents[sk.index(knee)]
+    hip = sk.offsets()[thigh]
+    outward = qt.rotate(qt.conjugate(sk.rest_relative(sk.names[thigh])), hip)
+    assert np.all(np.sign(beta) == np.sign(np.dot(outward, h)))
+    zero = qt.multiply(qt.from_axis_angle(n, -beta), sk.rest_relative(knee))
+    r = qt.multiply(local[:, sk.index(knee)], qt.conjugate(zero))
+    assert np.abs(np.cross(r[:, 1:], h)).max() < 1e-9  # a rotation about ĥ only
+    phi = 2.0 * np.arctan2(r[:, 1:] @ h, r[:, 0])
+    assert phi.min() >= -1e-9 and phi.max() <= 150 * DEG
 
 
 @pytest.mark.parametrize("name", ["walk", "mixed", "rom"])
@@ -166,15 +192,19 @@ def test_accelerometer_sees_gravity(walk):
     world = qt.rotate(frame, walk.imu_acc[:, pelvis])
     assert abs(world[:, 1].mean() - synth.GRAVITY) < 0.2
     assert np.abs(world[:, [0, 2]].mean(axis=0)).max() < 0.6  # mounting tilt ≤ 3°
-    # walking shakes the pelvis by a few m/s² vertically
-    assert 1.0 < world[:, 1].std() < 5.0
+    # walking shakes the pelvis by a few m/s² vertically (most at heel strike, where the
+    # near-straight landing leg stops the pelvis's descent)
+    assert 1.0 < world[:, 1].std() < 6.0
 
 
 # ------------------------------------------------------------------------ statistics
-#: DESIGN §6 (real TotalCapture data): the ranges the walk must reproduce.
+#: Real data: the ranges the walk must reproduce.  Elbows, knee twist and orientation
+#: errors as measured on TotalCapture; the knee's lateral swing as on a real level walk
+#: (Xsens against Vicon: p95 10–14°), whose median is the person's own straight-knee offset
+#: from the hinge zero (about 4°, more under load) plus the sensors' errors.
 RANGES = {
-    ("lateral", "knee", "median"): (1.5, 3.0),
-    ("lateral", "knee", "p95"): (8.0, 11.0),
+    ("lateral", "knee", "median"): (4.5, 8.0),
+    ("lateral", "knee", "p95"): (10.0, 14.0),
     ("lateral", "elbow", "median"): (2.0, 4.0),  # "≈ 3°"
     ("lateral", "elbow", "p95"): (11.0, 13.0),
     ("twist", "knee", "p95"): (13.0, 21.0),
@@ -199,11 +229,37 @@ def test_walk_statistics_match_real_data_default_seed(walk):
     assert _check_ranges(stats) == []
     # each side on its own is close too
     for knee in KNEES:
-        assert 1.2 < stats["lateral"][knee]["median"] < 3.5
-        assert 7.0 < stats["lateral"][knee]["p95"] < 12.0
-    # the truth itself shows none of it
+        assert 4.0 < stats["lateral"][knee]["median"] < 8.5
+        assert 9.5 < stats["lateral"][knee]["p95"] < 14.5
+    # the truth's own knee: the person's straight-knee offset, its laxity under load, and
+    # nothing else (a real walk's Vicon: lateral p95 about 7°)
     truth = synth.error_statistics(walk.truth.motion, pooled=True)
-    assert truth["lateral"]["knee"]["max"] < 1e-6 and truth["twist"]["knee"]["max"] < 1e-6
+    lo = walk.info["knee_zero_lateral_deg"]
+    hi = lo + walk.info["knee_laxity_deg"]
+    assert lo - 1e-6 < truth["lateral"]["knee"]["median"] < hi + 1e-6
+    assert 5.5 < truth["lateral"]["knee"]["p95"] <= hi + 1e-6
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_walk_knee_flexion_looks_like_a_real_walk(seed):
+    # sensor-derived knee flexion of a real level walk: about 40–45 % of frames below 10°,
+    # 35 % in 10°–30°, 20–25 % above 30°; stance near extension, about 60° in swing
+    cap = synth.synthesize("walk", 30.0, seed=seed)
+    local, sk = cap.sensors.local(), cap.sensors.skeleton
+    true_local = cap.truth.motion.local()
+    for knee in KNEES:
+        phi = np.rad2deg(segment_angles(local, sk, knee).flexion)
+        assert 0.36 <= np.mean(phi < 10) <= 0.50
+        assert 0.28 <= np.mean((phi >= 10) & (phi <= 30)) <= 0.43
+        assert 0.17 <= np.mean(phi > 30) <= 0.27
+        true_phi = np.rad2deg(segment_angles(true_local, sk, knee).flexion)
+        assert 55 < true_phi.max() < 65
+        contact = cap.truth.motion.channels["contact"].astype(bool)
+        i = KNEES.index(knee)
+        single = contact[:, i] & ~contact[:, 1 - i]  # the leg carries the body alone
+        assert np.percentile(true_phi[single], 95) < 20
+    # the sensor stream is 1–2 frames behind the truth
+    assert 1.0 <= cap.info["sensor_lag_frames"] <= 2.0
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -237,7 +293,7 @@ def test_written_capture_reads_back_with_the_same_statistics(tmp_path):
     for kind in ("lateral", "twist"):
         for joint in ("knee", "elbow"):
             assert a[kind][joint]["p95"] == pytest.approx(b[kind][joint]["p95"], abs=1e-6)
-    assert 7.5 < a["lateral"]["knee"]["p95"] < 11.5
+    assert 9.5 < a["lateral"]["knee"]["p95"] < 14.5
     native = io.read(tmp_path / "walk.npz")
     np.testing.assert_array_equal(native.orientations, cap.sensors.orientations)
 

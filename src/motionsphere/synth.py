@@ -10,8 +10,11 @@ Ground truth
 ------------
 Built from relative orientations (``Motion.from_local``) that are admissible by construction:
 
-* knees are strict hinges, ``q_rel = rot(ĥ, φ) · Q_rest`` with φ in [0°, 150°] (no lateral
-  swing, no twist; DESIGN §4);
+* knees are hinges, ``q_rel = rot(ĥ, φ) · Q_rest`` with φ in [0°, 150°] (no lateral swing,
+  no twist) in ``rom`` and ``mixed``; in the realistic ``walk`` and ``acting`` they flex
+  about the same ĥ from the person's own straight-knee direction, a few degrees outwards of
+  the skeleton's zero and a little more under load (:meth:`_Body.set_knee_zero`), as the
+  optical truth of a real walk shows;
 * elbows are hinge + pronation, ``q_rel = rot(ĥ, φ) · Q_rest · rot(v̂, τ)``, |τ| ≤ 90°
   (paper §II, §VI);
 * hips and shoulders are ball joints inside a human range, spine and neck move a little, the
@@ -41,13 +44,17 @@ For every segment s the simulated calibrated IMU reports ::
   forearm sensor also lags part of the pronation), ``W_s`` a small soft-tissue wobble;
 * ``δ_s`` magnetic heading drift about the world vertical: low-frequency (≈ 0.03 Hz) noise
   common to all sensors plus a smaller part and an offset of each sensor's own;
-* ``N_s`` white plus low-pass noise.
+* ``N_s`` white plus low-pass noise;
+
+all of it on the truth delayed by 1–2 frames (:data:`SENSOR_LAG_FRAMES`): a real IMU
+stream lags its optical truth.
 
 The magnitudes (:data:`ERROR_MODEL`) were tuned so that :func:`error_statistics` on the walk
-gives knee lateral swing median 1.5–3° / p95 8–11°, elbow lateral swing median ≈ 3° / p95
+gives knee lateral swing p95 10–14° (a real level walk, Xsens against Vicon; its median of
+5–7° is mostly the truth's own straight-knee offset), elbow lateral swing median ≈ 3° / p95
 11–13°, knee relative twist p95 13–21°, forearm relative twist p95 44–54° (it includes the true
 pronation) and per-segment orientation errors with a median of 2–10°, the numbers measured on
-real TotalCapture data (DESIGN §6).  The range-of-motion pieces bend knees and elbows much
+real TotalCapture data.  The range-of-motion pieces bend knees and elbows much
 further (to 120–140°), where the same soft-tissue model gives far larger lateral swing, as in
 the paper's ROM figures (Fig. 8: ≈ 35° in the lower leg).
 """
@@ -82,6 +89,22 @@ __all__ = [
 
 #: Motions :func:`synthesize` knows.
 MOTIONS: tuple[str, ...] = ("walk", "rom", "mixed")
+
+#: Motions whose person has knees of their own zero (:data:`KNEE_ZERO_OFFSET_DEG`): the
+#: realistic ones.  ``rom`` and ``mixed`` keep the skeleton's strict hinge (the paper's
+#: range-of-motion figures).
+_OWN_KNEE_ZERO = ("walk", "acting")
+
+#: Range (degrees) of the per-subject lateral offset of the straight knee from the
+#: skeleton's hinge zero (valgus); a real walk's optical truth shows about 4°.
+KNEE_ZERO_OFFSET_DEG = (3.0, 4.5)
+
+#: Range (degrees) of the further valgus of a knee that carries the whole body weight.
+KNEE_LAXITY_DEG = (2.0, 3.0)
+
+#: Range (frames) of the delay of the IMU stream behind the optical truth, drawn per
+#: capture (a real walk's Xsens stream is 1–2 frames behind its Vicon).
+SENSOR_LAG_FRAMES = (1.0, 2.0)
 
 #: Segment → TotalCapture IMU name (DESIGN §5).
 IMU_NAMES: dict[str, str] = {
@@ -281,6 +304,8 @@ class _Body:
                 "v_shank": skeleton.bone_axes[self.idx[sh]],
                 "h_local": h,
                 "knee_rest": skeleton.rest_relative(sh),
+                # the person's straight knee (Z · Q_rest, see set_knee_zero); Q_rest until set
+                "knee_zero": skeleton.rest_relative(sh),
                 "rest_foot": rest_foot,
                 # heel/toe of a flat, forward-facing foot (rest), relative to the ankle
                 "heel": qt.rotate(rest_foot, contacts["heel"]),
@@ -290,6 +315,8 @@ class _Body:
             for point in ("heel", "toe"):
                 self.leg[side][f"{point}_local"] = qt.rotate(qt.conjugate(rest_foot),
                                                              self.leg[side][point])
+        self.knee_lateral = 0.0  # the person's straight-knee lateral offset (radians) ...
+        self.knee_laxity = 0.0  # ... and how much it grows under load (set_knee_zero)
         # ankle height of a flat foot: the lower of heel/toe touches y = 0
         self.ankle_height = -min(self.leg["right"]["heel"][1], self.leg["right"]["toe"][1])
         L1, L2 = self.leg["right"]["L1"], self.leg["right"]["L2"]
@@ -300,10 +327,52 @@ class _Body:
         self.hip_width = abs(self.leg["right"]["hip_offset"][0])
         self.L1, self.L2 = L1, L2
 
-    def leg_span(self, knee: np.ndarray | float) -> np.ndarray:
-        """Hip–ankle distance at knee flexion φ: |L1 v̂ + L2 rot(ĥ, φ) v̂|."""
+    def set_knee_zero(self, lateral: float, laxity: float = 0.0) -> None:
+        """Give the person's knees a straight-leg direction off the skeleton's hinge zero:
+        ``lateral`` radians outwards (valgus), plus up to ``laxity`` more under load.
+
+        The knee flexes about the skeleton's ĥ, but from the person's own zero:
+        ``q_rel = rot(ĥ, φ) · Z(δ) · Q_rest`` with ``Z(δ) = rot(n̂, ∓δ)``, so the shank
+        direction ``rot(ĥ, φ) (cos δ d0 ± sin δ ĥ)`` has the lateral swing β = ±δ at every
+        flexion; ``δ = lateral + laxity · w`` with ``w`` the share of the body weight the leg
+        carries (varus–valgus laxity of a loaded, near-straight knee).  A real knee's zero is
+        not the skeleton's: on a real walk the optical truth's straight knee sits about 4°
+        from the hinge zero and its lateral swing reaches 7° (p95).  The ± points the ankle
+        away from the body's midline (the side of the hip offset), mirror-symmetric.
+        """
+        self.knee_lateral = float(lateral)
+        self.knee_laxity = float(laxity)
+        for side in _SIDES:
+            g = self.leg[side]
+            _d0, h, n = self.sk.hinge_frame(g["shank"])
+            # the hip's side of the body, in the thigh frame of the rest pose
+            outward = qt.rotate(qt.conjugate(self.sk.rest_relative(g["thigh"])),
+                                g["hip_offset"])
+            # rot(n̂, θ) d0 = cos θ d0 − sin θ ĥ: θ = −s δ tilts d0 towards s ĥ
+            g["zero_sign"] = -1.0 if float(np.dot(outward, h)) >= 0.0 else 1.0
+            g["n_local"] = n
+            g["knee_zero"] = self.knee_zero(side, self.knee_lateral)
+        # the longest leg the IK may use, with the most laxity (so it is always reachable)
+        self.d_max = self.leg_span(2.0 * _DEG, self.knee_lateral + self.knee_laxity)
+        hip_y = self.leg["right"]["hip_offset"][1]
+        self.pelvis_height = self.ankle_height + self.leg_span(self.knee_neutral) - hip_y
+
+    def knee_zero(self, side: str, delta: np.ndarray | float) -> np.ndarray:
+        """``Z(δ) · Q_rest`` of :meth:`set_knee_zero` for lateral offsets ``delta``."""
+        g = self.leg[side]
+        if "n_local" not in g:
+            return np.broadcast_to(g["knee_rest"], np.shape(delta) + (4,)).copy()
+        z = _axis_rot(g["n_local"], g["zero_sign"] * np.asarray(delta, dtype=np.float64))
+        return qt.multiply(z, g["knee_rest"])
+
+    def leg_span(self, knee: np.ndarray | float,
+                 lateral: np.ndarray | float | None = None) -> np.ndarray:
+        """Hip–ankle distance at knee flexion φ: |L1 v̂ + L2 rot(ĥ, φ) Z(δ) d0|
+        = sqrt(L1² + L2² + 2 L1 L2 cos δ cos φ), δ the knee's lateral offset (default the
+        unloaded one, :meth:`set_knee_zero`)."""
         L1, L2 = self.leg["right"]["L1"], self.leg["right"]["L2"]
-        return np.sqrt(L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * np.cos(knee))
+        c = np.cos(self.knee_lateral if lateral is None else lateral)
+        return np.sqrt(L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * c * np.cos(knee))
 
     def neutral_feet(self) -> dict[str, np.ndarray]:
         """Flat-foot ankle positions of the neutral stance (piece frame, heading +z)."""
@@ -374,11 +443,12 @@ def _within_reach(body: _Body, side: str, root: np.ndarray, pelvis_q: np.ndarray
 
 def _solve_leg(body: _Body, side: str, root: np.ndarray, pelvis_q: np.ndarray,
                leg: _LegTarget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Two-bone IK: relative orientations of thigh, shank (exact hinge) and foot.
+    """Two-bone IK: relative orientations of thigh, shank (a hinge) and foot.
 
-    With a = ankle − hip, d = |a|: knee flexion from ``d² = L1² + L2² + 2 L1 L2 cos φ``; the knee
-    plane is normal to ĥ, the reference made perpendicular to a; the thigh leaves a at the angle
-    θ₁ (``cos θ₁ = (L1² + d² − L2²)/(2 L1 d)``) towards the knee's front, a × ĥ.
+    With a = ankle − hip, d = |a|: knee flexion from ``d² = L1² + L2² + 2 L1 L2 cos δ cos φ``
+    (:meth:`_Body.leg_span`), the shank ``rot(ĥ, φ) · Z · Q_rest`` in the thigh frame; the
+    thigh turns the leg vector ``ℓ = L1 v̂_thigh + L2 ŵ_shank`` (its own frame) onto a and
+    the hinge axis ĥ (made ⟂ ℓ) onto the knee-plane reference (made ⟂ a).
     """
     g = body.leg[side]
     L1, L2 = g["L1"], g["L2"]
@@ -387,21 +457,22 @@ def _solve_leg(body: _Body, side: str, root: np.ndarray, pelvis_q: np.ndarray,
     d = np.linalg.norm(a, axis=-1)
     d = np.clip(d, abs(L1 - L2) + 1e-6, L1 + L2)
     ah = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    cos_knee = np.clip((d * d - L1 * L1 - L2 * L2) / (2.0 * L1 * L2), np.cos(150 * _DEG), 1.0)
+    delta = body.knee_lateral + body.knee_laxity * leg.weight
+    cos_knee = np.clip((d * d - L1 * L1 - L2 * L2) / (2.0 * L1 * L2 * np.cos(delta)),
+                       np.cos(150 * _DEG), 1.0)
     knee = np.arccos(cos_knee)
-    d_eff = body.leg_span(knee)
-    cos_t1 = np.clip((L1 * L1 + d_eff * d_eff - L2 * L2) / (2.0 * L1 * d_eff), -1.0, 1.0)
-    t1 = np.arccos(cos_t1)
+    hl, vl = g["h_local"], g["v_thigh"]
+    knee_q = qt.multiply(_axis_rot(hl, knee), body.knee_zero(side, delta))
+    ell = L1 * vl + L2 * qt.rotate(knee_q, g["v_shank"])
+    ell /= np.linalg.norm(ell, axis=-1, keepdims=True)
+    h_ell = hl - np.sum(hl * ell, axis=-1, keepdims=True) * ell
+    h_ell /= np.linalg.norm(h_ell, axis=-1, keepdims=True)
     h = leg.ref - np.sum(leg.ref * ah, axis=-1, keepdims=True) * ah
     h /= np.linalg.norm(h, axis=-1, keepdims=True)
-    front = np.cross(ah, h)
-    u = np.cos(t1)[:, None] * ah + np.sin(t1)[:, None] * front
-    # thigh frame: local (ĥ, v̂ × ĥ, v̂) goes to world (h, u × h, u)
-    hl, vl = g["h_local"], g["v_thigh"]
-    local_basis = np.stack([hl, np.cross(vl, hl), vl], axis=-1)  # columns
-    world_basis = np.stack([h, np.cross(u, h), u], axis=-1)
-    thigh = qt.make_continuous(qt.from_matrix(world_basis @ local_basis.T))
-    knee_q = qt.multiply(_axis_rot(hl, knee), g["knee_rest"])
+    # thigh frame: local (ℓ̂, ĥ⊥, ℓ̂ × ĥ⊥) goes to world (â, h, â × h)
+    local_basis = np.stack([ell, h_ell, np.cross(ell, h_ell)], axis=-1)  # columns
+    world_basis = np.stack([ah, h, np.cross(ah, h)], axis=-1)
+    thigh = qt.make_continuous(qt.from_matrix(world_basis @ np.swapaxes(local_basis, -1, -2)))
     shank = qt.multiply(thigh, knee_q)
     foot_local = qt.make_continuous(qt.multiply(qt.conjugate(shank), leg.foot))
     thigh_local = qt.multiply(qt.conjugate(pelvis_q), thigh)
@@ -471,9 +542,9 @@ def _assemble(body: _Body, pelvis_q: np.ndarray, root: np.ndarray, legs: dict[st
             delta = _mul(_rx(-ang[sl, 0]), _rz(ab * ang[sl, 1]))
             thigh[sl] = qt.multiply(delta, thigh[i0])
             thigh[sl] = qt.multiply(thigh[sl], _axis_rot(g["v_thigh"], ab * ang[sl, 2]))
-            phi0 = qt.twist_angle(qt.multiply(knee[i0], qt.conjugate(g["knee_rest"])),
+            phi0 = qt.twist_angle(qt.multiply(knee[i0], qt.conjugate(g["knee_zero"])),
                                   g["h_local"])
-            knee[sl] = qt.multiply(_axis_rot(g["h_local"], phi0 + ang[sl, 3]), g["knee_rest"])
+            knee[sl] = qt.multiply(_axis_rot(g["h_local"], phi0 + ang[sl, 3]), g["knee_zero"])
             foot[sl] = qt.multiply(_rx(-ang[sl, 4]), foot[i0])
         local[:, body.idx[g["thigh"]]] = thigh
         local[:, body.idx[g["shank"]]] = knee
@@ -536,6 +607,7 @@ def _gait_piece(body: _Body, fps: float, duration: float, speed: float,
     legs: dict[str, _LegTarget] = {}
     heights = {}
     moving = {}
+    swing_amp: dict[str, np.ndarray] = {}
     u1, u2 = 0.12, 0.58  # heel rocker ends, heel-off starts (fractions of stance)
     p_hs, p_to = -style["heel_strike_pitch"], style["toe_off_pitch"]
     for side, phase_off in (("right", 0.0), ("left", 0.5)):
@@ -583,9 +655,14 @@ def _gait_piece(body: _Body, fps: float, duration: float, speed: float,
         jn = np.minimum(j + 1, len(steps) - 1)
         # the same progress for the point and for which foot point it is, so a foot whose
         # two footholds coincide stays put
+        # the foot is forward over its foothold by 85 % of the swing (horizontal progress
+        # prog_h) and then comes down while the hip passes on: the knee extends in terminal
+        # swing, as in real gait
         prog = _smooth(s ** style["swing_warp"])[:, None]
-        ref_l = toe_l + (heel_l - toe_l) * prog
-        point = toe_w[j] + (heel_w[jn] - toe_w[j]) * prog
+        prog_h = _smooth(s / 0.85)[:, None]
+        ref_l = toe_l + (heel_l - toe_l) * prog_h
+        point = toe_w[j] + (heel_w[jn] - toe_w[j]) * prog_h
+        point[:, 1] = (toe_w[j] + (heel_w[jn] - toe_w[j]) * prog)[:, 1]
         # the lift belongs to the step (a foot that moves at all leaves the floor)
         a_step = np.maximum(am[j], am[jn])
         lift = a_step * lift_scale * style["lift"] * np.sin(np.pi * s ** 0.75) ** 2
@@ -604,11 +681,15 @@ def _gait_piece(body: _Body, fps: float, duration: float, speed: float,
         ref = ref / np.linalg.norm(ref, axis=-1, keepdims=True)
         legs[side] = _LegTarget(ankle, foot_q, ref, stance | still, reach, weight)
         moving[side] = ~(stance | still)
+        swing_amp[side] = np.where(moving[side], a_step, 0.0)
         # pelvis height this leg would give at its desired stance knee flexion
         # loading-response flexion, then the pre-swing flexion that goes with heel rise
-        knee_d = body.knee_neutral + a * (
-            style["knee_loading"] * np.sin(np.pi * np.clip(us / 0.45, 0, 1)) ** 2
-            + style["knee_preswing"] * _smooth((us - 0.62) / 0.38))
+        # standing (a = 0) the neutral knee, walking the subject's straighter stance knee
+        knee_d = style["knee_stance"] + (1.0 - a) * (body.knee_neutral - style["knee_stance"])
+        knee_d = knee_d + a * (
+            style["knee_loading"] * np.sin(np.pi * np.clip(us / 0.4, 0, 1)) ** 2
+            + style["knee_preswing"] * _smooth((us - style["preswing_start"])
+                                               / (1.0 - style["preswing_start"])))
         off = qt.rotate(pelvis_q, g["hip_offset"])
         horiz2 = ((root_xz[:, 0] + off[:, 0] - ankle[:, 0]) ** 2
                   + (root_xz[:, 1] + off[:, 2] - ankle[:, 2]) ** 2)
@@ -633,6 +714,24 @@ def _gait_piece(body: _Body, fps: float, duration: float, speed: float,
         leg.ankle = np.where(moving[side][:, None],
                              _within_reach(body, side, root, pelvis_q, leg.ankle, margin),
                              leg.ankle)
+        # swing knee: the hip–ankle distance is drawn towards the leg span of a swing
+        # flexion profile φ_sw(s) = φ_peak exp(−((s − 0.3)/0.32)²) (peak at s = 0.3, i.e.
+        # 72 % of the cycle; 30° by s ≈ 0.57, near straight for heel strike), with a weight
+        # that is zero, with zero slope, at toe-off and heel strike (footholds kept); the leg
+        # is only ever shortened (drawing the foot towards the hip lifts it) ...
+        b = swing_amp[side] * _smooth(s / 0.1) * (1.0 - _smooth((s - 0.55) / 0.3))
+        phi_sw = style["knee_swing_peak"] * np.exp(-(((s - 0.3) / 0.28) ** 2))
+        hip = root + qt.rotate(pelvis_q, body.leg[side]["hip_offset"])
+        v = leg.ankle - hip
+        d = np.linalg.norm(v, axis=-1)
+        d_new = d + b * np.minimum(body.leg_span(phi_sw) - d, 0.0)  # only ever shorter
+        ankle = hip + v * (d_new / np.maximum(d, 1e-12))[:, None]
+        # ... and the foot's lowest point kept 1.5 cm above the floor (raising the ankle)
+        low = np.minimum(qt.rotate(leg.foot, body.leg[side]["heel_local"])[:, 1],
+                         qt.rotate(leg.foot, body.leg[side]["toe_local"])[:, 1])
+        short = 0.015 - (ankle[:, 1] + low)
+        ankle[:, 1] += b * _smooth_relu(short, 0.01)
+        leg.ankle = np.where(moving[side][:, None], ankle, leg.ankle)
 
     up = _neutral_upper(n)
     osc = np.cos(two_pi_c)
@@ -671,11 +770,14 @@ def _gait_style(rng: np.random.Generator) -> dict[str, float]:
         "step_half_width": u(0.05, 0.07),
         "toe_out": u(4, 8) * _DEG,
         "heel_strike_pitch": u(15, 19) * _DEG,
-        "toe_off_pitch": u(45, 50) * _DEG,
+        "toe_off_pitch": u(39, 43) * _DEG,
         "swing_warp": u(1.2, 1.4),
-        "lift": u(0.075, 0.095),
-        "knee_loading": u(12, 16) * _DEG,
-        "knee_preswing": u(32, 38) * _DEG,
+        "lift": u(0.03, 0.04),
+        "knee_stance": u(2.5, 4.0) * _DEG,
+        "knee_loading": u(15, 18) * _DEG,
+        "knee_preswing": u(20, 25) * _DEG,
+        "preswing_start": u(0.72, 0.76),
+        "knee_swing_peak": u(57, 62) * _DEG,
         "lean": u(2, 4) * _DEG,
         "thorax_rot": u(5, 8) * _DEG,
         "arm_mid": u(1, 4) * _DEG,
@@ -959,6 +1061,9 @@ def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generat
     style = _gait_style(rng)
     cadence = rng.uniform(1.0, 1.05)
     speed = rng.uniform(1.22, 1.32)
+    if motion in _OWN_KNEE_ZERO:
+        body.set_knee_zero(rng.uniform(*KNEE_ZERO_OFFSET_DEG) * _DEG,
+                           rng.uniform(*KNEE_LAXITY_DEG) * _DEG)
     seconds_f = n_target / fps + 1.0 / fps
     pieces: list[_Piece] = []
     if motion == "walk":
@@ -1026,7 +1131,7 @@ ERROR_MODEL: dict[str, object] = {
     # soft-tissue twist: thigh/shank linear in knee flexion (deg per deg), upper arm
     # E·tanh(g φ² / E) in elbow flexion φ (rad), forearm linear in elbow flexion and a lag
     # of the pronation
-    "st_upper_leg": (0.245, 0.26),
+    "st_upper_leg": (0.17, 0.19),
     "st_lower_leg": (0.09, 0.12),
     "st_upper_arm_gain": (0.76, 0.78),  # rad⁻¹
     "st_upper_arm_max": 30.0,
@@ -1101,6 +1206,20 @@ def _error_model(truth: Motion, rng: np.random.Generator) -> tuple[np.ndarray, n
                  + _lowpass_noise(rng, (n, 3), fps, 2.0, P["noise_lowpass"] * _DEG))
         meas[:, i] = _mul(_ry(drift), body_q, qt.exp(noise))
     return qt.make_continuous(qt.normalize(meas)), qt.normalize(phys)
+
+
+def _delayed(orientations: np.ndarray, frames: float) -> np.ndarray:
+    """``R(t − frames)``: the orientations delayed by a (fractional) number of frames.
+
+    SLERP between the two neighbouring frames; the first frames hold the first sample.
+    """
+    n = orientations.shape[0]
+    src = np.clip(np.arange(n) - frames, 0.0, n - 1)
+    i = np.minimum(np.floor(src).astype(int), max(n - 2, 0))
+    f = src - i
+    if n < 2:
+        return orientations.copy()
+    return qt.normalize(qt.slerp(orientations[i], orientations[i + 1], f[:, None]))
 
 
 def _random_rotations(rng: np.random.Generator, k: int, min_angle: float = 10 * _DEG) -> np.ndarray:
@@ -1180,6 +1299,7 @@ def synthesize(
     body = _Body(design)
     rng = np.random.default_rng(seed)
     motion_rng, sensor_rng, calib_rng = rng.spawn(3)
+    (lag_rng,) = rng.spawn(1)  # a later spawn: the three streams above are unchanged
 
     local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body)
     design_truth = Motion.from_local(local, design, fps=fps, root_positions=root,
@@ -1187,8 +1307,11 @@ def synthesize(
     # positions are world positions: the same in any segment frames
     joints, ends = forward_kinematics(design_truth.orientations, design, root)
     contacts = _contacts(design_truth, joints, body)
+    lag = 0.0
     if sensor_errors:
-        meas, phys = _error_model(design_truth, sensor_rng)
+        lag = float(lag_rng.uniform(*SENSOR_LAG_FRAMES))
+        lagged = Motion(_delayed(design_truth.orientations, lag), fps=fps, skeleton=design)
+        meas, phys = _error_model(lagged, sensor_rng)
     else:
         meas = phys = design_truth.orientations.copy()
     # back to the skeleton's own segment frames: R = R_design · C⁻¹
@@ -1216,7 +1339,10 @@ def synthesize(
     acc = _accelerations(truth, phys, bone, calib_rng)
     sensors = Motion(meas, fps=fps, skeleton=skeleton, channels={"acc": acc},
                      meta={"source": f"synth:{motion}:seed={seed}", "calibration": calibration})
-    return Capture(sensors, truth, calibration, acc, motion, int(seed))
+    info = {"knee_zero_lateral_deg": float(np.rad2deg(body.knee_lateral)),
+            "knee_laxity_deg": float(np.rad2deg(body.knee_laxity)),
+            "sensor_lag_frames": lag}
+    return Capture(sensors, truth, calibration, acc, motion, int(seed), info)
 
 
 def write_capture(capture: Capture, directory: str | os.PathLike[str],
