@@ -33,14 +33,19 @@ def rom():
     return synth.synthesize("rom", 60.0, seed=0)
 
 
-def _all(walk, mixed, rom):
-    return {"walk": walk, "mixed": mixed, "rom": rom}
+@pytest.fixture(scope="module")
+def acting():
+    return synth.synthesize("acting", 45.0, seed=0)
+
+
+def _all(walk, mixed, rom, acting=None):
+    return {"walk": walk, "mixed": mixed, "rom": rom, "acting": acting}
 
 
 # ----------------------------------------------------------------------------- truth
-@pytest.mark.parametrize("name", ["walk", "mixed", "rom"])
-def test_truth_is_admissible(name, walk, mixed, rom):
-    cap = _all(walk, mixed, rom)[name]
+@pytest.mark.parametrize("name", ["walk", "mixed", "rom", "acting"])
+def test_truth_is_admissible(name, walk, mixed, rom, acting):
+    cap = _all(walk, mixed, rom, acting)[name]
     truth = cap.truth.motion
     sk = truth.skeleton
     assert not np.isnan(truth.orientations).any()
@@ -49,7 +54,7 @@ def test_truth_is_admissible(name, walk, mixed, rom):
     local = truth.local()
     for knee in KNEES:
         a = segment_angles(local, sk, knee)
-        if name == "walk":  # a hinge about the person's own zero (_check_own_knee_zero)
+        if name in ("walk", "acting"):  # a hinge about the person's own zero (_check_own_knee_zero)
             _check_own_knee_zero(cap, knee, local)
             continue
         assert np.abs(a.lateral).max() <= 1e-9
@@ -98,9 +103,9 @@ def _check_own_knee_zero(cap, knee, local):
     assert phi.min() >= -1e-9 and phi.max() <= 150 * DEG
 
 
-@pytest.mark.parametrize("name", ["walk", "mixed", "rom"])
-def test_feet_do_not_slide_or_sink(name, walk, mixed, rom):
-    cap = _all(walk, mixed, rom)[name]
+@pytest.mark.parametrize("name", ["walk", "mixed", "rom", "acting"])
+def test_feet_do_not_slide_or_sink(name, walk, mixed, rom, acting):
+    cap = _all(walk, mixed, rom, acting)[name]
     truth = cap.truth.motion
     fps = truth.fps
     contact = truth.channels["contact"].astype(bool)

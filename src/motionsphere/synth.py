@@ -88,7 +88,7 @@ __all__ = [
 ]
 
 #: Motions :func:`synthesize` knows.
-MOTIONS: tuple[str, ...] = ("walk", "rom", "mixed")
+MOTIONS: tuple[str, ...] = ("walk", "rom", "mixed", "acting")
 
 #: Motions whose person has knees of their own zero (:data:`KNEE_ZERO_OFFSET_DEG`): the
 #: realistic ones.  ``rom`` and ``mixed`` keep the skeleton's strict hinge (the paper's
@@ -810,6 +810,7 @@ def _standing_piece(body: _Body, fps: float, duration: float, *,
                     free: dict[str, tuple[float, float, Sequence]] | None = None,
                     steps: dict[str, Sequence[tuple[float, float, float, float]]] | None = None,
                     pitch: dict[str, Sequence[tuple[float, float]]] | None = None,
+                    turn: dict[str, Sequence[tuple[float, float]]] | None = None,
                     flight: tuple[float, float] | None = None,
                     weight: Sequence[tuple[float, float]] = ((0.0, 0.5),)) -> _Piece:
     """Standing motion on fixed footholds (range-of-motion pieces, lunge, jump).
@@ -819,6 +820,8 @@ def _standing_piece(body: _Body, fps: float, duration: float, *,
     frames ``(t, (hip flex, abduction, axial, knee, dorsiflexion))`` (zero at t0 and t1);
     ``steps[side]`` moves a foot ``(t0, t1, Δforward, Δleft)`` to a new foothold (foot level,
     lifted); ``pitch[side]`` key frames roll a grounded foot on its toe (+) or heel (−);
+    ``turn[side]`` key frames turn it about the vertical through that toe or heel (a pivot;
+    change it only while the foot is rolled, so a flat foot never slides);
     ``flight = (t0, t1)``: both feet leave the floor, carried by the pelvis; ``weight`` key
     frames give the right foot's share of the weight.
     """
@@ -846,8 +849,9 @@ def _standing_piece(body: _Body, fps: float, duration: float, *,
             # the reach of a stepping foot limits the pelvis again as it comes down
             reach = np.where(inside, 1.0 - _smooth(s / 0.3) + _smooth((s - 0.5) / 0.5), reach)
         p = _track(t, pitch.get(side, ((0.0, 0.0),)))[:, 0] if pitch else np.zeros(n)
-        foot_q = _mul(_rx(p), g["rest_foot"])
-        # roll on the toe (p > 0) or heel (p < 0) of the current foothold
+        yaw = _track(t, turn.get(side, ((0.0, 0.0),)))[:, 0] if turn else np.zeros(n)
+        foot_q = _mul(_ry(yaw), _rx(p), g["rest_foot"])
+        # roll on the toe (p > 0) or heel (p < 0) of the current foothold, and pivot there
         piv_l = np.where((p < 0)[:, None], g["heel_local"], g["toe_local"])
         ankle = ankle + qt.rotate(g["rest_foot"], piv_l) - qt.rotate(foot_q, piv_l)
         if flight is not None:
@@ -1030,6 +1034,78 @@ def _jump_piece(body: _Body, fps: float) -> _Piece:
                            pitch={"right": toe, "left": toe}, flight=(t_to, t_ld + 1e-9))
 
 
+def _acting_pieces(body: _Body, fps: float, rng: np.random.Generator, style: dict[str, float],
+                   speed: float, cadence: float) -> tuple[list[_Piece], list[tuple[float, float,
+                                                                               str, str]]]:
+    """Turns, steps and pivots of an acting take, and the pivots' times.
+
+    A few steps forward, a turn on the spot (≈ 180°), side steps to the right and back,
+    walking backwards, a pivot on the right toe and one on the left heel (≈ 45° out and
+    back), a kick, a crouch.  Returns the pieces and ``(t0, t1, side, point)`` of every
+    pivot, seconds from the start of its piece list.
+    """
+    D = _DEG
+    pieces: list[_Piece] = []
+    pivots: list[tuple[float, float, str, str]] = []
+    pieces.append(_gait_piece(body, fps, 5.0, speed, lambda t: 0.0 * t, cadence, style))
+    turn = rng.choice([-1.0, 1.0]) * rng.uniform(160, 200) * D
+
+    def on_spot(t: np.ndarray, total: float = turn) -> np.ndarray:
+        return total * _smooth((t - 1.0) / 3.0)
+
+    pieces.append(_gait_piece(body, fps, 5.0, 0.1, on_spot, 1.1, style, ramp=0.6,
+                              lift_scale=0.6))
+    # side steps: right foot out, left follows; then back (Δleft < 0 is to the right)
+    w = 0.3
+    pieces.append(_standing_piece(
+        body, fps, 6.0,
+        pelvis=[(0.0, (0, 0, 0, 0, 0, 0)), (0.9, (0, 0.04, -0.005, 0, 0, 0)),
+                (1.8, (0, -w / 2 - 0.04, -0.01, 0, 0, 0)), (2.8, (0, -w / 2, -0.01, 0, 0, 0)),
+                (3.5, (0, -w / 2 + 0.04, -0.005, 0, 0, 0)),
+                (4.4, (0, -0.04, -0.01, 0, 0, 0)), (5.6, (0, 0, 0, 0, 0, 0))],
+        steps={"right": [(1.0, 1.6, 0.0, -w), (3.6, 4.2, 0.0, w)],
+               "left": [(2.0, 2.6, 0.0, -w), (4.6, 5.2, 0.0, w)]},
+        weight=[(0.0, 0.5), (0.9, 0.0), (1.7, 1.0), (2.7, 1.0), (3.5, 0.0), (4.3, 1.0),
+                (5.3, 1.0), (5.9, 0.5)]))
+    # walking backwards: flat-footed short steps
+    back = dict(style, heel_strike_pitch=3 * D, toe_off_pitch=8 * D, knee_swing_peak=45 * D)
+    pieces.append(_gait_piece(body, fps, 5.0, -0.6, lambda t: 0.0 * t, cadence, back))
+    # pivots: on the right toe (heel up), then on the left heel (toe up), out and back
+    a_toe = rng.uniform(40, 50) * D
+    a_heel = rng.uniform(35, 45) * D
+    t_piece = sum(len(p.root) for p in pieces) / fps
+    pivots += [(t_piece + 1.4, t_piece + 3.4, "right", "toe"),
+               (t_piece + 5.2, t_piece + 7.2, "left", "heel")]
+    pieces.append(_standing_piece(
+        body, fps, 8.4,
+        pelvis=[(0.0, (0, 0, 0, 0, 0, 0)), (0.8, (0, -0.03, -0.005, 0, 0, 0)),
+                (2.4, (0, -0.03, -0.01, 0.4 * a_toe, 0, 0)), (3.4, (0, -0.03, -0.005, 0, 0, 0)),
+                (4.4, (0, 0.03, -0.005, 0, 0, 0)),
+                (6.2, (0, 0.03, -0.01, -0.4 * a_heel, 0, 0)), (7.2, (0, 0.03, -0.005, 0, 0, 0)),
+                (8.2, (0, 0, 0, 0, 0, 0))],
+        pitch={"right": [(0.8, 0.0), (1.4, 25 * D), (3.4, 25 * D), (4.0, 0.0)],
+               "left": [(4.6, 0.0), (5.2, -20 * D), (7.2, -20 * D), (7.8, 0.0)]},
+        turn={"right": [(1.4, 0.0), (2.4, a_toe), (3.4, 0.0)],
+              "left": [(5.2, 0.0), (6.2, -a_heel), (7.2, 0.0)]},
+        weight=[(0.0, 0.5), (0.8, 0.8), (3.6, 0.8), (4.4, 0.2), (7.4, 0.2), (8.4, 0.5)]))
+    # a kick with the right leg (weight on the left)
+    T, t0, t1 = 4.0, 1.0, 3.0
+    kick = [(t0, (0, 0, 0, 0, 0)), (t0 + 0.4, (25 * D, 0, 0, 45 * D, 20 * D)),
+            (t0 + 0.8, (50 * D, 0, 0, 70 * D, 15 * D)), (t0 + 1.1, (75 * D, 0, 0, 10 * D, 10 * D)),
+            (t0 + 1.5, (40 * D, 0, 0, 60 * D, 15 * D)), (t1, (0, 0, 0, 0, 0))]
+    pieces.append(_standing_piece(
+        body, fps, T,
+        pelvis=[(0.0, (0, 0, 0, 0, 0, 0)), (0.9, (0, 0.045, -0.006, 0, 0, 0)),
+                (T - 0.9, (0, 0.045, -0.006, 0, 0, 0)), (T, (0, 0, 0, 0, 0, 0))],
+        free={"right": (t0, t1, kick)}, weight=[(0.0, 0.5), (0.9, 0.0), (T - 0.9, 0.0), (T, 0.5)]))
+    # a crouch: pelvis down and back, trunk leaning forward
+    pieces.append(_standing_piece(
+        body, fps, 5.0,
+        pelvis=[(0.0, (0, 0, 0, 0, 0, 0)), (1.6, (-0.12, 0, -0.38, 0, 25 * D, 0)),
+                (3.0, (-0.12, 0, -0.38, 0, 25 * D, 0)), (4.6, (0, 0, 0, 0, 0, 0))]))
+    return pieces, pivots
+
+
 # ============================================================================ composition
 def _compose(pieces: Sequence[_Piece], body: _Body) -> tuple[np.ndarray, np.ndarray,
                                                                np.ndarray, np.ndarray]:
@@ -1056,7 +1132,8 @@ def _compose(pieces: Sequence[_Piece], body: _Body) -> tuple[np.ndarray, np.ndar
 
 
 def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generator,
-                 body: _Body) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 body: _Body, info: dict[str, object]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     n_target = max(int(round(seconds * fps)), 1)
     style = _gait_style(rng)
     cadence = rng.uniform(1.0, 1.05)
@@ -1095,6 +1172,19 @@ def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generat
         # knee bend, turn on the spot and jump come first so that a short capture has them
         knee_r, elbows, turn_p, lunge, jump, knee_l, arms = fixed
         pieces = [w1, knee_r, turn_p, jump, w2, lunge, elbows, knee_l, arms]
+    elif motion == "acting":
+        walk_s = 0.0
+        while True:
+            pieces, pivots = _acting_pieces(body, fps, rng, style, speed, cadence)
+            if walk_s:  # fill a longer take with walking at the end
+                pieces.append(_gait_piece(body, fps, walk_s, speed,
+                                          _walk_heading(rng, walk_s), cadence, style))
+            total = sum(len(p.root) for p in pieces) / fps
+            if total >= seconds_f:
+                break
+            walk_s = max(seconds_f - total + 1.0, 6.0)
+        info["pivots"] = [(int(round(a * fps)), int(round(b * fps)), side, point)
+                          for a, b, side, point in pivots if b * fps < n_target]
     else:  # pragma: no cover - checked by synthesize
         raise ValueError(motion)
     local, root, grounded, weight = _compose(pieces, body)
@@ -1273,8 +1363,12 @@ def synthesize(
     ----------
     motion : ``"walk"`` (several metres along a slowly turning path), ``"rom"`` (the paper's
         range-of-motion sequences, Figs. 4–8: knee bends, elbow bends from T-pose, lunge, upper
-        leg forward then lateral, upper arm forward rotation) or ``"mixed"`` (walks and ROM
-        pieces with a turn on the spot and a jump).
+        leg forward then lateral, upper arm forward rotation), ``"mixed"`` (walks and ROM
+        pieces with a turn on the spot and a jump) or ``"acting"`` (a few steps, a turn on
+        the spot, side steps, walking backwards, a pivot on the right toe and one on the
+        left heel, a kick, a crouch; walking fills a longer take; the pivots' frames are in
+        ``info["pivots"]`` as ``(first, last, side, "toe" | "heel")``).  ``info`` also holds
+        the person's knee offsets and the sensors' delay.
     seconds, fps : length and rate; the capture has ``round(seconds · fps)`` frames.
     seed : everything random comes from ``numpy.random.default_rng(seed)``; the same seed
         gives identical arrays.
@@ -1301,7 +1395,8 @@ def synthesize(
     motion_rng, sensor_rng, calib_rng = rng.spawn(3)
     (lag_rng,) = rng.spawn(1)  # a later spawn: the three streams above are unchanged
 
-    local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body)
+    info: dict[str, object] = {}
+    local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body, info)
     design_truth = Motion.from_local(local, design, fps=fps, root_positions=root,
                                      meta={"source": f"synth:{motion}:seed={seed}"})
     # positions are world positions: the same in any segment frames
@@ -1339,9 +1434,8 @@ def synthesize(
     acc = _accelerations(truth, phys, bone, calib_rng)
     sensors = Motion(meas, fps=fps, skeleton=skeleton, channels={"acc": acc},
                      meta={"source": f"synth:{motion}:seed={seed}", "calibration": calibration})
-    info = {"knee_zero_lateral_deg": float(np.rad2deg(body.knee_lateral)),
-            "knee_laxity_deg": float(np.rad2deg(body.knee_laxity)),
-            "sensor_lag_frames": lag}
+    info.update(knee_zero_lateral_deg=float(np.rad2deg(body.knee_lateral)),
+                knee_laxity_deg=float(np.rad2deg(body.knee_laxity)), sensor_lag_frames=lag)
     return Capture(sensors, truth, calibration, acc, motion, int(seed), info)
 
 

@@ -7,7 +7,7 @@ import math
 
 from ..errors import InputError
 
-MOTIONS = ("walk", "rom", "mixed")
+MOTIONS = ("walk", "rom", "mixed", "acting")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,8 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="directory to write into (created if needed)")
     p.add_argument("--motion", choices=MOTIONS, default="walk",
                    help="walk (several metres, turning), rom (range-of-motion sequences of the "
-                   "paper's Figs. 4-8) or mixed (both, with a turn on the spot and a jump); "
-                   "default walk")
+                   "paper's Figs. 4-8), mixed (both, with a turn on the spot and a jump) or "
+                   "acting (turn on the spot, side steps, walking backwards, pivots on toe and "
+                   "heel, a kick, a crouch); default walk")
     p.add_argument("--seconds", type=float, default=30.0, metavar="S",
                    help="length in seconds (default 30)")
     p.add_argument("--fps", type=float, default=60.0, metavar="F",
