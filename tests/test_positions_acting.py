@@ -48,13 +48,7 @@ def test_ideal_anchor_helper_is_exact_without_slip():
     np.testing.assert_allclose(err[-1], [-0.05, 0, 0], atol=1e-12)
 
 
-@pytest.mark.parametrize("seed", [
-    0,
-    pytest.param(1, marks=pytest.mark.xfail(
-        reason="turn on the spot with the lifted foot's toe dragging 1.5 cm above the floor: "
-        "the swing is not detected and the anchor stays on the moving foot", strict=True)),
-    2,
-])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_acting_drift_with_true_orientations_near_the_ideal_anchor(seed):
     cap, est = _estimate(seed)
     truth = cap.truth
@@ -84,4 +78,27 @@ def test_pivots_do_not_make_the_anchor_slide(seed):
         assert np.linalg.norm(swept - swept[0], axis=1).max() > 0.1
         # the estimated contact point of the pivoting foot stays put
         p = est.feet[f"{side}_{point}"][first:last + 1]
+        assert np.linalg.norm(p - p[0], axis=1).max() <= 0.02
+
+
+def test_live_estimator_holds_the_pivots_and_the_drift_bound_too():
+    """The causal estimator shares the support rules (the shuffle rule included)."""
+    from motionsphere.stream import LivePositionEstimator
+
+    cap = synth.synthesize("acting", 45.0, seed=1)
+    truth = cap.truth
+    sk = truth.motion.skeleton
+    fitted = k.skeleton_from_truth(truth, sk)
+    root = truth.motion.root_positions
+    fps = truth.motion.fps
+    live = LivePositionEstimator(fitted, fps)
+    q = truth.motion.orientations
+    res = [live.step([tuple(r) for r in q[i].tolist()], i) for i in range(len(q))]
+    est_root = np.array([r[0] for r in res])
+    ankles = np.stack([truth.joints[:, sk.index(f"{s}_foot")] for s in ("right", "left")], 1)
+    ideal = k.pelvis_drift(_ideal_anchor_root(root, ankles), root, fps)["horizontal"]
+    drift = k.pelvis_drift(est_root, root, fps)["horizontal"]
+    assert drift["mean"] <= 1.5 * ideal["mean"] + 2.0, (drift, ideal)
+    for first, last, side, point in cap.info["pivots"]:
+        p = np.array([res[i][1][side][point] for i in range(first, last + 1)])
         assert np.linalg.norm(p - p[0], axis=1).max() <= 0.02

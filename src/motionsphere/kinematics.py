@@ -317,6 +317,7 @@ class _Defaults:
     level_ground: bool = True
     settle: float = 0.15
     smooth: float = 0.1  # batch only (the live estimator does not smooth)
+    flat_height: float = 0.01  # a foot is flat when its contact points are this level
 
 
 _DEFAULT = _Defaults()
@@ -400,6 +401,11 @@ def _foot_points(
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
 
 
+def _contact_mask(names: Sequence[str]) -> np.ndarray:
+    """(P,) True for the contact points (heel, toe, …) among :func:`_foot_points`' names."""
+    return np.array([not n.endswith("_ankle") for n in names], dtype=bool)
+
+
 def _pivot_beaten(h_pivot: Any, h_low: Any, margin: float) -> Any:
     """Pivot rule: the current pivot gives way when it is above the lowest point by ``margin``."""
     return h_pivot > h_low + margin
@@ -421,6 +427,28 @@ def _touched_down(d: Any, speed: Any, land_height: float, land_speed: float) -> 
 def _below(d: Any, hysteresis: float) -> Any:
     """The other foot is lower than the supporting one by more than ``hysteresis``."""
     return d < -hysteresis
+
+
+def _dragged(d: Any, speed: Any, land_speed: float, other_flat: Any, own_flat: Any) -> Any:
+    """Shuffle rule: the supporting foot is the one moving, so support passes to the other.
+
+    The other foot lies flat (all its contact points level, :func:`_flat`) and not higher
+    (``d ≤ 0``) while the supporting foot rests on one point only (heel or toe, the other
+    points raised), and the two feet's pivots move relative to each other faster than
+    ``land_speed``: one of them slides, and a flat foot carrying the body does not — it is
+    the one-point foot that drags (a turn on the spot, shuffling), which a pivoting foot,
+    whose pivot stays where it is, never does.
+    """
+    return (d <= 0.0) & (speed > land_speed) & (other_flat > own_flat)
+
+
+def _flat(heights: Sequence[float], flat_height: float) -> bool:
+    """A foot with the given contact point heights (heel, toe, …; not the ankle) is flat.
+
+    A foot without contact points (only an ankle) counts as flat, so the shuffle rule never
+    fires for it.
+    """
+    return not heights or max(heights) - min(heights) <= flat_height
 
 
 def _refractory_frames(min_stance: float, fps: float) -> int:
@@ -526,6 +554,29 @@ def _next(frames: list[int], t: int, n_frames: int) -> int:
     return frames[k] if k < len(frames) else n_frames
 
 
+def _relative_pivot_speed(points: np.ndarray, pivots: np.ndarray, valid: np.ndarray,
+                          fps: float, smooth: float) -> np.ndarray:
+    """(T,) speed of the two feet's pivots relative to each other, m/s.
+
+    The world speed of the other foot's pivot if the supporting one is planted (symmetric,
+    so one series serves both states): a Savitzky–Golay derivative over ``smooth`` s,
+    infinite within a window of a gap, zero for a take shorter than the window.
+    """
+    n_frames = points.shape[0]
+    rows = np.arange(n_frames)
+    rel = points[rows, np.maximum(pivots[:, 0], 0)] - points[rows, np.maximum(pivots[:, 1], 0)]
+    window = _savgol_window(smooth, fps)
+    if n_frames < window:
+        return np.zeros(n_frames)
+    from scipy.signal import savgol_filter
+
+    vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
+                        delta=1.0 / fps, axis=0)
+    speed = np.linalg.norm(vel, axis=1)
+    speed[_near_gap(valid, window)] = np.inf
+    return speed
+
+
 def _support_states(
     points: np.ndarray,
     foot: np.ndarray,
@@ -539,10 +590,13 @@ def _support_states(
     smooth: float,
     min_stance: float,
     heights: np.ndarray | None = None,
+    contact: np.ndarray | None = None,
 ) -> np.ndarray:
     """The support state machine of :func:`detect_support` on precomputed contact points.
 
-    ``heights`` are ``_decision_heights(points, fps, smooth)`` if the caller has them.
+    ``heights`` are ``_decision_heights(points, fps, smooth)`` if the caller has them;
+    ``contact`` (P,) marks the points that are contact points (not ankles), for the
+    shuffle rule (:func:`_dragged`; none without it).
     """
     n_frames = points.shape[0]
     if heights is None:
@@ -553,29 +607,26 @@ def _support_states(
         return out
     h = np.stack([np.where(valid, heights[:, foot == f].min(axis=1), np.nan) for f in (0, 1)],
                  axis=1)
-    rows = np.arange(n_frames)
-    # relative speed of the two feet's pivots: the world speed of the other foot's pivot
-    # if the supporting one is planted (symmetric, so one series serves both states)
-    rel = points[rows, np.maximum(pivots[:, 0], 0)] - points[rows, np.maximum(pivots[:, 1], 0)]
-    window = _savgol_window(smooth, fps)
-    if n_frames >= window:
-        from scipy.signal import savgol_filter
-
-        vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
-                            delta=1.0 / fps, axis=0)
-        speed = np.linalg.norm(vel, axis=1)
-        near_gap = _near_gap(valid, window)
-        speed[near_gap] = np.inf
-    else:
-        speed = np.zeros(n_frames)
+    speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
+    # flat feet (all contact points within flat_height of each other), for the shuffle rule
+    flat = np.ones((n_frames, 2), dtype=bool)
+    if contact is not None:
+        for f in (0, 1):
+            cols = (foot == f) & contact
+            if np.any(cols):
+                hf = heights[:, cols]
+                with np.errstate(invalid="ignore"):
+                    flat[:, f] = hf.max(axis=1) - hf.min(axis=1) <= _DEFAULT.flat_height
     events = {}
     for s in (0, 1):
         d = h[:, 1 - s] - h[:, s]  # other foot's height above the supporting one
         with np.errstate(invalid="ignore"):
+            dragged = (_dragged(d, speed, land_speed, flat[:, 1 - s], flat[:, s])
+                       & valid & np.isfinite(speed))
             events[s] = (
                 np.flatnonzero(_swung(d, swing_height)).tolist(),
                 np.flatnonzero(_touched_down(d, speed, land_height, land_speed)).tolist(),
-                np.flatnonzero(_below(d, hysteresis)).tolist(),
+                np.flatnonzero(_below(d, hysteresis) | dragged).tolist(),
             )
     invalid = np.flatnonzero(~valid).tolist()
     valid_frames = np.flatnonzero(valid).tolist()
@@ -636,7 +687,11 @@ def detect_support(
       hand-over) and has come down again to within ``land_height`` m of it while the two
       feet's pivots move relative to each other slower than ``land_speed`` m/s — i.e. it
       is planted (touch-down, the start of double support); or
-    * it is lower than the supporting foot by more than ``hysteresis`` m,
+    * it is lower than the supporting foot by more than ``hysteresis`` m, or
+    * it lies flat (its contact points within 1 cm of each other) and not higher while the
+      supporting foot rests on one point only and the two pivots move relative to each
+      other faster than ``land_speed``: the supporting foot is the one dragging (a turn on
+      the spot, shuffling; :func:`_dragged`),
 
     but never within ``min_stance`` s of the previous hand-over.
 
@@ -647,11 +702,13 @@ def detect_support(
     need the position estimate and are found by :func:`estimate_positions`.
     """
     with np.errstate(invalid="ignore"):
-        points, _, foot = _foot_points(np.asarray(orientations, dtype=np.float64), skeleton)
+        points, names, foot = _foot_points(np.asarray(orientations, dtype=np.float64),
+                                           skeleton)
     pivots = _pivots(_decision_heights(points, fps, smooth), foot, pivot_margin)
     return _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
                            swing_height=swing_height, land_height=land_height,
-                           land_speed=land_speed, smooth=smooth, min_stance=min_stance)
+                           land_speed=land_speed, smooth=smooth, min_stance=min_stance,
+                           contact=_contact_mask(names))
 
 
 # ====================================================================== estimation
@@ -933,10 +990,11 @@ def estimate_positions(
     2. **Stance**: the pivot's world position ``A`` is fixed; the root is ``r = A − c_a(t)``.
     3. **Hand-over** (new pivot ``b`` at frame ``t``): ``A' = r(t) + c_b(t)`` with ``r(t)``
        from the old pivot, so the root is continuous.  On a step (the other foot) ``A'`` is
-       averaged over the double-support frames (until the old foot lifts, at most
-       ``blend`` s) and the root cross-fades from the old leg's estimate to the new one
-       over them: that averages out orientation noise, which every step would otherwise
-       add to the anchor (a random walk).  With ``level_ground`` the height of
+       averaged over the double-support frames (until the old foot lifts or the feet move
+       relative to each other faster than ``land_speed``, at most ``blend`` s) and the
+       root cross-fades from the old leg's estimate to the new one over them: that
+       averages out orientation noise, which every step would otherwise add to the anchor
+       (a random walk).  With ``level_ground`` the height of
        ``A'`` above the floor (the first pivot's height) fades to zero over ``settle``
        seconds (cosine ramp), so the small offsets of many hand-overs do not accumulate.
     4. **Flight** (``detect_flight``): the ground can only push, so a supported body cannot
@@ -1007,9 +1065,10 @@ def estimate_positions(
     support_foot = _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
                                    swing_height=swing_height, land_height=land_height,
                                    land_speed=land_speed, smooth=smooth, min_stance=min_stance,
-                                   heights=decide)
+                                   heights=decide, contact=_contact_mask(names))
     anchor = np.where(support_foot >= 0, pivots[rows, np.maximum(support_foot, 0)], -1)
     anchor[~valid] = -1
+    rel_speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
 
     # 4. take-off candidates
     acc = np.zeros_like(heights)
@@ -1111,11 +1170,13 @@ def estimate_positions(
                 if foot[b] == foot[a_old]:
                     state.pivot_over(t, b)
                 else:
-                    # double support: until the old foot lifts off, a gap, or `blend` s
+                    # double support: until the old foot lifts off or slides (the feet
+                    # move relative to each other: a shuffle), a gap, or `blend` s
                     end = min(n_frames, t + max(blend_frames, 1))
                     lifted = np.flatnonzero(
                         ~valid[t:end]
                         | (foot_h[t:end, foot[a_old]] - foot_h[t:end, foot[b]] > hysteresis)
+                        | (rel_speed[t:end] > land_speed)
                     )
                     state.step_over(t, b, int(lifted[0]) if lifted.size else end - t)
             continue

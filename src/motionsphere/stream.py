@@ -46,7 +46,9 @@ from .kinematics import (
     _DEFAULT,
     _Anchor,
     _below,
+    _dragged,
     _first_support,
+    _flat,
     _foot_chains,
     _pivot_beaten,
     _refractory_frames,
@@ -315,8 +317,10 @@ class LivePositionEstimator:
        ``o`` at its touch-down — it rose ``swing_height`` above the supporting foot since the
        last hand-over (``_swung``) and is back within ``land_height`` while the two pivots
        move relative to each other slower than ``land_speed`` (``_touched_down``) — or when
-       ``o`` is lower by more than ``hysteresis`` (``_below``); never within ``min_stance`` s
-       of the last hand-over (``_refractory_frames``).
+       ``o`` is lower by more than ``hysteresis`` (``_below``), or when ``o`` lies flat and
+       not higher while the supporting foot rests on one point and the pivots move
+       relative to each other faster than ``land_speed`` (``_dragged``: a shuffle); never
+       within ``min_stance`` s of the last hand-over (``_refractory_frames``).
     3. **Stance**: the pivot's world position ``A`` is fixed, ``r = A − c_a(t)``.  A new pivot
        ``b`` (heel → toe, or a step) takes ``A' = r(t) + c_b(t)``, so the root is continuous;
        with ``level_ground`` the new anchor's height above the floor (the first pivot's
@@ -339,8 +343,9 @@ class LivePositionEstimator:
     * **First foot** (at the start and after each gap) — batch: the foot lower on average
       over the next 0.25 s; here: the lower foot in that frame.
     * **Double support** — at a step the batch averages the new anchor ``r_old(τ) + c_b(τ)``
-      over the double-support frames (until the old foot is ``hysteresis`` higher, a gap, or
-      ``blend`` s) and cross-fades the root from the old leg's estimate to the new one over
+      over the double-support frames (until the old foot is ``hysteresis`` higher, the feet
+      move relative to each other faster than ``land_speed``, a gap, or ``blend`` s) and
+      cross-fades the root from the old leg's estimate to the new one over
       them; here the anchor is placed at the touch-down frame and the root follows it at once.
     * **Flight** — the batch finds take-off from centred second and first derivatives of the
       pivot's height (``takeoff_accel``, ``takeoff_speed``), moves it to just after the frame
@@ -392,6 +397,10 @@ class LivePositionEstimator:
         self.chains: list[tuple[int, ...]] = [c.chain for c in layout]
         self.locals: list[list[Vec]] = [list(c.locals) for c in layout]
         self.point_names: list[list[str]] = [list(c.names) for c in layout]
+        # the contact points proper (not the ankle), for the shuffle rule's flat feet
+        self._contact_idx = [[i for i, nm in enumerate(names) if nm != "ankle"]
+                             for names in self.point_names]
+        self.flat_height = _DEFAULT.flat_height
         self._nan_feet = {side: dict.fromkeys(self.point_names[f], _NAN3)
                           for f, side in enumerate(_SIDES)}
         self.reset()
@@ -490,8 +499,12 @@ class LivePositionEstimator:
         else:  # 2. support
             s = self.state
             d = low[1 - s] - low[s]
+            flat = [_flat([heights[f][i] for i in self._contact_idx[f]], self.flat_height)
+                    for f in (0, 1)]
             if t >= self.t_switch + self.refractory and (
                 _below(d, self.hysteresis)
+                or (math.isfinite(speed)
+                    and _dragged(d, speed, self.land_speed, flat[1 - s], flat[s]))
                 or (self.swung and _touched_down(d, speed, self.land_height, self.land_speed))
             ):
                 root = self._root(t, pts)
