@@ -80,6 +80,7 @@ __all__ = [
     "MOTIONS",
     "IMU_NAMES",
     "ERROR_MODEL",
+    "ERROR_SOURCES",
     "GRAVITY",
     "Capture",
     "synthesize",
@@ -105,6 +106,9 @@ KNEE_LAXITY_DEG = (2.0, 3.0)
 #: Range (frames) of the delay of the IMU stream behind the optical truth, drawn per
 #: capture (a real walk's Xsens stream is 1–2 frames behind its Vicon).
 SENSOR_LAG_FRAMES = (1.0, 2.0)
+
+#: Where the knee's lateral swing in the sensor data comes from (:func:`synthesize`).
+ERROR_SOURCES: tuple[str, ...] = ("thigh", "shank")
 
 #: Segment → TotalCapture IMU name (DESIGN §5).
 IMU_NAMES: dict[str, str] = {
@@ -1132,13 +1136,13 @@ def _compose(pieces: Sequence[_Piece], body: _Body) -> tuple[np.ndarray, np.ndar
 
 
 def _build_truth(motion: str, seconds: float, fps: float, rng: np.random.Generator,
-                 body: _Body, info: dict[str, object]
+                 body: _Body, info: dict[str, object], own_knee_zero: bool = True
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     n_target = max(int(round(seconds * fps)), 1)
     style = _gait_style(rng)
     cadence = rng.uniform(1.0, 1.05)
     speed = rng.uniform(1.22, 1.32)
-    if motion in _OWN_KNEE_ZERO:
+    if motion in _OWN_KNEE_ZERO and own_knee_zero:
         body.set_knee_zero(rng.uniform(*KNEE_ZERO_OFFSET_DEG) * _DEG,
                            rng.uniform(*KNEE_LAXITY_DEG) * _DEG)
     seconds_f = n_target / fps + 1.0 / fps
@@ -1238,9 +1242,18 @@ ERROR_MODEL: dict[str, object] = {
 }
 
 
-def _error_model(truth: Motion, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _error_model(truth: Motion, rng: np.random.Generator,
+                 error_source: str = "thigh") -> tuple[np.ndarray, np.ndarray]:
     """Sensor orientations R̃_s (module doc) and the physical IMU orientations (without drift
-    and noise, for the accelerometer)."""
+    and noise, for the accelerometer).
+
+    ``error_source="shank"`` moves the knee's flexion-driven error from the thigh sensor's
+    twist to the shank sensor's direction: the thigh sensor gets no soft-tissue twist and the
+    shank sensor swings out of the flexion plane by ``β = g φ`` (g the thigh gain),
+    ``R̃ = R · rot(v̂ × ĥ_c, β)`` with ĥ_c the hinge axis in the shank's frame — towards the
+    same side on both legs (as a shared calibration error would), so the ankle errors it
+    makes do not cancel between the legs' stances and the pelvis estimate drifts sideways.
+    """
     P = ERROR_MODEL
     sk = truth.skeleton
     n = truth.n_frames
@@ -1278,10 +1291,16 @@ def _error_model(truth: Motion, rng: np.random.Generator) -> tuple[np.ndarray, n
             # soft tissue, mirror-symmetric between the sides (one anatomy)
             sign = 1.0 if name.startswith("right") else -1.0
             phi = flex[_LIMBS[name]]
+            shank_swing = None
             if part == "upper_leg":
-                st = sign * g_th * phi
+                st = sign * g_th * phi if error_source == "thigh" else 0.0 * phi
             elif part == "lower_leg":
                 st = -sign * g_sh * phi
+                if error_source == "shank":
+                    h_c = qt.rotate(qt.conjugate(sk.rest_relative(name)),
+                                    sk.hinge_frame(name)[1])
+                    # the same sense on both legs (ĥ is the same body axis for both knees)
+                    shank_swing = _axis_rot(np.cross(v, h_c), g_th * phi)
             elif part == "upper_arm":
                 st = sign * e_ua * np.tanh(g_ua * phi**2 / e_ua)
             else:  # forearm: a wrist-mounted sensor misses part of the pronation
@@ -1289,6 +1308,8 @@ def _error_model(truth: Motion, rng: np.random.Generator) -> tuple[np.ndarray, n
             st = st + _lowpass_noise(rng, (n,), fps, 1.5, P["st_noise"] * _DEG)
             wob = wob * (1.0 + 1.5 * phi)[:, None]
         body_q = _mul(R[:, i], _axis_rot(v, st), qt.exp(wob), M)
+        if name in _LIMBS and shank_swing is not None:  # the shank's direction is off
+            body_q = _mul(R[:, i], shank_swing, _axis_rot(v, st), qt.exp(wob), M)
         phys[:, i] = body_q
         drift = (drift_common + _lowpass_noise(rng, (n,), fps, 0.03, P["drift_each"] * _DEG)
                  + rng.normal(scale=P["drift_offset"] * _DEG))
@@ -1356,6 +1377,7 @@ def synthesize(
     seed: int = 0,
     skeleton: Skeleton | None = None,
     sensor_errors: bool = True,
+    error_source: str = "thigh",
 ) -> Capture:
     """A synthetic capture: admissible truth and IMU-like sensor data (module doc).
 
@@ -1376,6 +1398,16 @@ def synthesize(
     sensor_errors : False makes the sensors report the true orientations (the error model is
         off; calibration and accelerations are still drawn): a capture on which every estimate
         from the data (hinge axes, sides, zeros) must be exact.
+    error_source : where the knee's lateral swing in the sensor data comes from.
+        ``"thigh"`` (default, as in real data): soft tissue twists the thigh sensor about the
+        bone as the knee flexes, so the shank's direction is right and only the thigh's
+        twist is wrong — an edit that keeps the shank's direction (α = 1) keeps the joint
+        positions, and one that negates the swing (α < 1) moves them.  ``"shank"``: the
+        thigh sensor is not twisted and the shank sensors swing out of the flexion plane
+        instead, by the same gain and towards the same side on both legs, on a person whose
+        knee is the skeleton's strict hinge — the swing is an error of the shank's
+        direction, so negating it (α < 1) moves the ankles back onto the truth and lowers
+        the pelvis drift.
 
     Raises
     ------
@@ -1383,6 +1415,9 @@ def synthesize(
     """
     if motion not in MOTIONS:
         raise ValueError(f"unknown motion {motion!r}; choose one of {', '.join(MOTIONS)}")
+    if error_source not in ERROR_SOURCES:
+        raise ValueError(f"unknown error_source {error_source!r}; choose one of "
+                         f"{', '.join(ERROR_SOURCES)}")
     if not (np.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be positive, got {seconds}")
     if not (np.isfinite(fps) and fps > 0):
@@ -1396,7 +1431,8 @@ def synthesize(
     (lag_rng,) = rng.spawn(1)  # a later spawn: the three streams above are unchanged
 
     info: dict[str, object] = {}
-    local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body, info)
+    local, root, grounded, weight = _build_truth(motion, seconds, fps, motion_rng, body, info,
+                                                 own_knee_zero=error_source == "thigh")
     design_truth = Motion.from_local(local, design, fps=fps, root_positions=root,
                                      meta={"source": f"synth:{motion}:seed={seed}"})
     # positions are world positions: the same in any segment frames
@@ -1406,7 +1442,7 @@ def synthesize(
     if sensor_errors:
         lag = float(lag_rng.uniform(*SENSOR_LAG_FRAMES))
         lagged = Motion(_delayed(design_truth.orientations, lag), fps=fps, skeleton=design)
-        meas, phys = _error_model(lagged, sensor_rng)
+        meas, phys = _error_model(lagged, sensor_rng, error_source)
     else:
         meas = phys = design_truth.orientations.copy()
     # back to the skeleton's own segment frames: R = R_design · C⁻¹
