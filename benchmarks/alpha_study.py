@@ -1,18 +1,26 @@
-"""Which edit α gives the smallest pelvis drift?  (issue 4; paper §V-B, Fig. 9)
+"""Pelvis drift against the edit's α, and the knee figures that decide it (paper §V-B, Fig. 9).
 
-For the synthetic walk (``synthesize("walk", seconds=60, seed=s)``, seeds 0–4) the pelvis is
-estimated from orientations alone (:func:`motionsphere.kinematics.estimate_positions`, segment
-lengths fitted to the truth) for
+For a synthetic capture (``synthesize(motion, seconds, seed=s, error_source=...)``, seeds
+0–4 by default) the pelvis is estimated from orientations alone
+(:func:`motionsphere.kinematics.estimate_positions`, segment lengths fitted to the truth) for
 
-* the truth's own orientations (the estimator's floor),
+* the truth's own orientations (the estimator's floor with perfect orientations),
 * SHMD (the simulated IMUs),
 * EHMD, the edit at α ∈ {0, 0.25, 0.5, 0.75, 1},
 
-and the horizontal drift after aligning start position and initial heading
-(:func:`motionsphere.kinematics.pelvis_drift`) is tabulated: mean / max / RMSE in cm, averaged
-over the seeds (per-seed means in the last column).
+beside the *ideal anchor* (the lower of the two true ankles held fixed: the floor of any
+foot-anchored estimate on this take), and the horizontal drift after aligning the start
+position and initial heading (:func:`motionsphere.kinematics.pelvis_drift`) is tabulated:
+mean / max / RMSE in cm and the mean per metre of pelvis path (%), averaged over the seeds,
+with the α of the smallest mean drift.
 
-Run:  .venv/bin/python benchmarks/alpha_study.py [--seconds 60] [--seeds 0 1 2 3 4]
+``--figures`` also prints, per seed and knee, what decides what the edit does to positions:
+the sensor-derived knee flexion histogram (shares below 10°, 10°–30°, above 30°), the
+lateral swing of the sensors and of the truth (median / p95, degrees) and how far the edit
+at α = 1 moves the ankle relative to the hip (median / p95 / max, cm).
+
+Run:  .venv/bin/python benchmarks/alpha_study.py [--motion walk] [--seconds 30]
+      [--seeds 0 1 2 3 4] [--error-source thigh|shank] [--figures]
 """
 
 from __future__ import annotations
@@ -23,47 +31,107 @@ import time
 import numpy as np
 
 from motionsphere import kinematics as k
+from motionsphere import quaternion as qt
 from motionsphere.edit import edit_motion
-from motionsphere.synth import synthesize
+from motionsphere.sphere import segment_angles
+from motionsphere.synth import ERROR_SOURCES, MOTIONS, synthesize
 
 ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
+SIDES = ("right", "left")
 
 
-def study(seconds: float, seeds: list[int]) -> dict[str, list[dict[str, float]]]:
+def ideal_anchor_root(truth_root: np.ndarray, ankles: np.ndarray) -> np.ndarray:
+    """The true pelvis path minus the accumulated slip of the lower true ankle (T, 2, 3)."""
+    mid = 0.5 * (ankles[1:, :, 1] + ankles[:-1, :, 1])
+    support = np.where(mid[:, 1] < mid[:, 0], 1, 0)
+    step = np.diff(ankles, axis=0)[np.arange(len(truth_root) - 1), support]
+    return truth_root - np.concatenate([np.zeros((1, 3)), np.cumsum(step, axis=0)])
+
+
+def ankle_from_hip(orientations: np.ndarray, skeleton, side: str) -> np.ndarray:
+    """(T, 3) ankle relative to the hip joint: ``R_thigh L_t v̂_t + R_shank L_s v̂_s``."""
+    th, sh = skeleton.index(f"{side}_upper_leg"), skeleton.index(f"{side}_lower_leg")
+    return (qt.rotate(orientations[:, th], skeleton.lengths[th] * skeleton.bone_axes[th])
+            + qt.rotate(orientations[:, sh], skeleton.lengths[sh] * skeleton.bone_axes[sh]))
+
+
+def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
+    sk = cap.sensors.skeleton
+    local, true_local = cap.sensors.local(), cap.truth.motion.local()
+    out = {}
+    for side in SIDES:
+        knee = f"{side}_lower_leg"
+        a = segment_angles(local, sk, knee)
+        phi = np.rad2deg(a.flexion)
+        lat = np.abs(np.rad2deg(a.lateral))
+        tlat = np.abs(np.rad2deg(segment_angles(true_local, sk, knee).lateral))
+        moved = 100 * np.linalg.norm(ankle_from_hip(edited.orientations, sk, side)
+                                     - ankle_from_hip(cap.sensors.orientations, sk, side), axis=1)
+        out[side] = {
+            "below_10": np.mean(phi < 10), "10_to_30": np.mean((phi >= 10) & (phi <= 30)),
+            "above_30": np.mean(phi > 30),
+            "lateral_median": np.median(lat), "lateral_p95": np.percentile(lat, 95),
+            "truth_lateral_median": np.median(tlat), "truth_lateral_p95": np.percentile(tlat, 95),
+            "ankle_moved_median": np.median(moved), "ankle_moved_p95": np.percentile(moved, 95),
+            "ankle_moved_max": moved.max(),
+        }
+    return out
+
+
+def study(motion: str, seconds: float, seeds: list[int], error_source: str,
+          figures: bool) -> dict[str, list[dict[str, float]]]:
     rows: dict[str, list[dict[str, float]]] = {}
     for seed in seeds:
-        cap = synthesize("walk", seconds=seconds, seed=seed)
+        cap = synthesize(motion, seconds=seconds, seed=seed, error_source=error_source)
         truth = cap.truth
         fps = truth.motion.fps
+        root = truth.motion.root_positions
+        path = float(np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=1).sum())
         fitted = k.skeleton_from_truth(truth, cap.sensors.skeleton)
         variants = {"truth orientations": truth.motion.orientations,
                     "SHMD": cap.sensors.orientations}
-        for a in ALPHAS:
-            variants[f"EHMD α={a:g}"] = edit_motion(cap.sensors, alpha=a).motion.orientations
-        for label, ori in variants.items():
-            est = k.estimate_positions(ori, fitted, fps)
-            drift = k.pelvis_drift(est.root, truth.motion.root_positions, fps)["horizontal"]
-            drift["steps"] = est.n_steps
-            drift["flights"] = float(est.flight.any())
+        edits = {a: edit_motion(cap.sensors, alpha=a).motion for a in ALPHAS}
+        for a, m in edits.items():
+            variants[f"EHMD α={a:g}"] = m.orientations
+        roots = {label: k.estimate_positions(ori, fitted, fps, initial_root=root[0]).root
+                 for label, ori in variants.items()}
+        ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")] for s in SIDES], axis=1)
+        roots["ideal anchor"] = ideal_anchor_root(root, ankles)
+        for label, est in roots.items():
+            drift = k.pelvis_drift(est, root, fps)["horizontal"]
+            drift["per_metre_pct"] = drift["mean"] / path if path > 0 else float("nan")
             rows.setdefault(label, []).append(drift)
+        if figures:
+            for side, f in knee_figures(cap, edits[1.0]).items():
+                print(f"seed {seed} {side:5} flexion <10° {f['below_10']:.0%} "
+                      f"10–30° {f['10_to_30']:.0%} >30° {f['above_30']:.0%} | lateral "
+                      f"sensors {f['lateral_median']:.1f}/{f['lateral_p95']:.1f}° truth "
+                      f"{f['truth_lateral_median']:.1f}/{f['truth_lateral_p95']:.1f}° "
+                      f"(median/p95) | ankle moved by the edit (α=1) "
+                      f"{f['ankle_moved_median']:.1f}/{f['ankle_moved_p95']:.1f}/"
+                      f"{f['ankle_moved_max']:.1f} cm (median/p95/max); path {path:.1f} m")
     return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--motion", choices=MOTIONS, default="walk")
+    ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--error-source", choices=ERROR_SOURCES, default="thigh")
+    ap.add_argument("--figures", action="store_true",
+                    help="also print the knee flexion, lateral swing and ankle displacement")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    rows = study(args.seconds, args.seeds)
-    print(f"synthetic walk, {args.seconds:g} s, seeds {args.seeds}: horizontal pelvis drift (cm)")
-    print(f"{'orientations':<20} {'mean':>7} {'max':>7} {'rmse':>7}   per-seed mean")
+    rows = study(args.motion, args.seconds, args.seeds, args.error_source, args.figures)
+    print(f"synthetic {args.motion} ({args.error_source} errors), {args.seconds:g} s, seeds "
+          f"{args.seeds}: horizontal pelvis drift (cm), means over the seeds")
+    print(f"{'orientations':<20} {'mean':>7} {'max':>7} {'rmse':>7} {'%/m':>6}   per-seed mean")
     for label, ds in rows.items():
-        m = np.mean([d["mean"] for d in ds])
-        mx = np.mean([d["max"] for d in ds])
-        r = np.mean([d["rmse"] for d in ds])
+        m, mx, r, pm = (np.mean([d[key] for d in ds])
+                        for key in ("mean", "max", "rmse", "per_metre_pct"))
         per = " ".join(f"{d['mean']:6.1f}" for d in ds)
-        print(f"{label:<20} {m:7.1f} {mx:7.1f} {r:7.1f}   {per}")
+        print(f"{label:<20} {m:7.1f} {mx:7.1f} {r:7.1f} {pm:6.2f}   {per}")
     best = min((lbl for lbl in rows if lbl.startswith("EHMD")),
                key=lambda lbl: np.mean([d["mean"] for d in rows[lbl]]))
     print(f"smallest mean drift among the edits: {best}")
