@@ -102,3 +102,29 @@ def test_live_estimator_holds_the_pivots_and_the_drift_bound_too():
     for first, last, side, point in cap.info["pivots"]:
         p = np.array([res[i][1][side][point] for i in range(first, last + 1)])
         assert np.linalg.norm(p - p[0], axis=1).max() <= 0.02
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_anchor_is_a_planted_point_throughout_the_take(seed):
+    """Turns on the spot, shuffles, side and backward steps: wherever the estimator holds a
+    contact point fixed, the truth's own point hardly moves (what moves it is the foot
+    lifting off in the last frames before the other one takes over)."""
+    cap, est = _estimate(seed)
+    truth = cap.truth
+    sk = truth.motion.skeleton
+
+    def true_point(name):
+        if name.endswith("_ankle"):
+            return truth.joints[:, sk.index(name.replace("_ankle", "_foot"))]
+        return truth.extra_joints[name]
+
+    a = est.anchor
+    change = np.flatnonzero(np.diff(a) != 0) + 1
+    runs = zip(np.concatenate([[0], change]), np.concatenate([change, [len(a)]]), strict=True)
+    worst = 0.0
+    for first, stop in runs:
+        if a[first] < 0:
+            continue
+        p = true_point(est.anchor_names[a[first]])[first:stop]
+        worst = max(worst, float(np.linalg.norm(p - p[0], axis=1).max()))
+    assert worst <= 0.03
