@@ -31,6 +31,9 @@ wherever a foot on the floor would otherwise be out of reach, so the IK always c
 horizontal pelvis path integrates the walking speed along a slowly turning heading; footholds
 are laid along it.  ``truth.motion.channels["support"]`` (T,) says which foot carries the body
 (0 right, 1 left, −1 none) and ``channels["contact"]`` (T, 2) which feet touch the floor.
+Standing pieces (range of motion, side steps, pivots, kick, crouch) keep the feet on fixed
+footholds, stepping a foot to a new one, rolling it onto its heel or toe, or turning it
+about the vertical through that heel or toe (a pivot: that point stays where it is).
 
 Sensor errors (DESIGN §6)
 -------------------------
@@ -176,6 +179,10 @@ class Capture:
         with R_bone = R_ref · R_imu · R_bone_calib⁻¹ (DESIGN §5).
     imu_acc : (T, S, 3) specific force in each IMU's own frame, m/s², skeleton segment order.
     motion_name, seed : how it was made.
+    info : what else the generator chose: the person's knee offsets
+        (``knee_zero_lateral_deg``, ``knee_laxity_deg``), the sensors' delay
+        (``sensor_lag_frames``) and, for ``acting``, the pivots (``pivots``: first and last
+        frame, side, ``"toe"`` or ``"heel"``).
     """
 
     sensors: Motion
