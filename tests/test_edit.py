@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from builders import random_local_motion
 from motionsphere import Motion
 from motionsphere import quaternion as qt
-from motionsphere.edit import DEFAULT_CONDITIONING, edit_motion, estimate_hinge_axes
+from motionsphere.edit import DEFAULT_CONDITIONING, edit_motion
+from motionsphere.hinge_fit import estimate_hinges
 from motionsphere.kinematics import forward_kinematics
 from motionsphere.sphere import segment_angles
 
@@ -138,7 +139,8 @@ def test_continuous_through_full_extension(skeleton):
 
 def test_hyperextension_never_twists_by_180(skeleton):
     motion = _knee_sweep(skeleton, np.full(50, -20.0), np.linspace(-10, 10, 50))
-    result = edit_motion(motion)
+    # every frame flexes the wrong way, which the fit check refuses: opt out to test the edit
+    result = edit_motion(motion, check_fit=False)
     twist = np.rad2deg(result.report.pairs["right_lower_leg"].parent_twist)
     assert np.max(np.abs(twist)) < 1e-9
     a = segment_angles(result.motion.local(), skeleton, "right_lower_leg")
@@ -194,7 +196,8 @@ def test_elbow_forearm_world_orientation_kept_with_alpha_one(skeleton):
     assert np.max(diff) < 1e-9
 
 
-def test_estimate_hinge_axes_recovers_a_tilted_axis(skeleton):
+def test_estimate_hinges_recovers_a_tilted_axis_of_an_exact_hinge(skeleton):
+    """An exact hinge (no lateral residual) keeps the data's own axis, 8° off any frame axis."""
     tilt = np.deg2rad(8.0)
     d0, h, n = skeleton.hinge_frame("right_lower_leg")
     true_axis = np.cos(tilt) * h + np.sin(tilt) * n
@@ -203,10 +206,7 @@ def test_estimate_hinge_axes_recovers_a_tilted_axis(skeleton):
     local = np.repeat(rest, 600, axis=0)
     i = skeleton.index("right_lower_leg")
     local[:, i] = qt.multiply(qt.from_axis_angle(true_axis, flexion), local[:, i])
-    est = estimate_hinge_axes(Motion.from_local(local, skeleton))
-    axis = est["right_lower_leg"]["axis"]
-    expected = true_axis - np.dot(true_axis, d0) * d0
-    expected /= np.linalg.norm(expected)
-    assert np.degrees(np.arccos(np.clip(axis @ expected, -1, 1))) < 0.5
-    assert abs(est["right_lower_leg"]["angle_to_defined_deg"] - np.rad2deg(
-        np.arccos(expected @ h))) < 0.5
+    est = estimate_hinges(Motion.from_local(local, skeleton))["right_lower_leg"]
+    assert not est.frame_axis and not est.flipped
+    assert np.degrees(np.arccos(np.clip(est.axis @ true_axis, -1, 1))) < 0.5
+    assert abs(est.angle_to_skeleton_deg - 8.0) < 0.5

@@ -698,6 +698,7 @@ def edit_motion(
     pairs: Sequence[tuple[str, str]] | None = None,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     hinge_axes: Mapping[str, np.ndarray] | None = None,
+    check_fit: bool = True,
 ) -> EditResult:
     """Edit a capture into kinematically admissible data (EHMD).
 
@@ -709,13 +710,23 @@ def edit_motion(
     constraints : KCA/KUA regions (a subject profile's); used by ``clamp_rom``.
     clamp_rom : clamp upper arms/legs that leave their KCA to its border (off by default: the
         paper edits, it does not clip).
-    hinge_axes : optional ĥ per child segment (parent frame), e.g. from
-        :func:`estimate_hinge_axes`, replacing the skeleton's.
+    hinge_axes : optional ĥ per child segment (parent frame), replacing the skeleton's (to
+        use the whole hinge the data shows — axis, side and zero — pass the motion of
+        :func:`motionsphere.hinge_fit.fit_hinges` instead).
+    check_fit : first check that the skeleton's hinges fit the data
+        (:func:`motionsphere.hinge_fit.require_hinge_fit`); False skips the check.
 
     Returns
     -------
     EditResult with the edited Motion (same frames, segments, channels and metadata; only the
     edited segments' orientations differ) and an :class:`EditReport`.
+
+    Raises
+    ------
+    HingeFitError
+        With ``check_fit``, where a knee or elbow of the skeleton does not fit the data
+        (flexion mostly on the wrong side, or the data's axis far from the skeleton's): the
+        edit would make such data worse.
     """
     skeleton = motion.skeleton
     if hinge_axes:
@@ -723,50 +734,13 @@ def edit_motion(
             replace(skeleton[name], hinge_axis=tuple(np.asarray(axis, dtype=float)))
             for name, axis in hinge_axes.items()
         )
+    if check_fit:
+        from .hinge_fit import require_hinge_fit
+
+        require_hinge_fit(replace(motion, skeleton=skeleton), constraints, pairs)
     orientations, report = edit_orientations(
         motion.orientations, skeleton, alpha=alpha, pairs=pairs,
         constraints=constraints, clamp_rom=clamp_rom, conditioning=conditioning,
     )
     edited = replace(motion, orientations=orientations)
     return EditResult(motion=edited, report=report)
-
-
-def estimate_hinge_axes(
-    motion: Motion, *, min_swing: float = np.deg2rad(15.0)
-) -> dict[str, dict[str, object]]:
-    """Estimate each hinge's axis from the data: the axis the child mostly swings about.
-
-    For every frame the shortest swing from the rest direction d0 to ŵ has the axis
-    ``d0 × ŵ`` (length sin θ); the hinge axis is the principal direction of these vectors over
-    frames with a swing above ``min_swing`` (so near-straight, ill-conditioned frames and twist
-    about the bone do not bias it), made perpendicular to d0 and signed like the skeleton's axis.
-
-    Returns
-    -------
-    dict child → {"axis": (3,) unit vector in the parent frame, "angle_to_defined_deg": float,
-    "frames_used": int}; children with fewer than 10 usable frames are omitted.
-    """
-    skeleton = motion.skeleton
-    local = motion.local()
-    out: dict[str, dict[str, object]] = {}
-    for _parent, child in skeleton.limb_pairs:
-        i = skeleton.index(child)
-        d0, h_defined, _n = skeleton.hinge_frame(child)
-        q = local[:, i]
-        valid = ~qt.is_missing(q)
-        w = qt.rotate(q[valid], skeleton.bone_axes[i])
-        axes = np.cross(d0, w)
-        use = np.linalg.norm(axes, axis=-1) > np.sin(min_swing)
-        use &= w @ d0 > -0.99
-        if use.sum() < 10:
-            continue
-        a = axes[use]
-        _vals, vecs = np.linalg.eigh(a.T @ a)
-        axis = vecs[:, -1]
-        axis = axis - np.dot(axis, d0) * d0
-        axis /= np.linalg.norm(axis)
-        if np.dot(axis, h_defined) < 0:
-            axis = -axis
-        angle = float(np.rad2deg(np.arccos(np.clip(np.dot(axis, h_defined), -1.0, 1.0))))
-        out[child] = {"axis": axis, "angle_to_defined_deg": angle, "frames_used": int(use.sum())}
-    return out

@@ -32,3 +32,29 @@ class InputError(ValueError):
         if self.field is not None:
             parts.append(f"field {self.field}")
         return ": ".join([*parts, self.message])
+
+
+class HingeFitError(InputError):
+    """The skeleton's hinge model does not fit the data: editing would make it worse.
+
+    ``problems`` lists ``(segment, what does not fit)``; ``advice`` says what to do (it differs
+    by caller: a command names its own options).  ``str()`` is one line, as for any
+    :class:`InputError`.
+    """
+
+    def __init__(
+        self,
+        problems: list[tuple[str, str]],
+        advice: str,
+        path: str | os.PathLike[str] | None = None,
+    ) -> None:
+        self.problems = list(problems)
+        self.advice = advice
+        what = "; ".join(f"{segment}: {text}" for segment, text in self.problems)
+        super().__init__(path, f"the skeleton's hinge does not fit the data: {what}; {advice}")
+
+    def with_context(
+        self, advice: str, path: str | os.PathLike[str] | None = None
+    ) -> HingeFitError:
+        """The same finding with the advice (and file) of a particular caller."""
+        return HingeFitError(self.problems, advice, path if path is not None else self.path)

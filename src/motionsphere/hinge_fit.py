@@ -1,0 +1,421 @@
+"""Does the skeleton's hinge model fit this capture, and what hinge does the data show?
+
+The edit (:mod:`motionsphere.edit`) makes each knee and elbow a hinge about the skeleton's axis
+ĥ, flexing towards n̂ = ĥ × d0 from the straight limb d0 (:meth:`Skeleton.hinge_frame`).
+When the skeleton's segment frames are not the data's — a knee axis of the wrong sign, an elbow
+axis a quarter turn off — the edit twists every upper segment by up to 180° and clamps every
+flexion at zero: it makes the data much worse and nothing in its output says so.  This module
+looks at the data first.
+
+Notation: ŵ is the child bone direction in the parent frame (eq. 1), θ its angle from d0, and a
+*flexed* frame one with θ > :data:`MIN_SWING_DEG` (near the straight limb the flexion direction is
+lost in noise).  For a hinge, the swing axis ``d0 × ŵ`` (length sin θ) of every flexed frame is
+``± sin θ ĥ``; its principal direction over the flexed frames is the data's hinge axis, and the
+ratio of the two largest eigenvalues of ``Σ (d0 × ŵ)(d0 × ŵ)ᵀ`` says how clearly the data shows
+one axis (1 for isotropic scatter, large for a hinge).
+
+The fit check (:func:`check_hinge_fit`), per hinge pair, with these documented thresholds:
+
+* at least :data:`MIN_FLEXED_FRAMES` flexed frames, else the pair is not judged (too little
+  flexion to tell);
+* **wrong side** — at least :data:`WRONG_SIDE_FRACTION` of the flexed frames lie behind the
+  flexion side (ŵ·n̂ < 0): a knee or elbow flexes one way only, so the skeleton's axis has the
+  wrong sign (a real TotalCapture knee under a flipped axis gives 99.9 %; isotropic noise ~50 %);
+* **axis** — where the data shows one axis (eigenvalue ratio at least :data:`AXIS_DOMINANCE`),
+  it lies more than :data:`AXIS_MISFIT_DEG` from the skeleton's (sign ignored): e.g. an axis
+  turned 90° about the bone.  Soft-tissue twist that grows with flexion and sensor misalignment
+  tilt the data's axis by 6–27° on the realistic synthetic captures, so 45° leaves room for them
+  and still catches a quarter turn.
+
+A pair that fails either is a misfit: :func:`require_hinge_fit` raises
+:class:`~motionsphere.errors.HingeFitError`, which :func:`~motionsphere.edit.edit_motion` does
+unless called with ``check_fit=False``.
+
+The estimate (:func:`estimate_hinges`) replaces, per pair, what the data can tell:
+
+* **axis** — the data's principal swing axis (above), independent of the skeleton's axis;
+* **flexion side** — its sign is chosen so that the median of ŵ·n̂ over flexed frames is
+  positive (most flexion positive), so a flipped skeleton is repaired;
+* **frame axis** — motion-capture skeletons define segment frames anatomically, with the flexion
+  axis along a frame axis; where the data is not an exact hinge (lateral RMS about its own axis
+  above :data:`EXACT_HINGE_DEG`: soft tissue, misalignment) and a parent frame axis
+  perpendicular to the bone lies within :data:`FRAME_AXIS_DEG` of the data's, that frame axis is
+  used: the data's own axis is biased by the sensor errors by more than that prior is;
+* **zero** (the straight limb) — estimated where the data shows the limb straight: if at least
+  :data:`ZERO_MIN_FRAMES` frames lie within :data:`ZERO_WINDOW_DEG` of the skeleton's zero (d0),
+  the data's lowest sustained flexion (minimum of a 5-frame running median, in time order) is
+  the straight limb if it lies beyond the skeleton's zero by more than
+  :data:`ZERO_DEADBAND_DEG` (noise) and less than :data:`ZERO_WINDOW_DEG`; otherwise the
+  skeleton's zero is kept — data that stays above it (a walk never quite straightens the knee)
+  does not show where the straight limb is, and moving the zero up would clamp those frames.
+
+:func:`apply_hinges` returns the adjusted skeleton: each child's ``hinge_axis`` replaced and
+its flexion range starting at the estimated zero (the edit measures flexion from the parent's
+bone axis, about which it twists the parent, so the straight limb enters as the lower end of the
+flexion range; the default KCA band follows it), so every module that takes the skeleton — edit,
+constraints, Motion-sphere, metrics — sees the same hinge.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import quaternion as qt
+from .errors import HingeFitError
+from .motion import Motion
+from .skeleton import Skeleton
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .constraints import ConstraintSet
+
+__all__ = [
+    "AXIS_DOMINANCE",
+    "AXIS_MISFIT_DEG",
+    "EXACT_HINGE_DEG",
+    "FRAME_AXIS_DEG",
+    "MIN_FLEXED_FRAMES",
+    "MIN_SWING_DEG",
+    "WRONG_SIDE_FRACTION",
+    "ZERO_DEADBAND_DEG",
+    "ZERO_MIN_FRAMES",
+    "ZERO_WINDOW_DEG",
+    "HingeEstimate",
+    "HingeFinding",
+    "apply_hinges",
+    "check_hinge_fit",
+    "estimate_hinges",
+    "fit_hinges",
+    "misfits",
+    "require_hinge_fit",
+]
+
+#: A frame is *flexed* when the child lies more than this from the straight limb d0 (degrees).
+MIN_SWING_DEG = 15.0
+#: Fewer flexed frames than this: the pair is neither judged nor estimated.
+MIN_FLEXED_FRAMES = 30
+#: Misfit when at least this fraction of the flexed frames lies on the wrong side of the hinge.
+WRONG_SIDE_FRACTION = 0.75
+#: The data shows one hinge axis when the largest eigenvalue of the swing-axis scatter is at
+#: least this many times the second (isotropic scatter gives about 1).
+AXIS_DOMINANCE = 4.0
+#: Misfit when the data's hinge axis lies more than this from the skeleton's (degrees).
+AXIS_MISFIT_DEG = 45.0
+#: Data whose lateral RMS about its own axis is below this (degrees) is an exact hinge: its
+#: axis is used as it is, never replaced by a frame axis.
+EXACT_HINGE_DEG = 1.0
+#: A parent frame axis within this of the data's axis (degrees) is taken as the hinge axis.
+FRAME_AXIS_DEG = 40.0
+#: The zero is estimated from frames within this of the skeleton's zero (degrees) ...
+ZERO_WINDOW_DEG = 10.0
+#: ... when at least this many frames lie there ...
+ZERO_MIN_FRAMES = 10
+#: ... and moved only when the data's straight limb lies beyond it by more than this (degrees).
+ZERO_DEADBAND_DEG = 1.0
+_ZERO_MEDIAN_FRAMES = 5
+
+
+@dataclass(frozen=True)
+class HingeFinding:
+    """The fit check of one hinge pair (:func:`check_hinge_fit`).
+
+    ``wrong_side_fraction`` and ``kua_fraction`` are fractions of the flexed frames;
+    ``data_axis_angle_deg`` is the angle (sign ignored) between the data's axis and the
+    skeleton's, None where the data shows no single axis.  ``problems`` is empty when it fits.
+    """
+
+    parent: str
+    child: str
+    checked: bool
+    flexed_frames: int
+    wrong_side_fraction: float | None
+    kua_fraction: float | None
+    data_axis_angle_deg: float | None
+    problems: tuple[str, ...] = ()
+
+    @property
+    def fits(self) -> bool:
+        return not self.problems
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "fits": self.fits, "checked": self.checked, "flexed_frames": self.flexed_frames,
+            "wrong_side_fraction": self.wrong_side_fraction, "kua_fraction": self.kua_fraction,
+            "data_axis_angle_deg": self.data_axis_angle_deg, "problems": list(self.problems),
+        }
+
+
+@dataclass(frozen=True)
+class HingeEstimate:
+    """What hinge the data of one pair shows (:func:`estimate_hinges`).
+
+    ``axis`` is the hinge axis to use (parent frame, unit, ⟂ d0), ``data_axis`` the data's own
+    principal axis with the same sign; ``frame_axis`` tells whether ``axis`` is a parent frame
+    axis taken for it.  ``flipped``: the data flexes about the opposite of the skeleton's axis.
+    ``zero_deg`` is the straight limb's flexion measured from d0 in the new hinge frame (0 when
+    the skeleton's is kept) and ``zero_source`` ``"data"`` or ``"skeleton"``, with the reason.
+    """
+
+    child: str
+    axis: np.ndarray
+    data_axis: np.ndarray
+    frame_axis: bool
+    angle_to_skeleton_deg: float
+    flipped: bool
+    lateral_rms_deg: float
+    zero_deg: float
+    zero_source: str
+    zero_reason: str
+    frames_used: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "axis": [float(x) for x in self.axis],
+            "data_axis": [float(x) for x in self.data_axis],
+            "frame_axis": self.frame_axis,
+            "angle_to_defined_deg": self.angle_to_skeleton_deg,
+            "flipped": self.flipped,
+            "lateral_rms_deg": self.lateral_rms_deg,
+            "zero_deg": self.zero_deg,
+            "zero_source": self.zero_source,
+            "zero_reason": self.zero_reason,
+            "frames_used": self.frames_used,
+        }
+
+
+@dataclass(frozen=True)
+class _PairData:
+    """ŵ of the valid frames (time order) of one pair and the derived swing statistics."""
+
+    w: np.ndarray  #: (N, 3) child directions in the parent frame
+    flexed: np.ndarray  #: (N,) bool
+    axis: np.ndarray | None  #: the data's principal swing axis (unsigned), None if none shows
+    dominance: float  #: eigenvalue ratio λ1/λ2 of the swing-axis scatter
+
+
+def _pair_data(local: np.ndarray, skeleton: Skeleton, child: str) -> _PairData:
+    i = skeleton.index(child)
+    d0 = skeleton.rest_direction(child)
+    q = local[:, i]
+    valid = ~qt.is_missing(q) & np.all(np.isfinite(q), axis=-1)
+    w = qt.rotate(qt.normalize(q[valid]), skeleton.bone_axes[i])
+    w = w[np.all(np.isfinite(w), axis=-1)]
+    swing = np.cross(d0, w)
+    flexed = (w @ d0 < np.cos(np.deg2rad(MIN_SWING_DEG))) & (w @ d0 > -0.99)
+    if flexed.sum() < MIN_FLEXED_FRAMES:
+        return _PairData(w, flexed, None, 0.0)
+    vals, vecs = np.linalg.eigh(swing[flexed].T @ swing[flexed])
+    dominance = float(vals[-1] / vals[-2]) if vals[-2] > 0 else np.inf
+    axis = vecs[:, -1] - np.dot(vecs[:, -1], d0) * d0
+    return _PairData(w, flexed, axis / np.linalg.norm(axis), dominance)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.rad2deg(np.arccos(np.clip(float(np.dot(a, b)), -1.0, 1.0))))
+
+
+def check_hinge_fit(
+    motion: Motion,
+    constraints: ConstraintSet | None = None,
+    pairs: Sequence[tuple[str, str]] | None = None,
+) -> dict[str, HingeFinding]:
+    """Judge each hinge pair of ``motion`` against its skeleton (module docstring: the rules).
+
+    Parameters
+    ----------
+    motion : the capture, with the skeleton (and hinge axes) the edit would use.
+    constraints : KCA regions for the reported ``kua_fraction`` (default: the skeleton's).
+    pairs : (parent, child) pairs; default ``motion.skeleton.limb_pairs``.
+
+    Returns
+    -------
+    dict child → :class:`HingeFinding`; never raises on the data.
+    """
+    from .constraints import default_constraints
+
+    skeleton = motion.skeleton
+    pairs = list(skeleton.limb_pairs if pairs is None else pairs)
+    if constraints is None:
+        constraints = default_constraints(skeleton)
+    local = motion.local()
+    out: dict[str, HingeFinding] = {}
+    for parent, child in pairs:
+        data = _pair_data(local, skeleton, child)
+        n_flexed = int(data.flexed.sum())
+        if n_flexed < MIN_FLEXED_FRAMES:
+            out[child] = HingeFinding(parent, child, False, n_flexed, None, None, None)
+            continue
+        _d0, h, n = skeleton.hinge_frame(child)
+        wf = data.w[data.flexed]
+        wrong = float(np.mean(wf @ n < 0.0))
+        region = constraints[child].region if child in constraints else None
+        kua = None if region is None else float(np.mean(~region.contains(wf)))
+        angle = None
+        if data.axis is not None and data.dominance >= AXIS_DOMINANCE:
+            angle = _angle_deg(data.axis, h)
+            angle = min(angle, 180.0 - angle)
+        problems = []
+        if wrong >= WRONG_SIDE_FRACTION:
+            problems.append(
+                f"flexes the wrong way ({100 * wrong:.0f}% of {n_flexed} flexed frames on the "
+                "far side of the hinge axis)"
+            )
+        if angle is not None and angle > AXIS_MISFIT_DEG:
+            problems.append(f"the data's hinge axis is {angle:.0f}° from the skeleton's")
+        out[child] = HingeFinding(parent, child, True, n_flexed, wrong, kua, angle,
+                                  tuple(problems))
+    return out
+
+
+def misfits(findings: Mapping[str, HingeFinding]) -> list[tuple[str, str]]:
+    """``(segment, what does not fit)`` of every pair that does not fit."""
+    return [(child, " and ".join(f.problems)) for child, f in findings.items() if not f.fits]
+
+
+def require_hinge_fit(
+    motion: Motion,
+    constraints: ConstraintSet | None = None,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    *,
+    advice: str = "estimate the hinges from the data (motionsphere.hinge_fit.fit_hinges) or "
+    "give the hinge axes in a subject profile",
+) -> dict[str, HingeFinding]:
+    """:func:`check_hinge_fit`, raising :class:`~motionsphere.errors.HingeFitError` on a misfit.
+
+    ``advice`` ends the error's one-line message: what the caller can do about it.
+    """
+    findings = check_hinge_fit(motion, constraints, pairs)
+    bad = misfits(findings)
+    if bad:
+        raise HingeFitError(bad, advice)
+    return findings
+
+
+def _frame_axis(axis: np.ndarray, d0: np.ndarray) -> np.ndarray | None:
+    """The parent frame axis (±e_k, made ⟂ d0) nearest to ``axis``, if within FRAME_AXIS_DEG."""
+    best, best_dot = None, np.cos(np.deg2rad(FRAME_AXIS_DEG))
+    for e in np.eye(3):
+        if abs(float(e @ d0)) > 0.5:  # roughly along the bone: not a hinge axis candidate
+            continue
+        c = e - np.dot(e, d0) * d0
+        c /= np.linalg.norm(c)
+        dot = float(c @ axis)
+        if abs(dot) > best_dot:
+            best, best_dot = np.sign(dot) * c, abs(dot)
+    return best
+
+
+def _zero(phi: np.ndarray) -> tuple[float, str, str]:
+    """(zero radians, source, reason) from the flexion of the valid frames in time order."""
+    window = np.deg2rad(ZERO_WINDOW_DEG)
+    near = int(np.sum(np.abs(phi) <= window))
+    if near < ZERO_MIN_FRAMES or phi.size < _ZERO_MEDIAN_FRAMES:
+        return 0.0, "skeleton", (f"the data never shows the limb straight ({near} frames within "
+                                 f"{ZERO_WINDOW_DEG:g}° of the skeleton's zero)")
+    runs = np.lib.stride_tricks.sliding_window_view(phi, _ZERO_MEDIAN_FRAMES)
+    edge = float(np.min(np.median(runs, axis=-1)))
+    if -window <= edge < -np.deg2rad(ZERO_DEADBAND_DEG):
+        return edge, "data", (f"the limb straightens {-np.rad2deg(edge):.1f}° beyond the "
+                              "skeleton's zero")
+    if edge < -window:
+        return 0.0, "skeleton", (f"the data goes {-np.rad2deg(edge):.0f}° beyond the zero, "
+                                 "more than a straight limb")
+    return 0.0, "skeleton", "consistent with the data (no frame beyond it)"
+
+
+def estimate_hinges(
+    motion: Motion, pairs: Sequence[tuple[str, str]] | None = None
+) -> dict[str, HingeEstimate]:
+    """Estimate each hinge's axis, flexion side and zero from the data (module docstring).
+
+    The result does not depend on the sign or direction of the skeleton's hinge axes, only on
+    its bone axes and rest pose (d0).  Pairs with fewer than :data:`MIN_FLEXED_FRAMES` flexed
+    frames, or whose data shows no single axis, are omitted (the skeleton's hinge stays).
+
+    Returns
+    -------
+    dict child → :class:`HingeEstimate`.
+    """
+    skeleton = motion.skeleton
+    pairs = list(skeleton.limb_pairs if pairs is None else pairs)
+    local = motion.local()
+    out: dict[str, HingeEstimate] = {}
+    for _parent, child in pairs:
+        data = _pair_data(local, skeleton, child)
+        if data.axis is None or data.dominance < AXIS_DOMINANCE:
+            continue
+        d0, h_skel, _n = skeleton.hinge_frame(child)
+        wf = data.w[data.flexed]
+        axis = data.axis
+        if np.median(wf @ np.cross(axis, d0)) < 0:  # flexion mostly positive
+            axis = -axis
+        lateral_rms = float(np.rad2deg(np.sqrt(np.mean(np.arcsin(np.clip(wf @ axis, -1, 1))
+                                                       ** 2))))
+        chosen, frame = axis, False
+        if lateral_rms > EXACT_HINGE_DEG:
+            snapped = _frame_axis(axis, d0)
+            if snapped is not None:
+                chosen, frame = snapped, True
+        n_new = np.cross(chosen, d0)
+        phi = np.arctan2(data.w @ n_new, data.w @ d0)
+        zero, source, reason = _zero(phi)
+        out[child] = HingeEstimate(
+            child=child, axis=chosen, data_axis=axis, frame_axis=frame,
+            angle_to_skeleton_deg=_angle_deg(chosen, h_skel),
+            flipped=bool(np.dot(chosen, h_skel) < 0), lateral_rms_deg=lateral_rms,
+            zero_deg=float(np.rad2deg(zero)), zero_source=source, zero_reason=reason,
+            frames_used=int(data.flexed.sum()),
+        )
+    return out
+
+
+def apply_hinges(skeleton: Skeleton, estimates: Mapping[str, HingeEstimate]) -> Skeleton:
+    """The skeleton with each estimated hinge: axis replaced, flexion range from the zero.
+
+    The flexion range's lower end becomes ``min(lower end, zero)``, so a straight limb beyond
+    the skeleton's zero is no longer clamped; everything else is kept.
+    """
+    updates = []
+    for child, est in estimates.items():
+        seg = skeleton[child]
+        lo, hi = seg.flexion_range
+        updates.append(replace(seg, hinge_axis=tuple(float(x) for x in est.axis),
+                               flexion_range=(min(lo, np.deg2rad(est.zero_deg)), hi)))
+    return skeleton.with_segments(updates)
+
+
+def _refit_constraints(
+    constraints: ConstraintSet, skeleton: Skeleton, children: Sequence[str]
+) -> ConstraintSet:
+    """Hinge bands of ``children`` rebuilt in the adjusted skeleton's hinge frames."""
+    from .constraints import HingeBand, SegmentConstraint
+
+    out = constraints.copy()
+    for child in children:
+        current = out.get(child)
+        if current is not None and isinstance(current.region, HingeBand):
+            band = HingeBand.for_segment(
+                skeleton, child, lateral_tolerance_deg=current.region.lateral_tolerance_deg)
+            out[child] = SegmentConstraint(band, current.twist_range_deg)
+    return out
+
+
+def fit_hinges(
+    motion: Motion, constraints: ConstraintSet | None = None
+) -> tuple[Motion, ConstraintSet | None, dict[str, HingeEstimate]]:
+    """Estimate the hinges and apply them: ``(motion, constraints, estimates)``.
+
+    The motion (same orientations) carries the adjusted skeleton (:func:`apply_hinges`); given
+    constraints have their hinge bands moved to the new hinge frames (None stays None: the
+    defaults of the adjusted skeleton apply).
+    """
+    estimates = estimate_hinges(motion)
+    if not estimates:
+        return motion, constraints, estimates
+    skeleton = apply_hinges(motion.skeleton, estimates)
+    if constraints is not None:
+        constraints = _refit_constraints(constraints, skeleton, list(estimates))
+    return replace(motion, skeleton=skeleton), constraints, estimates
