@@ -26,6 +26,50 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_estimate_axes_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--estimate-axes", action="store_true",
+        help="use the knee/elbow hinges the data shows (axis, flexion side and, where the limb "
+        "is seen straight, its zero) instead of the skeleton's; reports the angle to the "
+        "skeleton's axes",
+    )
+
+
+def fit_hinges_for(motion, constraints=None, *, estimate: bool = False):
+    """The capture ready to edit and what its hinges look like.
+
+    With ``estimate`` the skeleton's hinges are replaced by the data's
+    (:func:`motionsphere.hinge_fit.fit_hinges`); then every hinge pair is checked against the
+    data (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
+    findings, estimates)``, the last two JSON-ready dicts keyed by child segment.
+    """
+    from ..hinge_fit import check_hinge_fit, fit_hinges
+
+    estimates: dict = {}
+    if estimate:
+        motion, constraints, estimates = fit_hinges(motion, constraints)
+    findings = check_hinge_fit(motion, constraints)
+    return motion, constraints, findings, {k: v.to_dict() for k, v in estimates.items()}
+
+
+def refuse_misfit(findings, path, advice: str) -> None:
+    """Raise :class:`~motionsphere.errors.HingeFitError` (exit 2) if a hinge does not fit."""
+    from ..errors import HingeFitError
+    from ..hinge_fit import misfits
+
+    bad = misfits(findings)
+    if bad:
+        raise HingeFitError(bad, advice, path)
+
+
+def misfit_advice(profile: str | None, *, estimate_option: bool, written: bool = True) -> str:
+    """What a command tells the user to do about a hinge that does not fit."""
+    fixes = ["pass --estimate-axes to use the hinges the data shows"] if estimate_option else []
+    fixes.append(f"correct hinge_axis in the profile {profile}" if profile
+                 else "give the hinge axes in a --profile (see docs/profiles.md)")
+    return ("nothing written: " if written else "") + ", or ".join(fixes)
+
+
 def expand_inputs(patterns: list[str]) -> list[Path]:
     """Paths named on the command line; globs (``captures/**/*.sensors``) are expanded.
 

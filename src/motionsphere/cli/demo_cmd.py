@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from ..metrics import compare_report, position_report
     from ..synth import synthesize, write_capture
     from ..viz.sphere_plot import plot_sphere_figure
-    from ._common import checked_alpha, stderr_console
+    from ._common import checked_alpha, fit_hinges_for, refuse_misfit, stderr_console
     from .eval_cmd import plot_trajectories, print_table
 
     if not args.seconds > 0:
@@ -53,7 +53,11 @@ def run(args: argparse.Namespace) -> int:
 
     shmd = io.read(sensors_path)  # through the real TotalCapture reader and calibration
     truth = io.read_truth(capture_dir, skeleton=shmd.skeleton)
-    result = edit_motion(shmd, alpha=alpha)
+    # the check every edit makes: a skeleton whose hinges do not fit is refused (exit 2)
+    findings = fit_hinges_for(shmd)[2]
+    refuse_misfit(findings, sensors_path, "the built-in skeleton does not fit its own sample; "
+                  "nothing edited")
+    result = edit_motion(shmd, alpha=alpha, check_fit=False)
     edited_path = out / "edited" / sensors_path.name
     edited_path.parent.mkdir(parents=True, exist_ok=True)
     edited_files = io.write(result.motion, edited_path)

@@ -8,12 +8,16 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
+    add_estimate_axes_argument,
     add_profile_argument,
     checked_alpha,
     expand_inputs,
+    fit_hinges_for,
     fmt,
     load_capture,
+    misfit_advice,
     print_json,
+    refuse_misfit,
     stderr_console,
 )
 
@@ -35,11 +39,7 @@ def add_edit_arguments(p: argparse.ArgumentParser) -> None:
         "--clamp-rom", action="store_true",
         help="clamp upper arms/legs that leave their KCA to its border (off by default)",
     )
-    p.add_argument(
-        "--estimate-axes", action="store_true",
-        help="estimate the knee/elbow hinge axes from the data and edit about them; "
-        "reports the angle to the skeleton's axes",
-    )
+    add_estimate_axes_argument(p)
     add_profile_argument(p)
     from ..keyframes import EASES, MODES
 
@@ -120,20 +120,36 @@ def check_output(input_path: Path, output: Path, force: bool) -> None:
                 )
 
 
-def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True):
-    """Run the edit as the command-line options ask; returns an EditResult."""
+def fit_capture(motion, args: argparse.Namespace, constraints, path, *, written: bool = True):
+    """Before any edit: the hinges (``--estimate-axes``) and the fit check.
+
+    Returns ``(motion, constraints, hinges)``, ``hinges`` the JSON-ready ``{"estimated": …,
+    "fit": …}``; a hinge that does not fit raises HingeFitError naming this command's options.
+    """
+    motion, constraints, findings, estimates = fit_hinges_for(
+        motion, constraints, estimate=args.estimate_axes)
+    refuse_misfit(findings, path, misfit_advice(args.profile, estimate_option=True,
+                                                written=written))
+    return motion, constraints, {"estimated": estimates,
+                                 "fit": {k: f.to_dict() for k, f in findings.items()}}
+
+
+def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True,
+                 hinges: dict | None = None):
+    """Run the edit as the command-line options ask; returns an EditResult.
+
+    ``motion`` has been through :func:`fit_capture` (its skeleton holds the hinges to edit
+    about; ``hinges`` is what that reported).
+    """
     from dataclasses import replace
 
     import numpy as np
 
-    from ..edit import EditResult, edit_motion, estimate_hinge_axes
+    from ..edit import EditResult, edit_motion
 
     alpha = checked_alpha(args.alpha)
-    axes = estimate_hinge_axes(motion) if args.estimate_axes else {}
-    kwargs = dict(
-        alpha=alpha, constraints=constraints, clamp_rom=args.clamp_rom,
-        hinge_axes={k: v["axis"] for k, v in axes.items()},
-    )
+    kwargs = dict(alpha=alpha, constraints=constraints, clamp_rom=args.clamp_rom,
+                  check_fit=False)  # fit_capture checked the whole capture
     if not progress or motion.n_frames <= CHUNK:
         result = edit_motion(motion, **kwargs)
     else:
@@ -149,11 +165,7 @@ def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: b
                 bar.advance(task, part.motion.n_frames)
         report = _concatenate_reports(reports)
         result = EditResult(replace(motion, orientations=np.concatenate(pieces)), report)
-    result.report.hinge_axes = {
-        k: {"axis": v["axis"].tolist(), "angle_to_defined_deg": v["angle_to_defined_deg"],
-            "frames_used": v["frames_used"]}
-        for k, v in axes.items()
-    }
+    result.report.hinge_axes = {} if hinges is None else hinges["estimated"]
     if getattr(args, "keyframes", None):
         result = _through_keyframes(motion, result, args, kwargs)
     return result
@@ -210,10 +222,11 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
 
     check_output(input_path, output, args.force)
     motion, constraints = load_capture(input_path, args.profile)
-    result = edit_capture(motion, args, constraints, progress=progress)
+    motion, constraints, hinges = fit_capture(motion, args, constraints, input_path)
+    result = edit_capture(motion, args, constraints, progress=progress, hinges=hinges)
     written = io.write(result.motion, output)
     return {"input": str(input_path), "written": [str(p) for p in written],
-            "frames": motion.n_frames, **result.report.summary()}
+            "frames": motion.n_frames, **result.report.summary(), "hinge_fit": hinges["fit"]}
 
 
 def _edit_into_directory(input_path: Path, args: argparse.Namespace) -> dict:
@@ -284,7 +297,16 @@ def _print_single(report: dict, as_json: bool) -> None:
             f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
         )
     for child, info in report["hinge_axes"].items():
-        console.print(
-            f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "
-            f"skeleton's ({info['frames_used']} frames)"
-        )
+        console.print(f"{child}: {hinge_line(info)}")
+
+
+def hinge_line(info: dict) -> str:
+    """One estimated hinge (``hinge_fit.HingeEstimate.to_dict``) as text."""
+    axis = ", ".join(f"{round(x, 3) + 0.0:+.3f}" for x in info["axis"])
+    return (
+        f"estimated hinge axis ({axis}) {info['angle_to_defined_deg']:.1f}° from the "
+        f"skeleton's{', flexing the other way' if info['flipped'] else ''}"
+        f"{' (a parent frame axis)' if info['frame_axis'] else ''}, lateral RMS "
+        f"{info['lateral_rms_deg']:.1f}°, {info['frames_used']} flexed frames; zero "
+        f"{info['zero_deg']:.1f}° (the {info['zero_source']}'s: {info['zero_reason']})"
+    )

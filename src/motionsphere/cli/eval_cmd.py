@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import expand_inputs, fmt, load_capture, stdout_console
-from .edit_cmd import add_edit_arguments, edit_capture
+from .edit_cmd import add_edit_arguments, edit_capture, fit_capture
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
 TRUTH_BESIDE = "beside"
@@ -40,8 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
-    """The eval report (DESIGN §7) for one capture."""
+def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> dict:
+    """The eval report (DESIGN §7) for one capture (``path`` names it in errors)."""
     from .. import io
     from ..metrics import compare_report, position_report
 
@@ -50,11 +50,14 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
         truth = io.read_truth(args.truth, skeleton=motion.skeleton)
     elif args.plot:
         raise InputError(None, "--plot needs --truth (it compares with the true trajectory)")
-    result = edit_capture(motion, args, constraints, progress=False)
+    # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
+    motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
+    result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
     positions = position_report(motion, result.motion, truth) if truth is not None else None
     report = compare_report(motion, result.motion, truth, constraints, positions=positions)
     report["alpha"] = result.report.alpha
     report["edit"] = result.report.summary()
+    report["hinge_fit"] = hinges["fit"]
     if result.full_edit is not None:  # --keyframes: measure what interpolation costs
         from ..keyframes import keyframe_artifacts
 
@@ -85,7 +88,7 @@ def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
     if args.truth == TRUTH_BESIDE:
         args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
     motion, constraints = load_capture(path, args.profile)
-    return evaluate(motion, args, constraints)
+    return evaluate(motion, args, constraints, path)
 
 
 def run(args: argparse.Namespace) -> int:

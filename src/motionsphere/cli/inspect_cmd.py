@@ -6,7 +6,15 @@ import argparse
 from pathlib import Path
 
 from ._batch import add_batch_arguments, is_batch
-from ._common import add_profile_argument, expand_inputs, fmt, load_capture
+from ._common import (
+    add_estimate_axes_argument,
+    add_profile_argument,
+    expand_inputs,
+    fit_hinges_for,
+    fmt,
+    load_capture,
+    misfit_advice,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,16 +33,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
+    add_estimate_axes_argument(p)
     add_batch_arguments(p)
     p.set_defaults(func=run)
 
 
 def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     """The ``inspect`` report of one file (the batch worker)."""
+    from ..hinge_fit import misfits
     from ..metrics import inspect_report
 
     motion, constraints = load_capture(path, args.profile)
-    return inspect_report(motion, constraints)
+    motion, constraints, findings, estimates = fit_hinges_for(
+        motion, constraints, estimate=args.estimate_axes)
+    report = inspect_report(motion, constraints)
+    # the capture is described as it is; a hinge that does not fit is a warning here
+    report["hinge_fit"] = {k: f.to_dict() for k, f in findings.items()}
+    report["hinges_estimated"] = estimates
+    bad = misfits(findings)
+    report["warnings"] = [
+        f"{child}: the skeleton's hinge does not fit the data: {what}; `edit` and `eval` "
+        f"refuse it: {misfit_advice(args.profile, estimate_option=True, written=False)}"
+        for child, what in bad
+    ]
+    return report
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,3 +108,29 @@ def _print_table(path: str, report: dict) -> None:
             name, *cells, "–" if kua is None else f"{100 * kua:.1f}%", str(s["missing_frames"])
         )
     stdout_console().print(table)
+    _print_hinges(report)
+
+
+def _print_hinges(report: dict) -> None:
+    """The estimated hinges and the fit check's warnings (stderr)."""
+    from rich.markup import escape
+
+    from ._common import stderr_console
+    from .edit_cmd import hinge_line
+
+    console = stderr_console()
+    for child, f in report["hinge_fit"].items():
+        if not f["checked"]:
+            console.print(f"hinge fit {child}: not judged ({f['flexed_frames']} flexed frames)")
+            continue
+        axis = f["data_axis_angle_deg"]
+        kua = f["kua_fraction"]
+        console.print(
+            f"hinge fit {child}: {'fits' if f['fits'] else 'does NOT fit'} "
+            f"({f['flexed_frames']} flexed frames, {100 * f['wrong_side_fraction']:.0f}% on the "
+            f"wrong side, data's axis {'–' if axis is None else f'{axis:.0f}°'} from the "
+            f"skeleton's, KUA {'–' if kua is None else f'{100 * kua:.0f}%'})", soft_wrap=True)
+    for child, info in report["hinges_estimated"].items():
+        console.print(escape(f"{child}: {hinge_line(info)}"), soft_wrap=True)
+    for text in report["warnings"]:
+        console.print(f"[yellow]warning:[/] {escape(text)}", soft_wrap=True)

@@ -141,8 +141,12 @@ def run(args: argparse.Namespace) -> int:
     if args.edited:
         checked_alpha(args.alpha)
         from ..edit import edit_motion
+        from ._common import fit_hinges_for, misfit_advice, refuse_misfit
 
-        edited = edit_motion(motion, alpha=args.alpha, constraints=constraints).motion
+        findings = fit_hinges_for(motion, constraints)[2]
+        refuse_misfit(findings, args.input, misfit_advice(args.profile, estimate_option=False))
+        edited = edit_motion(motion, alpha=args.alpha, constraints=constraints,
+                             check_fit=False).motion
     elif args.compare:
         edited, _ = load_capture(args.compare, None)
         if edited.orientations.shape != motion.orientations.shape:

@@ -9,7 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ._common import add_profile_argument, load_capture
+from ._common import add_profile_argument, load_capture, misfit_advice
 
 _LOOPBACK = {"localhost"}
 
@@ -93,6 +93,11 @@ def run(args: argparse.Namespace) -> int:
     viewer = launch_viewer(motion, edited=edited, host=args.host, port=args.port,
                            export_dir=args.export_dir, constraints=constraints,
                            title=Path(args.input).name)
+    if viewer.hinge_misfit is not None:
+        print(f"motionsphere view: warning: {args.input}: the skeleton's hinge does not fit the "
+              f"data: {viewer.hinge_misfit}; the edit is not applied: "
+              f"{misfit_advice(args.profile, estimate_option=False, written=False)}",
+              file=sys.stderr)
     print(f"motionsphere view: {viewer.url} (loaded {motion.n_frames} frames in "
           f"{viewer.load_seconds:.2f} s; exports go to {viewer.export_dir}; Ctrl-C to stop)",
           flush=True)

@@ -203,6 +203,14 @@ class Viewer:
         self._keys: kf.KeyframeSelection | None = None
         self._gui_time = 0.0
         self._constraints, self._regions = self._initial_constraints(constraints)
+        from ..hinge_fit import check_hinge_fit, misfits
+
+        #: the fit check of every hinge pair (:func:`motionsphere.hinge_fit.check_hinge_fit`);
+        #: ``hinge_misfit`` says what does not fit (then *Apply edit* is disabled: the edit
+        #: would make such data worse, and :meth:`apply_edit` raises HingeFitError)
+        self.hinge_findings = check_hinge_fit(motion, self._constraints)
+        bad = misfits(self.hinge_findings)
+        self.hinge_misfit = "; ".join(f"{c}: {w}" for c, w in bad) if bad else None
         self._shmd = _Track("SHMD", motion)
         self._ehmd = _Track("EHMD", edited) if edited is not None else None
         if self._ehmd is not None and self._ehmd.n_frames != motion.n_frames:
@@ -961,6 +969,12 @@ class Viewer:
             self._report_md = gui.add_markdown(
                 "EHMD: " + ("given on the command line" if self._ehmd is not None
                             else "none yet — press *Apply edit*"))
+            if self.hinge_misfit is not None:
+                self._apply_button.disabled = True
+                self._report_md.content = (
+                    "**The skeleton's hinge does not fit the data, so the edit (which would "
+                    f"make it worse) is not applied:** {self.hinge_misfit}. Open the capture "
+                    "with a `--profile` giving the hinge axes.")
 
         with gui.add_folder("Export"):
             stem = Path(str(m.meta.get("path", "capture"))).stem or "capture"
