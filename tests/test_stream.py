@@ -456,7 +456,10 @@ def test_server_thread_drops_garbage_and_counts_by_reason(server_thread):
 # ------------------------------------------------------------ the CLI as subprocesses
 def start_stream(*args: str) -> tuple[subprocess.Popen, tuple[str, int]]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "motionsphere", "stream", "--listen", "127.0.0.1:0", *args],
+        # no fit-check warm-up: every frame is compared with the batch edit (tests of the
+        # warm-up itself are in test_hinge_fit.py)
+        [sys.executable, "-m", "motionsphere", "stream", "--listen", "127.0.0.1:0",
+         "--warmup", "0", *args],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     deadline = time.monotonic() + 20

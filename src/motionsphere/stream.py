@@ -53,6 +53,7 @@ from .kinematics import (
     _swung,
     _touched_down,
 )
+from .motion import Motion
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 Quat = tuple[float, float, float, float]
@@ -570,6 +571,12 @@ class StreamEditor:
     positions : estimate pelvis/foot positions (:class:`LivePositionEstimator`).
     fps : nominal frame rate, for the estimator's parameters given in seconds (frame
         numbers are its clock).
+    warmup : frames of the fit check's warm-up window (0: none).  The first ``warmup`` frames
+        pass through unedited and are kept; then the skeleton's hinges are checked against
+        them (:func:`motionsphere.hinge_fit.check_hinge_fit`).  If a hinge does not fit, the
+        editor stops editing for good — every later frame passes through untouched —,
+        :attr:`misfit` says why and ``on_misfit`` is called with it; otherwise every later
+        frame is edited exactly as the batch edit.
     """
 
     def __init__(
@@ -583,6 +590,8 @@ class StreamEditor:
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
         positions: bool = True,
         fps: float = 60.0,
+        warmup: int = 0,
+        on_misfit: Callable[[str], None] | None = None,
     ) -> None:
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
@@ -603,6 +612,11 @@ class StreamEditor:
         )
         self.estimator = LivePositionEstimator(self.skeleton, fps) if positions else None
         self.unknown_sensors = 0  #: sensor entries with a name/id not in the skeleton
+        self.warmup = max(0, int(warmup))
+        self.on_misfit = on_misfit
+        #: why editing stopped after the warm-up (a hinge that does not fit), else None
+        self.misfit: str | None = None
+        self._warm: list[list[Quat]] | None = [] if self.warmup else None
 
     def reset(self) -> None:
         """Start a new session (the position estimator forgets its support state)."""
@@ -668,7 +682,9 @@ class StreamEditor:
         edited: list[str] = []
         hyper: list[str] = []
         twist: dict[str, float] = {}
-        if self.clamp_rom or not finite:
+        if self._passes_through(quats):
+            pass  # warm-up, or a hinge that does not fit: the frame is not edited
+        elif self.clamp_rom or not finite:
             quats = self._edit_reference(quats, edited, hyper, twist)
         else:
             for k in self.kernels:
@@ -690,6 +706,27 @@ class StreamEditor:
             edited=tuple(edited), hyperextended=tuple(hyper), parent_twist=twist,
             latency_us=(_perf_ns() - t0) / 1e3,
         )
+
+    def _passes_through(self, quats: list[Quat]) -> bool:
+        """True while warming up (keeping the frame) and after a misfit; checks at the end."""
+        if self.misfit is not None:
+            return True
+        if self._warm is None:
+            return False
+        self._warm.append(list(quats))
+        if len(self._warm) < self.warmup:
+            return True
+        from .hinge_fit import check_hinge_fit, misfits
+
+        window = Motion(np.array(self._warm, dtype=np.float64), skeleton=self.skeleton)
+        self._warm = None  # judged once; memory freed
+        bad = misfits(check_hinge_fit(window, self.constraints))
+        if bad:
+            self.misfit = ("the skeleton's hinge does not fit the data: "
+                           + "; ".join(f"{c}: {w}" for c, w in bad))
+            if self.on_misfit is not None:
+                self.on_misfit(self.misfit)
+        return True  # the last warm-up frame is not edited either
 
     def _edit_reference(
         self, quats: list[Quat], edited: list[str], hyper: list[str], twist: dict[str, float]

@@ -9,9 +9,13 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import add_profile_argument, apply_profile, checked_alpha, fmt
+from ._common import add_profile_argument, apply_profile, checked_alpha, fmt, misfit_advice
 
 DEFAULT_PORT = 9763
+
+#: Frames of the fit-check warm-up: 5 s at TotalCapture's 60 Hz, long enough for a few steps
+#: or arm swings to show which way the knees and elbows flex.
+WARMUP_FRAMES = 300
 
 
 def parse_address(text: str, option: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
@@ -52,6 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="split of the correction: 1 = pose preserving (default), 0 = negate "
                    "the lateral swing")
     add_profile_argument(p)
+    p.add_argument("--warmup", type=int, default=WARMUP_FRAMES, metavar="N",
+                   help=f"the first N frames (default {WARMUP_FRAMES}: 5 s at 60 Hz) pass through "
+                   "unedited while the skeleton's knees/elbows are checked against them; if "
+                   "they do not fit, frames keep passing through unedited and the run ends "
+                   "with exit code 2 (0: no check)")
     p.add_argument("--view", action="store_true",
                    help="show the live Motion-spheres and avatar in the browser viewer")
     p.add_argument("--view-port", type=int, default=8080, metavar="PORT",
@@ -83,14 +92,21 @@ def run(args: argparse.Namespace) -> int:
     listen = parse_address(args.listen, "--listen")
     forward = None if args.forward is None else parse_address(args.forward, "--forward")
     checked_alpha(args.alpha)
+    if args.warmup < 0:
+        raise InputError(None, f"--warmup must be 0 or more frames, got {args.warmup}")
     if args.max_datagram < 1:
         raise InputError(None, "--max-datagram must be positive")
     if args.stats_json is not None and not Path(args.stats_json).resolve().parent.is_dir():
         raise InputError(args.stats_json, "its directory does not exist")
     calibration = _calibration(args)
     skeleton, constraints = apply_profile(totalcapture_skeleton(), args.profile)
+    def _misfit(reason: str) -> None:
+        advice = misfit_advice(args.profile, estimate_option=False, written=False)
+        print(f"motionsphere stream: error: after the {args.warmup}-frame warm-up: {reason}; "
+              f"frames pass through unedited: {advice}", file=sys.stderr, flush=True)
+
     editor = StreamEditor(skeleton, alpha=args.alpha, calibration=calibration,
-                          constraints=constraints)
+                          constraints=constraints, warmup=args.warmup, on_misfit=_misfit)
     viewer = None
     try:
         server = StreamServer(editor, listen, forward, max_datagram=args.max_datagram)
@@ -122,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
             for s, h in previous.items():
                 signal.signal(s, h)
         summary = stats.as_dict(editor)
+        summary["hinge_fit"] = {"warmup_frames": args.warmup, "misfit": editor.misfit}
         if args.stats_json is not None:
             from ..io.atomic import atomic_write
 
@@ -139,4 +156,4 @@ def run(args: argparse.Namespace) -> int:
         server.close()
         if viewer is not None:
             viewer.stop()
-    return 0
+    return 2 if editor.misfit is not None else 0
