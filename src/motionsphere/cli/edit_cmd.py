@@ -296,8 +296,33 @@ def _print_single(report: dict, as_json: bool) -> None:
             f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
             f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
         )
-    for child, info in report["hinge_axes"].items():
-        console.print(f"{child}: {hinge_line(info)}")
+    print_hinges(report["hinge_fit"], report["hinge_axes"])
+
+
+def print_hinges(fit: dict, estimated: dict, warnings: list[str] = ()) -> None:
+    """The fit check of every hinge pair, the estimated hinges and warnings, on stderr."""
+    from rich.markup import escape
+
+    console = stderr_console()
+    for child, f in fit.items():
+        console.print(escape(f"hinge fit {child}: {fit_line(f)}"), soft_wrap=True)
+    for child, info in estimated.items():
+        console.print(escape(f"{child}: {hinge_line(info)}"), soft_wrap=True)
+    for text in warnings:
+        console.print(f"[yellow]warning:[/] {escape(text)}", soft_wrap=True)
+
+
+def fit_line(f: dict) -> str:
+    """One pair's fit check (``hinge_fit.HingeFinding.to_dict``) as text."""
+    if not f["checked"]:
+        return f"not judged ({f['flexed_frames']} flexed frames)"
+    axis, kua = f["data_axis_angle_deg"], f["kua_fraction"]
+    return (
+        f"{'fits' if f['fits'] else 'does NOT fit'} ({f['flexed_frames']} flexed frames, "
+        f"{100 * f['wrong_side_fraction']:.0f}% on the wrong side, data's axis "
+        f"{'–' if axis is None else f'{axis:.0f}°'} from the skeleton's, KUA "
+        f"{'–' if kua is None else f'{100 * kua:.0f}%'})"
+    )
 
 
 def hinge_line(info: dict) -> str:

@@ -163,3 +163,7 @@ def print_table(path: str, report: dict) -> None:
             row += [arrow(err, "median"), arrow(err, "p95")] if err else ["", ""]
         table.add_row(*row)
     stdout_console().print(table)
+    if "hinge_fit" in report:  # demo's report has no edit section
+        from .edit_cmd import print_hinges
+
+        print_hinges(report["hinge_fit"], report["edit"]["hinge_axes"])

@@ -112,25 +112,7 @@ def _print_table(path: str, report: dict) -> None:
 
 
 def _print_hinges(report: dict) -> None:
-    """The estimated hinges and the fit check's warnings (stderr)."""
-    from rich.markup import escape
+    """The fit check, the estimated hinges and the warnings (stderr)."""
+    from .edit_cmd import print_hinges
 
-    from ._common import stderr_console
-    from .edit_cmd import hinge_line
-
-    console = stderr_console()
-    for child, f in report["hinge_fit"].items():
-        if not f["checked"]:
-            console.print(f"hinge fit {child}: not judged ({f['flexed_frames']} flexed frames)")
-            continue
-        axis = f["data_axis_angle_deg"]
-        kua = f["kua_fraction"]
-        console.print(
-            f"hinge fit {child}: {'fits' if f['fits'] else 'does NOT fit'} "
-            f"({f['flexed_frames']} flexed frames, {100 * f['wrong_side_fraction']:.0f}% on the "
-            f"wrong side, data's axis {'–' if axis is None else f'{axis:.0f}°'} from the "
-            f"skeleton's, KUA {'–' if kua is None else f'{100 * kua:.0f}%'})", soft_wrap=True)
-    for child, info in report["hinges_estimated"].items():
-        console.print(escape(f"{child}: {hinge_line(info)}"), soft_wrap=True)
-    for text in report["warnings"]:
-        console.print(f"[yellow]warning:[/] {escape(text)}", soft_wrap=True)
+    print_hinges(report["hinge_fit"], report["hinges_estimated"], report["warnings"])
