@@ -79,6 +79,8 @@ def test_error_free_capture_recovers_axis_side_and_zero_within_1deg(captures, mo
         assert e.zero_source == "skeleton"
     fitted = apply_hinges(given.skeleton, est)
     assert all(f.fits for f in check_hinge_fit(replace(truth, skeleton=fitted)).values())
+    for child in est:  # the skeleton's zero kept: its flexion range too
+        assert fitted[child].flexion_range == given.skeleton[child].flexion_range
 
 
 def test_error_free_zero_beyond_the_skeletons_is_estimated(captures):

@@ -196,10 +196,13 @@ class _PairData:
     dominance: float  #: eigenvalue ratio λ1/λ2 of the swing-axis scatter
 
 
-def _pair_data(local: np.ndarray, skeleton: Skeleton, child: str) -> _PairData:
+def _pair_data(motion: Motion, child: str) -> _PairData:
+    skeleton = motion.skeleton
     i = skeleton.index(child)
     d0 = skeleton.rest_direction(child)
-    q = local[:, i]
+    # q_rel = R_p⁻¹ R_c of this pair only (not the whole capture's local orientations)
+    orientations = motion.orientations
+    q = qt.multiply(qt.conjugate(orientations[:, skeleton.parents[i]]), orientations[:, i])
     valid = ~qt.is_missing(q) & np.all(np.isfinite(q), axis=-1)
     w = qt.rotate(qt.normalize(q[valid]), skeleton.bone_axes[i])
     w = w[np.all(np.isfinite(w), axis=-1)]
@@ -240,10 +243,9 @@ def check_hinge_fit(
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
     if constraints is None:
         constraints = default_constraints(skeleton)
-    local = motion.local()
     out: dict[str, HingeFinding] = {}
     for parent, child in pairs:
-        data = _pair_data(local, skeleton, child)
+        data = _pair_data(motion, child)
         n_flexed = int(data.flexed.sum())
         if n_flexed < MIN_FLEXED_FRAMES:
             out[child] = HingeFinding(parent, child, False, n_flexed, None, None, None)
@@ -341,10 +343,9 @@ def estimate_hinges(
     """
     skeleton = motion.skeleton
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
-    local = motion.local()
     out: dict[str, HingeEstimate] = {}
     for _parent, child in pairs:
-        data = _pair_data(local, skeleton, child)
+        data = _pair_data(motion, child)
         if data.axis is None or data.dominance < AXIS_DOMINANCE:
             continue
         d0, h_skel, _n = skeleton.hinge_frame(child)
@@ -375,15 +376,18 @@ def estimate_hinges(
 def apply_hinges(skeleton: Skeleton, estimates: Mapping[str, HingeEstimate]) -> Skeleton:
     """The skeleton with each estimated hinge: axis replaced, flexion range from the zero.
 
-    The flexion range's lower end becomes ``min(lower end, zero)``, so a straight limb beyond
-    the skeleton's zero is no longer clamped; everything else is kept.
+    Where the zero was estimated from the data, the flexion range's lower end becomes
+    ``min(lower end, zero)``, so a straight limb beyond the skeleton's zero is no longer
+    clamped; everything else (a profile's flexion range too) is kept.
     """
     updates = []
     for child, est in estimates.items():
         seg = skeleton[child]
         lo, hi = seg.flexion_range
+        if est.zero_source == "data":
+            lo = min(lo, float(np.deg2rad(est.zero_deg)))
         updates.append(replace(seg, hinge_axis=tuple(float(x) for x in est.axis),
-                               flexion_range=(min(lo, np.deg2rad(est.zero_deg)), hi)))
+                               flexion_range=(lo, hi)))
     return skeleton.with_segments(updates)
 
 
