@@ -7,6 +7,7 @@ the hinge axis negated (flipped), turned 90° about the rest direction d0, or tu
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -180,14 +181,29 @@ def test_library_opt_out_and_error_type(captures):
     edit_motion(given, check_fit=False)  # the caller opted out
 
 
+def _real_recordings() -> list[tuple[Path, Path]]:
+    """(trial folder, mapping) of the real OpenSense recording: the excerpt kept as a test
+    fixture, and the whole example folder where present (or named by the environment)."""
+    excerpt = Path(__file__).parent / "data" / "opensense"
+    full = Path(os.environ.get("MOTIONSPHERE_OPENSENSE_EXAMPLE", OPENSENSE))
+    return [(d, m) for d, m in ((excerpt, excerpt / "myIMUMappings.xml"),
+                                (full / "IMUData", full / "myIMUMappings.xml")) if m.is_file()]
+
+
 def test_real_recording_no_false_alarm():
-    if not OPENSENSE.is_dir():
-        pytest.skip(f"{OPENSENSE} is not here")
-    try:
-        motion = io.read(OPENSENSE)
-    except (InputError, OSError) as exc:
-        pytest.skip(f"no reader for the OpenSense example (Xsens MT .txt trial) yet: {exc}")
-    assert all(f.fits for f in check_hinge_fit(motion).values())
+    """The real Xsens walk (OpenSense example): its knees fit; flipped, they are refused."""
+    if not hasattr(io, "read_raw"):
+        pytest.skip("the Xsens MT trial reader (io.read_raw) is not on this branch yet")
+    cb = pytest.importorskip("motionsphere.calibration")
+    recordings = _real_recordings()
+    if not recordings:
+        pytest.skip("the OpenSense recording is not here")
+    for folder, mapping in recordings:
+        motion, _calibration = cb.calibrate(io.read_raw(folder, mapping=mapping))
+        findings = check_hinge_fit(motion)
+        assert findings and all(f.checked and f.fits for f in findings.values()), findings
+        flipped = replace(motion, skeleton=wrong_skeleton(motion.skeleton, 180.0))
+        assert not any(f.fits for f in check_hinge_fit(flipped).values())
 
 
 # ------------------------------------------------------------ command line
