@@ -119,6 +119,11 @@ def test_no_false_alarm_on_the_correct_skeleton(captures, motion):
     assert all(f.checked for f in findings.values())
     assert all(f.fits for f in findings.values()), findings
     edit_motion(captures[motion].sensors)  # does not raise
+    # the default zero estimate keeps the skeleton's: the synthetic limbs never overshoot it
+    same, _c, est = fit_hinges(captures[motion].sensors, axes=False)
+    assert same is captures[motion].sensors
+    assert all(e.zero_source == "skeleton" and e.axis_source == "skeleton"
+               for e in est.values())
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
@@ -251,6 +256,30 @@ def test_edit_and_eval_refuse_a_misfit_profile_and_estimate_axes_repairs(
         assert abs(a - b) <= 0.5
         assert fixed["edit"]["hinge_axes"][child]["zero_source"] in ("data", "skeleton")
         assert fixed["hinge_fit"][child]["fits"]
+
+
+def test_zero_estimated_by_default_on_the_command_line(walk_dir, tmp_path, capsys):
+    """Knees straightening 4° beyond the skeleton's zero: found without --estimate-axes."""
+    motion = io.read(walk_dir / "s1_walk_Xsens.sensors")
+    skeleton = motion.skeleton
+    local = motion.local()
+    for child in ("right_lower_leg", "left_lower_leg"):
+        _d0, h, _n = skeleton.hinge_frame(child)
+        i = skeleton.index(child)
+        local[:, i] = qt.multiply(qt.from_axis_angle(h, np.deg2rad(-4.0)), local[:, i])
+    path = tmp_path / "overshoot.npz"
+    io.write(Motion.from_local(local, skeleton, fps=motion.fps), path)
+    capsys.readouterr()
+    assert main(["inspect", str(path), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    for child in ("right_lower_leg", "left_lower_leg"):
+        est = report["hinges_estimated"][child]
+        assert est["axis_source"] == "skeleton" and est["zero_source"] == "data"
+        assert -7.0 < est["zero_deg"] < -1.0
+    assert report["hinges_estimated"]["right_lower_arm"]["zero_source"] == "skeleton"
+    assert main(["edit", str(path), "-o", str(tmp_path / "out.npz"), "--json"]) == 0
+    edit = json.loads(capsys.readouterr().out)
+    assert edit["hinge_axes"]["right_lower_leg"]["zero_source"] == "data"
 
 
 def test_inspect_warns_plot_refuses(walk_dir, tmp_path, capsys):

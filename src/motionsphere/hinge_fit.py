@@ -48,6 +48,8 @@ The estimate (:func:`estimate_hinges`) replaces, per pair, what the data can tel
   :data:`ZERO_DEADBAND_DEG` (noise) and less than :data:`ZERO_WINDOW_DEG`; otherwise the
   skeleton's zero is kept — data that stays above it (a walk never quite straightens the knee)
   does not show where the straight limb is, and moving the zero up would clamp those frames.
+  The zero can be estimated alone, in the skeleton's hinge frame (``axes=False``): the command
+  line does that by default, the axis and side only with ``--estimate-axes``.
 
 :func:`apply_hinges` returns the adjusted skeleton: each child's ``hinge_axis`` replaced and
 its flexion range starting at the estimated zero (the edit measures flexion from the parent's
@@ -153,16 +155,19 @@ class HingeEstimate:
     """What hinge the data of one pair shows (:func:`estimate_hinges`).
 
     ``axis`` is the hinge axis to use (parent frame, unit, ⟂ d0), ``data_axis`` the data's own
-    principal axis with the same sign; ``frame_axis`` tells whether ``axis`` is a parent frame
-    axis taken for it.  ``flipped``: the data flexes about the opposite of the skeleton's axis.
-    ``zero_deg`` is the straight limb's flexion measured from d0 in the new hinge frame (0 when
-    the skeleton's is kept) and ``zero_source`` ``"data"`` or ``"skeleton"``, with the reason.
+    principal axis with the same sign (the skeleton's where the data shows none);
+    ``axis_source`` is ``"data"`` or ``"skeleton"`` (only the zero estimated), ``frame_axis``
+    tells whether ``axis`` is a parent frame axis taken for it.  ``flipped``: the data flexes
+    about the opposite of the skeleton's axis.  ``zero_deg`` is the straight limb's flexion
+    measured from d0 in the new hinge frame (0 when the skeleton's is kept) and
+    ``zero_source`` ``"data"`` or ``"skeleton"``, with the reason.
     """
 
     child: str
     axis: np.ndarray
     data_axis: np.ndarray
     frame_axis: bool
+    axis_source: str
     angle_to_skeleton_deg: float
     flipped: bool
     lateral_rms_deg: float
@@ -176,6 +181,7 @@ class HingeEstimate:
             "axis": [float(x) for x in self.axis],
             "data_axis": [float(x) for x in self.data_axis],
             "frame_axis": self.frame_axis,
+            "axis_source": self.axis_source,
             "angle_to_defined_deg": self.angle_to_skeleton_deg,
             "flipped": self.flipped,
             "lateral_rms_deg": self.lateral_rms_deg,
@@ -329,13 +335,15 @@ def _zero(phi: np.ndarray) -> tuple[float, str, str]:
 
 
 def estimate_hinges(
-    motion: Motion, pairs: Sequence[tuple[str, str]] | None = None
+    motion: Motion, pairs: Sequence[tuple[str, str]] | None = None, *, axes: bool = True
 ) -> dict[str, HingeEstimate]:
     """Estimate each hinge's axis, flexion side and zero from the data (module docstring).
 
-    The result does not depend on the sign or direction of the skeleton's hinge axes, only on
-    its bone axes and rest pose (d0).  Pairs with fewer than :data:`MIN_FLEXED_FRAMES` flexed
-    frames, or whose data shows no single axis, are omitted (the skeleton's hinge stays).
+    With ``axes`` the result does not depend on the sign or direction of the skeleton's hinge
+    axes, only on its bone axes and rest pose (d0); pairs with fewer than
+    :data:`MIN_FLEXED_FRAMES` flexed frames, or whose data shows no single axis, are omitted
+    (the skeleton's hinge stays).  With ``axes=False`` only the zero is estimated, in the
+    skeleton's hinge frame, for every pair (``axis_source`` ``"skeleton"``).
 
     Returns
     -------
@@ -346,17 +354,18 @@ def estimate_hinges(
     out: dict[str, HingeEstimate] = {}
     for _parent, child in pairs:
         data = _pair_data(motion, child)
-        if data.axis is None or data.dominance < AXIS_DOMINANCE:
+        shows_axis = data.axis is not None and data.dominance >= AXIS_DOMINANCE
+        if axes and not shows_axis:
             continue
         d0, h_skel, _n = skeleton.hinge_frame(child)
         wf = data.w[data.flexed]
-        axis = data.axis
-        if np.median(wf @ np.cross(axis, d0)) < 0:  # flexion mostly positive
+        axis = data.axis if shows_axis else h_skel
+        if np.median(wf @ np.cross(axis, d0)) < 0:  # flexion mostly positive (NaN: none)
             axis = -axis
-        lateral_rms = float(np.rad2deg(np.sqrt(np.mean(np.arcsin(np.clip(wf @ axis, -1, 1))
-                                                       ** 2))))
-        chosen, frame = axis, False
-        if lateral_rms > EXACT_HINGE_DEG:
+        lateral = np.arcsin(np.clip(wf @ (axis if axes else h_skel), -1.0, 1.0))
+        lateral_rms = float(np.rad2deg(np.sqrt(np.mean(lateral ** 2)))) if wf.size else 0.0
+        chosen, frame = (axis if axes else h_skel), False
+        if axes and lateral_rms > EXACT_HINGE_DEG:
             snapped = _frame_axis(axis, d0)
             if snapped is not None:
                 chosen, frame = snapped, True
@@ -365,6 +374,7 @@ def estimate_hinges(
         zero, source, reason = _zero(phi)
         out[child] = HingeEstimate(
             child=child, axis=chosen, data_axis=axis, frame_axis=frame,
+            axis_source="data" if axes else "skeleton",
             angle_to_skeleton_deg=_angle_deg(chosen, h_skel),
             flipped=bool(np.dot(chosen, h_skel) < 0), lateral_rms_deg=lateral_rms,
             zero_deg=float(np.rad2deg(zero)), zero_source=source, zero_reason=reason,
@@ -386,8 +396,9 @@ def apply_hinges(skeleton: Skeleton, estimates: Mapping[str, HingeEstimate]) -> 
         lo, hi = seg.flexion_range
         if est.zero_source == "data":
             lo = min(lo, float(np.deg2rad(est.zero_deg)))
-        updates.append(replace(seg, hinge_axis=tuple(float(x) for x in est.axis),
-                               flexion_range=(lo, hi)))
+        axis = seg.hinge_axis if est.axis_source == "skeleton" else tuple(
+            float(x) for x in est.axis)
+        updates.append(replace(seg, hinge_axis=axis, flexion_range=(lo, hi)))
     return skeleton.with_segments(updates)
 
 
@@ -408,15 +419,18 @@ def _refit_constraints(
 
 
 def fit_hinges(
-    motion: Motion, constraints: ConstraintSet | None = None
+    motion: Motion, constraints: ConstraintSet | None = None, *, axes: bool = True
 ) -> tuple[Motion, ConstraintSet | None, dict[str, HingeEstimate]]:
     """Estimate the hinges and apply them: ``(motion, constraints, estimates)``.
 
     The motion (same orientations) carries the adjusted skeleton (:func:`apply_hinges`); given
     constraints have their hinge bands moved to the new hinge frames (None stays None: the
-    defaults of the adjusted skeleton apply).
+    defaults of the adjusted skeleton apply).  ``axes=False`` estimates only the zeros
+    (:func:`estimate_hinges`); where none moves, motion and constraints are returned as given.
     """
-    estimates = estimate_hinges(motion)
+    estimates = estimate_hinges(motion, axes=axes)
+    if not axes and all(e.zero_source == "skeleton" for e in estimates.values()):
+        return motion, constraints, estimates
     if not estimates:
         return motion, constraints, estimates
     skeleton = apply_hinges(motion.skeleton, estimates)

@@ -29,8 +29,9 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
 def add_estimate_axes_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--estimate-axes", action="store_true",
-        help="use the knee/elbow hinges the data shows (axis, flexion side and, where the limb "
-        "is seen straight, its zero) instead of the skeleton's; reports the angle to the "
+        help="use the knee/elbow hinge axes and flexion sides the data shows instead of the "
+        "skeleton's (the zero, the straight limb, is taken from the data wherever it shows "
+        "the limb straight, with or without this option); reports the angle to the "
         "skeleton's axes",
     )
 
@@ -38,16 +39,15 @@ def add_estimate_axes_argument(parser: argparse.ArgumentParser) -> None:
 def fit_hinges_for(motion, constraints=None, *, estimate: bool = False):
     """The capture ready to edit and what its hinges look like.
 
-    With ``estimate`` the skeleton's hinges are replaced by the data's
-    (:func:`motionsphere.hinge_fit.fit_hinges`); then every hinge pair is checked against the
-    data (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
-    findings, estimates)``, the last two JSON-ready dicts keyed by child segment.
+    The zero of every hinge (the straight limb) is estimated where the data shows it; with
+    ``estimate`` the axis and flexion side too (:func:`motionsphere.hinge_fit.fit_hinges`).
+    Then every hinge pair is checked against the data
+    (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
+    findings, estimates)``: findings keyed by child segment, estimates JSON-ready.
     """
     from ..hinge_fit import check_hinge_fit, fit_hinges
 
-    estimates: dict = {}
-    if estimate:
-        motion, constraints, estimates = fit_hinges(motion, constraints)
+    motion, constraints, estimates = fit_hinges(motion, constraints, axes=estimate)
     findings = check_hinge_fit(motion, constraints)
     return motion, constraints, findings, {k: v.to_dict() for k, v in estimates.items()}
 

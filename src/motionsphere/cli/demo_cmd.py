@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     shmd = io.read(sensors_path)  # through the real TotalCapture reader and calibration
     truth = io.read_truth(capture_dir, skeleton=shmd.skeleton)
     # the check every edit makes: a skeleton whose hinges do not fit is refused (exit 2)
-    findings = fit_hinges_for(shmd)[2]
+    shmd, _constraints, findings, _estimates = fit_hinges_for(shmd)
     refuse_misfit(findings, sensors_path, "the built-in skeleton does not fit its own sample; "
                   "nothing edited")
     result = edit_motion(shmd, alpha=alpha, check_fit=False)

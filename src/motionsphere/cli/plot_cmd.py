@@ -143,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
         from ..edit import edit_motion
         from ._common import fit_hinges_for, misfit_advice, refuse_misfit
 
-        findings = fit_hinges_for(motion, constraints)[2]
+        # as `edit` does: the straight limb's zero from the data, the fit check, the edit
+        motion, constraints, findings, _estimates = fit_hinges_for(motion, constraints)
         refuse_misfit(findings, args.input, misfit_advice(args.profile, estimate_option=False))
         edited = edit_motion(motion, alpha=args.alpha, constraints=constraints,
                              check_fit=False).motion

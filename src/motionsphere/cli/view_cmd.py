@@ -9,7 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ._common import add_profile_argument, load_capture, misfit_advice
+from ._common import add_profile_argument, fit_hinges_for, load_capture, misfit_advice
 
 _LOOPBACK = {"localhost"}
 
@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise InputError(None, f"--port must be 0–65535, got {args.port}", field="port")
     motion, constraints = load_capture(args.input, args.profile)
+    # as `edit` does: the straight limb's zero from the data (the viewer checks the fit)
+    motion, constraints, _findings, _estimates = fit_hinges_for(motion, constraints)
     edited = None
     if args.edited:
         edited, _ = load_capture(args.edited, None)
