@@ -66,7 +66,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import quaternion as qt
 from .errors import HingeFitError
 from .motion import Motion
 from .skeleton import Skeleton
@@ -90,6 +89,7 @@ __all__ = [
     "apply_hinges",
     "check_hinge_fit",
     "estimate_hinges",
+    "fit_and_check",
     "fit_hinges",
     "misfits",
     "require_hinge_fit",
@@ -202,21 +202,48 @@ class _PairData:
     dominance: float  #: eigenvalue ratio λ1/λ2 of the swing-axis scatter
 
 
-def _pair_data(motion: Motion, child: str) -> _PairData:
+def _directions(motion: Motion, child: str) -> np.ndarray:
+    """ŵ = q_rel v̂_c q_rel⁻¹ (eq. 1) of the frames where parent and child are valid, (N, 3).
+
+    Written on component arrays of this pair only (not the capture's local orientations):
+    q_rel = R_p⁻¹ R_c unnormalized, then ŵ = M(q_rel) v̂_c / |q_rel|² with M the rotation
+    matrix times |q|², so the check costs less than the edit.
+    """
     skeleton = motion.skeleton
     i = skeleton.index(child)
-    d0 = skeleton.rest_direction(child)
-    # q_rel = R_p⁻¹ R_c of this pair only (not the whole capture's local orientations)
-    orientations = motion.orientations
-    q = qt.multiply(qt.conjugate(orientations[:, skeleton.parents[i]]), orientations[:, i])
-    valid = ~qt.is_missing(q) & np.all(np.isfinite(q), axis=-1)
-    w = qt.rotate(qt.normalize(q[valid]), skeleton.bone_axes[i])
-    w = w[np.all(np.isfinite(w), axis=-1)]
-    swing = np.cross(d0, w)
-    flexed = (w @ d0 < np.cos(np.deg2rad(MIN_SWING_DEG))) & (w @ d0 > -0.99)
+    # one pass gathers both segments into contiguous component rows (strided column reads
+    # of the (T, S, 4) array would touch every cache line again for each component)
+    comps = np.asarray(motion.orientations[:, [skeleton.parents[i], i]],
+                       dtype=np.float64).transpose(1, 2, 0).copy()
+    (p0, p1, p2, p3), (c0, c1, c2, c3) = comps
+    with np.errstate(all="ignore"):  # NaN/inf samples are dropped below
+        w = p0 * c0 + p1 * c1 + p2 * c2 + p3 * c3
+        x = p0 * c1 - p1 * c0 - p2 * c3 + p3 * c2
+        y = p0 * c2 + p1 * c3 - p2 * c0 - p3 * c1
+        z = p0 * c3 - p1 * c2 + p2 * c1 - p3 * c0
+        k2 = w * w + x * x + y * y + z * z
+        vx, vy, vz = skeleton.bone_axes[i]
+        out = np.stack([
+            (w * w + x * x - y * y - z * z) * vx + 2 * (x * y - w * z) * vy
+            + 2 * (x * z + w * y) * vz,
+            2 * (x * y + w * z) * vx + (w * w - x * x + y * y - z * z) * vy
+            + 2 * (y * z - w * x) * vz,
+            2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy
+            + (w * w - x * x - y * y + z * z) * vz,
+        ], axis=-1) / k2[:, None]
+    keep = (k2 > 0.0) & np.isfinite(k2) & np.all(np.isfinite(out), axis=-1)
+    return out[keep]
+
+
+def _pair_data(motion: Motion, child: str) -> _PairData:
+    d0 = motion.skeleton.rest_direction(child)
+    w = _directions(motion, child)
+    cos_d0 = w @ d0
+    flexed = (cos_d0 < np.cos(np.deg2rad(MIN_SWING_DEG))) & (cos_d0 > -0.99)
     if flexed.sum() < MIN_FLEXED_FRAMES:
         return _PairData(w, flexed, None, 0.0)
-    vals, vecs = np.linalg.eigh(swing[flexed].T @ swing[flexed])
+    swing = np.cross(d0, w[flexed])
+    vals, vecs = np.linalg.eigh(swing.T @ swing)
     dominance = float(vals[-1] / vals[-2]) if vals[-2] > 0 else np.inf
     axis = vecs[:, -1] - np.dot(vecs[:, -1], d0) * d0
     return _PairData(w, flexed, axis / np.linalg.norm(axis), dominance)
@@ -230,6 +257,8 @@ def check_hinge_fit(
     motion: Motion,
     constraints: ConstraintSet | None = None,
     pairs: Sequence[tuple[str, str]] | None = None,
+    *,
+    _data: Mapping[str, _PairData] | None = None,
 ) -> dict[str, HingeFinding]:
     """Judge each hinge pair of ``motion`` against its skeleton (module docstring: the rules).
 
@@ -251,7 +280,7 @@ def check_hinge_fit(
         constraints = default_constraints(skeleton)
     out: dict[str, HingeFinding] = {}
     for parent, child in pairs:
-        data = _pair_data(motion, child)
+        data = _data[child] if _data is not None else _pair_data(motion, child)
         n_flexed = int(data.flexed.sum())
         if n_flexed < MIN_FLEXED_FRAMES:
             out[child] = HingeFinding(parent, child, False, n_flexed, None, None, None)
@@ -335,7 +364,11 @@ def _zero(phi: np.ndarray) -> tuple[float, str, str]:
 
 
 def estimate_hinges(
-    motion: Motion, pairs: Sequence[tuple[str, str]] | None = None, *, axes: bool = True
+    motion: Motion,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    *,
+    axes: bool = True,
+    _data: Mapping[str, _PairData] | None = None,
 ) -> dict[str, HingeEstimate]:
     """Estimate each hinge's axis, flexion side and zero from the data (module docstring).
 
@@ -353,7 +386,7 @@ def estimate_hinges(
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
     out: dict[str, HingeEstimate] = {}
     for _parent, child in pairs:
-        data = _pair_data(motion, child)
+        data = _data[child] if _data is not None else _pair_data(motion, child)
         shows_axis = data.axis is not None and data.dominance >= AXIS_DOMINANCE
         if axes and not shows_axis:
             continue
@@ -428,7 +461,16 @@ def fit_hinges(
     defaults of the adjusted skeleton apply).  ``axes=False`` estimates only the zeros
     (:func:`estimate_hinges`); where none moves, motion and constraints are returned as given.
     """
-    estimates = estimate_hinges(motion, axes=axes)
+    return _fit(motion, constraints, axes, None)
+
+
+def _fit(
+    motion: Motion,
+    constraints: ConstraintSet | None,
+    axes: bool,
+    data: Mapping[str, _PairData] | None,
+) -> tuple[Motion, ConstraintSet | None, dict[str, HingeEstimate]]:
+    estimates = estimate_hinges(motion, axes=axes, _data=data)
     if not axes and all(e.zero_source == "skeleton" for e in estimates.values()):
         return motion, constraints, estimates
     if not estimates:
@@ -437,3 +479,16 @@ def fit_hinges(
     if constraints is not None:
         constraints = _refit_constraints(constraints, skeleton, list(estimates))
     return replace(motion, skeleton=skeleton), constraints, estimates
+
+
+def fit_and_check(
+    motion: Motion, constraints: ConstraintSet | None = None, *, axes: bool = True
+) -> tuple[Motion, ConstraintSet | None, dict[str, HingeEstimate], dict[str, HingeFinding]]:
+    """:func:`fit_hinges`, then :func:`check_hinge_fit` of the result, sharing one pass over
+    the data (ŵ depends on the bone axes and rest pose only, which neither changes).
+
+    Returns ``(motion, constraints, estimates, findings)``; never raises on the data.
+    """
+    data = {child: _pair_data(motion, child) for _parent, child in motion.skeleton.limb_pairs}
+    motion, constraints, estimates = _fit(motion, constraints, axes, data)
+    return motion, constraints, estimates, check_hinge_fit(motion, constraints, _data=data)

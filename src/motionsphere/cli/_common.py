@@ -45,10 +45,10 @@ def fit_hinges_for(motion, constraints=None, *, estimate: bool = False):
     (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
     findings, estimates)``: findings keyed by child segment, estimates JSON-ready.
     """
-    from ..hinge_fit import check_hinge_fit, fit_hinges
+    from ..hinge_fit import fit_and_check
 
-    motion, constraints, estimates = fit_hinges(motion, constraints, axes=estimate)
-    findings = check_hinge_fit(motion, constraints)
+    motion, constraints, estimates, findings = fit_and_check(motion, constraints,
+                                                             axes=estimate)
     return motion, constraints, findings, {k: v.to_dict() for k, v in estimates.items()}
 
 
