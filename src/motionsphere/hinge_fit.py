@@ -352,9 +352,17 @@ def _zero(phi: np.ndarray) -> tuple[float, str, str]:
     if near < ZERO_MIN_FRAMES or phi.size < _ZERO_MEDIAN_FRAMES:
         return 0.0, "skeleton", (f"the data never shows the limb straight ({near} frames within "
                                  f"{ZERO_WINDOW_DEG:g}° of the skeleton's zero)")
-    runs = np.lib.stride_tricks.sliding_window_view(phi, _ZERO_MEDIAN_FRAMES)
-    edge = float(np.min(np.median(runs, axis=-1)))
-    if -window <= edge < -np.deg2rad(ZERO_DEADBAND_DEG):
+    # the lowest 5-frame running median; a window whose median lies beyond the deadband holds
+    # frames beyond it, so only the windows around those frames need computing
+    deadband = -np.deg2rad(ZERO_DEADBAND_DEG)
+    beyond = np.flatnonzero(phi < deadband)
+    if beyond.size == 0:
+        return 0.0, "skeleton", "consistent with the data (no frame beyond it)"
+    span = np.arange(_ZERO_MEDIAN_FRAMES)
+    starts = np.unique(np.clip((beyond[:, None] - span).ravel(), 0,
+                               phi.size - _ZERO_MEDIAN_FRAMES))
+    edge = float(np.min(np.median(phi[starts[:, None] + span], axis=-1)))
+    if -window <= edge < deadband:
         return edge, "data", (f"the limb straightens {-np.rad2deg(edge):.1f}° beyond the "
                               "skeleton's zero")
     if edge < -window:
