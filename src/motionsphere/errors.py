@@ -1,4 +1,8 @@
-"""The one error type bad input raises: it names the file and the line or field."""
+"""The error types bad input raises: they name the file and the line or field.
+
+:class:`InputError` is the one every reader raises; :class:`HingeFitError` is the input error of
+data that the skeleton's knees and elbows do not fit (the edit would make it worse).
+"""
 
 from __future__ import annotations
 
@@ -52,9 +56,3 @@ class HingeFitError(InputError):
         self.advice = advice
         what = "; ".join(f"{segment}: {text}" for segment, text in self.problems)
         super().__init__(path, f"the skeleton's hinge does not fit the data: {what}; {advice}")
-
-    def with_context(
-        self, advice: str, path: str | os.PathLike[str] | None = None
-    ) -> HingeFitError:
-        """The same finding with the advice (and file) of a particular caller."""
-        return HingeFitError(self.problems, advice, path if path is not None else self.path)
