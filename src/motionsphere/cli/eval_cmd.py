@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> dict:
-    """The eval report (DESIGN §7) for one capture (``path`` names it in errors)."""
+    """The eval report of one capture (``path`` names it in errors)."""
     from .. import io
     from ..metrics import compare_report, position_report
 
