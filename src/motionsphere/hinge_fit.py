@@ -297,8 +297,8 @@ def check_hinge_fit(
         problems = []
         if wrong >= WRONG_SIDE_FRACTION:
             problems.append(
-                f"flexes the wrong way ({100 * wrong:.0f}% of {n_flexed} flexed frames on the "
-                "far side of the hinge axis)"
+                f"flexes the wrong way ({100 * wrong:.0f}% of {n_flexed} flexed frames bend "
+                "to the other side of the hinge)"
             )
         if angle is not None and angle > AXIS_MISFIT_DEG:
             problems.append(f"the data's hinge axis is {angle:.0f}° from the skeleton's")
