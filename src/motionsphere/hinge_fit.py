@@ -36,11 +36,13 @@ The estimate (:func:`estimate_hinges`) replaces, per pair, what the data can tel
 * **axis** — the data's principal swing axis (above), independent of the skeleton's axis;
 * **flexion side** — its sign is chosen so that the median of ŵ·n̂ over flexed frames is
   positive (most flexion positive), so a flipped skeleton is repaired;
-* **frame axis** — motion-capture skeletons define segment frames anatomically, with the flexion
-  axis along a frame axis; where the data is not an exact hinge (lateral RMS about its own axis
+* **frame axis** — motion-capture skeletons define segment frames anatomically, with the bone
+  and the flexion axis along frame axes; where the frames are such (the straight limb d0 lies
+  along a parent frame axis), the data is not an exact hinge (lateral RMS about its own axis
   above :data:`EXACT_HINGE_DEG`: soft tissue, misalignment) and a parent frame axis
   perpendicular to the bone lies within :data:`FRAME_AXIS_DEG` of the data's, that frame axis is
-  used: the data's own axis is biased by the sensor errors by more than that prior is;
+  used: the data's own axis is biased by the sensor errors by more than that prior is (in other
+  frames the data's axis is used as it is);
 * **zero** (the straight limb) — estimated where the data shows the limb straight: if at least
   :data:`ZERO_MIN_FRAMES` frames lie within :data:`ZERO_WINDOW_DEG` of the skeleton's zero (d0),
   the data's lowest sustained flexion (minimum of a 5-frame running median, in time order) is
@@ -177,9 +179,14 @@ class HingeEstimate:
     frames_used: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """JSON-ready; the axis vectors (coordinates in the parent's frame) only where the axis
+        was estimated: every other figure is the same in whatever frames the capture uses."""
+        vectors = {} if self.axis_source == "skeleton" else {
             "axis": [float(x) for x in self.axis],
             "data_axis": [float(x) for x in self.data_axis],
+        }
+        return {
+            **vectors,
             "frame_axis": self.frame_axis,
             "axis_source": self.axis_source,
             "angle_to_defined_deg": self.angle_to_skeleton_deg,
@@ -332,13 +339,18 @@ def require_hinge_fit(
 
 
 def _frame_axis(axis: np.ndarray, d0: np.ndarray) -> np.ndarray | None:
-    """The parent frame axis (±e_k, made ⟂ d0) nearest to ``axis``, if within FRAME_AXIS_DEG."""
+    """The parent frame axis (±e_k ⟂ d0) nearest to ``axis``, if within FRAME_AXIS_DEG.
+
+    Only for anatomical frames, recognized by the straight limb d0 lying along a frame axis
+    (within 1e-6); in any other frames the frame axes mean nothing and None is returned.
+    """
+    if np.max(np.abs(d0)) < 1.0 - 1e-6:
+        return None
     best, best_dot = None, np.cos(np.deg2rad(FRAME_AXIS_DEG))
     for e in np.eye(3):
-        if abs(float(e @ d0)) > 0.5:  # roughly along the bone: not a hinge axis candidate
+        if abs(float(e @ d0)) > 0.5:  # along the bone: not a hinge axis candidate
             continue
-        c = e - np.dot(e, d0) * d0
-        c /= np.linalg.norm(c)
+        c = e
         dot = float(c @ axis)
         if abs(dot) > best_dot:
             best, best_dot = np.sign(dot) * c, abs(dot)
@@ -401,7 +413,7 @@ def estimate_hinges(
         d0, h_skel, _n = skeleton.hinge_frame(child)
         wf = data.w[data.flexed]
         axis = data.axis if shows_axis else h_skel
-        if np.median(wf @ np.cross(axis, d0)) < 0:  # flexion mostly positive (NaN: none)
+        if wf.size and np.median(wf @ np.cross(axis, d0)) < 0:  # flexion mostly positive
             axis = -axis
         lateral = np.arcsin(np.clip(wf @ (axis if axes else h_skel), -1.0, 1.0))
         lateral_rms = float(np.rad2deg(np.sqrt(np.mean(lateral ** 2)))) if wf.size else 0.0

@@ -327,11 +327,11 @@ def fit_line(f: dict) -> str:
 
 def hinge_line(info: dict) -> str:
     """One estimated hinge (``hinge_fit.HingeEstimate.to_dict``) as text."""
-    axis = ", ".join(f"{round(x, 3) + 0.0:+.3f}" for x in info["axis"])
     zero = f"zero {info['zero_deg']:.1f}° (the {info['zero_source']}'s: {info['zero_reason']})"
     if info["axis_source"] == "skeleton":
         return (f"the skeleton's hinge axis, lateral RMS {info['lateral_rms_deg']:.1f}°, "
                 f"{info['frames_used']} flexed frames; {zero}")
+    axis = ", ".join(f"{round(x, 3) + 0.0:+.3f}" for x in info["axis"])
     return (
         f"estimated hinge axis ({axis}) {info['angle_to_defined_deg']:.1f}° from the "
         f"skeleton's{', flexing the other way' if info['flipped'] else ''}"
