@@ -254,8 +254,10 @@ def test_edit_and_eval_refuse_a_misfit_profile_and_estimate_axes_repairs(
         a = fixed["segments"][child]["orientation_error_deg"]["ehmd"]["median"]
         b = plain["segments"][child]["orientation_error_deg"]["ehmd"]["median"]
         assert abs(a - b) <= 0.5
-        assert fixed["edit"]["hinge_axes"][child]["zero_source"] in ("data", "skeleton")
+        assert fixed["edit"]["hinge_axes"][child]["axis_source"] == "data"
         assert fixed["hinge_fit"][child]["fits"]
+        assert fixed["hinge_fit"][child]["zero_source"] in ("data", "skeleton")
+    assert plain["edit"]["hinge_axes"] == {}  # axes only with --estimate-axes
 
 
 def test_zero_estimated_by_default_on_the_command_line(walk_dir, tmp_path, capsys):
@@ -273,13 +275,14 @@ def test_zero_estimated_by_default_on_the_command_line(walk_dir, tmp_path, capsy
     assert main(["inspect", str(path), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     for child in ("right_lower_leg", "left_lower_leg"):
-        est = report["hinges_estimated"][child]
-        assert est["axis_source"] == "skeleton" and est["zero_source"] == "data"
-        assert -7.0 < est["zero_deg"] < -1.0
-    assert report["hinges_estimated"]["right_lower_arm"]["zero_source"] == "skeleton"
+        fit = report["hinge_fit"][child]
+        assert fit["fits"] and fit["zero_source"] == "data"
+        assert -7.0 < fit["zero_deg"] < -1.0
+    assert report["hinge_fit"]["right_lower_arm"]["zero_source"] == "skeleton"
+    assert report["hinge_axes"] == {}
     assert main(["edit", str(path), "-o", str(tmp_path / "out.npz"), "--json"]) == 0
     edit = json.loads(capsys.readouterr().out)
-    assert edit["hinge_axes"]["right_lower_leg"]["zero_source"] == "data"
+    assert edit["hinge_fit"]["right_lower_leg"]["zero_source"] == "data"
 
 
 def test_inspect_warns_plot_refuses(walk_dir, tmp_path, capsys):
@@ -298,7 +301,7 @@ def test_inspect_warns_plot_refuses(walk_dir, tmp_path, capsys):
                  "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["warnings"] == []
-    assert report["hinges_estimated"]["right_lower_leg"]["flipped"]
+    assert report["hinge_axes"]["right_lower_leg"]["flipped"]
     figure = tmp_path / "sphere.png"
     assert main(["plot", str(source), "--segment", "b7", "--edited", "--profile", profile,
                  "-o", str(figure)]) == 2

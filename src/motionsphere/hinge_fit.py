@@ -178,15 +178,16 @@ class HingeEstimate:
     zero_reason: str
     frames_used: int
 
+    def zero_dict(self) -> dict[str, Any]:
+        """The zero alone, JSON-ready (the same in whatever segment frames the capture uses)."""
+        return {"zero_deg": self.zero_deg, "zero_source": self.zero_source,
+                "zero_reason": self.zero_reason}
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready; the axis vectors (coordinates in the parent's frame) only where the axis
-        was estimated: every other figure is the same in whatever frames the capture uses."""
-        vectors = {} if self.axis_source == "skeleton" else {
+        """JSON-ready; ``axis`` and ``data_axis`` are coordinates in the parent's frame."""
+        return {
             "axis": [float(x) for x in self.axis],
             "data_axis": [float(x) for x in self.data_axis],
-        }
-        return {
-            **vectors,
             "frame_axis": self.frame_axis,
             "axis_source": self.axis_source,
             "angle_to_defined_deg": self.angle_to_skeleton_deg,

@@ -43,13 +43,18 @@ def fit_hinges_for(motion, constraints=None, *, estimate: bool = False):
     ``estimate`` the axis and flexion side too (:func:`motionsphere.hinge_fit.fit_hinges`).
     Then every hinge pair is checked against the data
     (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
-    findings, estimates)``: findings keyed by child segment, estimates JSON-ready.
+    findings, hinges)``: the findings keyed by child segment and, JSON-ready, ``hinges["fit"]``
+    (each pair's finding and its zero) and ``hinges["axes"]`` (the estimated axes, only with
+    ``estimate``).
     """
     from ..hinge_fit import fit_and_check
 
     motion, constraints, estimates, findings = fit_and_check(motion, constraints,
                                                              axes=estimate)
-    return motion, constraints, findings, {k: v.to_dict() for k, v in estimates.items()}
+    fit = {child: {**f.to_dict(), **(estimates[child].zero_dict() if child in estimates
+                                     else {})} for child, f in findings.items()}
+    axes = {k: v.to_dict() for k, v in estimates.items() if v.axis_source == "data"}
+    return motion, constraints, findings, {"fit": fit, "axes": axes}
 
 
 def refuse_misfit(findings, path, advice: str) -> None:

@@ -126,12 +126,11 @@ def fit_capture(motion, args: argparse.Namespace, constraints, path, *, written:
     Returns ``(motion, constraints, hinges)``, ``hinges`` the JSON-ready ``{"estimated": …,
     "fit": …}``; a hinge that does not fit raises HingeFitError naming this command's options.
     """
-    motion, constraints, findings, estimates = fit_hinges_for(
+    motion, constraints, findings, hinges = fit_hinges_for(
         motion, constraints, estimate=args.estimate_axes)
     refuse_misfit(findings, path, misfit_advice(args.profile, estimate_option=True,
                                                 written=written))
-    return motion, constraints, {"estimated": estimates,
-                                 "fit": {k: f.to_dict() for k, f in findings.items()}}
+    return motion, constraints, {"estimated": hinges["axes"], "fit": hinges["fit"]}
 
 
 def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True,
@@ -314,23 +313,22 @@ def print_hinges(fit: dict, estimated: dict, warnings: list[str] = ()) -> None:
 
 def fit_line(f: dict) -> str:
     """One pair's fit check (``hinge_fit.HingeFinding.to_dict``) as text."""
+    zero = "" if "zero_deg" not in f else (
+        f"; zero {f['zero_deg']:.1f}° (the {f['zero_source']}'s: {f['zero_reason']})")
     if not f["checked"]:
-        return f"not judged ({f['flexed_frames']} flexed frames)"
+        return f"not judged ({f['flexed_frames']} flexed frames){zero}"
     axis, kua = f["data_axis_angle_deg"], f["kua_fraction"]
     return (
         f"{'fits' if f['fits'] else 'does NOT fit'} ({f['flexed_frames']} flexed frames, "
         f"{100 * f['wrong_side_fraction']:.0f}% on the wrong side, data's axis "
         f"{'–' if axis is None else f'{axis:.0f}°'} from the skeleton's, KUA "
-        f"{'–' if kua is None else f'{100 * kua:.0f}%'})"
+        f"{'–' if kua is None else f'{100 * kua:.0f}%'}){zero}"
     )
 
 
 def hinge_line(info: dict) -> str:
     """One estimated hinge (``hinge_fit.HingeEstimate.to_dict``) as text."""
     zero = f"zero {info['zero_deg']:.1f}° (the {info['zero_source']}'s: {info['zero_reason']})"
-    if info["axis_source"] == "skeleton":
-        return (f"the skeleton's hinge axis, lateral RMS {info['lateral_rms_deg']:.1f}°, "
-                f"{info['frames_used']} flexed frames; {zero}")
     axis = ", ".join(f"{round(x, 3) + 0.0:+.3f}" for x in info["axis"])
     return (
         f"estimated hinge axis ({axis}) {info['angle_to_defined_deg']:.1f}° from the "

@@ -44,12 +44,12 @@ def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     from ..metrics import inspect_report
 
     motion, constraints = load_capture(path, args.profile)
-    motion, constraints, findings, estimates = fit_hinges_for(
+    motion, constraints, findings, hinges = fit_hinges_for(
         motion, constraints, estimate=args.estimate_axes)
     report = inspect_report(motion, constraints)
     # the capture is described as it is; a hinge that does not fit is a warning here
-    report["hinge_fit"] = {k: f.to_dict() for k, f in findings.items()}
-    report["hinges_estimated"] = estimates
+    report["hinge_fit"] = hinges["fit"]
+    report["hinge_axes"] = hinges["axes"]
     bad = misfits(findings)
     report["warnings"] = [
         f"{child}: the skeleton's hinge does not fit the data: {what}; `edit` and `eval` "
@@ -115,4 +115,4 @@ def _print_hinges(report: dict) -> None:
     """The fit check, the estimated hinges and the warnings (stderr)."""
     from .edit_cmd import print_hinges
 
-    print_hinges(report["hinge_fit"], report["hinges_estimated"], report["warnings"])
+    print_hinges(report["hinge_fit"], report["hinge_axes"], report["warnings"])
