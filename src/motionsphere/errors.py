@@ -1,4 +1,8 @@
-"""The one error type bad input raises: it names the file and the line or field."""
+"""The error types bad input raises: they name the file and the line or field.
+
+:class:`InputError` is the one every reader raises; :class:`HingeFitError` is the input error of
+data that the skeleton's knees and elbows do not fit (the edit would make it worse).
+"""
 
 from __future__ import annotations
 
@@ -32,3 +36,23 @@ class InputError(ValueError):
         if self.field is not None:
             parts.append(f"field {self.field}")
         return ": ".join([*parts, self.message])
+
+
+class HingeFitError(InputError):
+    """The skeleton's hinge model does not fit the data: editing would make it worse.
+
+    ``problems`` lists ``(segment, what does not fit)``; ``advice`` says what to do (it differs
+    by caller: a command names its own options).  ``str()`` is one line, as for any
+    :class:`InputError`.
+    """
+
+    def __init__(
+        self,
+        problems: list[tuple[str, str]],
+        advice: str,
+        path: str | os.PathLike[str] | None = None,
+    ) -> None:
+        self.problems = list(problems)
+        self.advice = advice
+        what = "; ".join(f"{segment}: {text}" for segment, text in self.problems)
+        super().__init__(path, f"the skeleton's hinge does not fit the data: {what}; {advice}")

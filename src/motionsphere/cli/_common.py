@@ -26,6 +26,55 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_estimate_axes_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--estimate-axes", action="store_true",
+        help="use the knee/elbow hinge axes and flexion sides the data shows instead of the "
+        "skeleton's (the zero, the straight limb, is taken from the data wherever it shows "
+        "the limb straight, with or without this option); reports the angle to the "
+        "skeleton's axes",
+    )
+
+
+def fit_hinges_for(motion, constraints=None, *, estimate: bool = False):
+    """The capture ready to edit and what its hinges look like.
+
+    The zero of every hinge (the straight limb) is estimated where the data shows it; with
+    ``estimate`` the axis and flexion side too (:func:`motionsphere.hinge_fit.fit_hinges`).
+    Then every hinge pair is checked against the data
+    (:func:`~motionsphere.hinge_fit.check_hinge_fit`).  Returns ``(motion, constraints,
+    findings, hinges)``: the findings keyed by child segment and, JSON-ready, ``hinges["fit"]``
+    (each pair's finding and its zero) and ``hinges["axes"]`` (the estimated axes, only with
+    ``estimate``).
+    """
+    from ..hinge_fit import fit_and_check
+
+    motion, constraints, estimates, findings = fit_and_check(motion, constraints,
+                                                             axes=estimate)
+    fit = {child: {**f.to_dict(), **(estimates[child].zero_dict() if child in estimates
+                                     else {})} for child, f in findings.items()}
+    axes = {k: v.to_dict() for k, v in estimates.items() if v.axis_source == "data"}
+    return motion, constraints, findings, {"fit": fit, "axes": axes}
+
+
+def refuse_misfit(findings, path, advice: str) -> None:
+    """Raise :class:`~motionsphere.errors.HingeFitError` (exit 2) if a hinge does not fit."""
+    from ..errors import HingeFitError
+    from ..hinge_fit import misfits
+
+    bad = misfits(findings)
+    if bad:
+        raise HingeFitError(bad, advice, path)
+
+
+def misfit_advice(profile: str | None, *, estimate_option: bool, written: bool = True) -> str:
+    """What a command tells the user to do about a hinge that does not fit."""
+    fixes = ["pass --estimate-axes to use the hinges the data shows"] if estimate_option else []
+    fixes.append(f"correct hinge_axis in the profile {profile}" if profile
+                 else "give the hinge axes in a --profile (see docs/profiles.md)")
+    return ("nothing written: " if written else "") + ", or ".join(fixes)
+
+
 def expand_inputs(patterns: list[str]) -> list[Path]:
     """Paths named on the command line; globs (``captures/**/*.sensors``) are expanded.
 

@@ -71,6 +71,23 @@ LABELS: dict[str, str] = {
     "axis": "axis",
     "angle_to_defined_deg": "° to the skeleton's",
     "frames_used": "frames used",
+    # the hinge fit check and the hinges estimated from the data
+    "hinge_fit": "hinge fit",
+    "fits": "fits",
+    "checked": "judged",
+    "flexed_frames": "flexed frames",
+    "wrong_side_fraction": "on the wrong side",
+    "data_axis_angle_deg": "data's axis ° from the skeleton's",
+    "problems": "problems",
+    "zero_deg": "zero °",
+    "zero_source": "zero from",
+    "zero_reason": "zero because",
+    "data_axis": "data's axis",
+    "frame_axis": "a frame axis",
+    "axis_source": "axis from",
+    "flipped": "flexes the other way",
+    "lateral_rms_deg": "lateral RMS °",
+    "warnings": "warning",
     # key frames
     "keyframes": "key frames",
     "reasons": "reason",
@@ -196,15 +213,9 @@ def print_edit(edit: Mapping[str, Any], out=None) -> None:
                 t.add_row(f"{label('distal_displacement_cm')}, {label(stat)}",
                           *(number((p.get("distal_displacement_cm") or {}).get(stat), stat)
                             for p in pairs.values()))
-        axes: Mapping[str, Mapping[str, Any]] = edit.get("hinge_axes") or {}
-        if axes:
-            t.add_row(f"{label('hinge_axes')}, {label('axis')}",
-                      *(" ".join(f"{v:.2f}" for v in axes[c]["axis"])
-                        if c in axes else "–" for c in pairs))
-            for key in ("angle_to_defined_deg", "frames_used"):
-                t.add_row(f"{label('hinge_axes')}, {label(key)}",
-                          *(number(axes[c][key], key) if c in axes else "–" for c in pairs))
         out.print(t)
+    if edit.get("hinge_axes"):
+        print_hinge_fit({}, edit["hinge_axes"], out=out, within=f"{label('edit')}: ")
     clamped: Mapping[str, int] = edit.get("rom_clamped_frames") or {}
     if clamped:
         t = table(f"{label('edit')}: {label('rom_clamped_frames')}",
@@ -214,6 +225,43 @@ def print_edit(edit: Mapping[str, Any], out=None) -> None:
         out.print(t)
     if edit.get("keyframes"):
         print_keyframes(edit["keyframes"], out)
+
+
+_FIT_ROWS = ("fits", "checked", "flexed_frames", "wrong_side_fraction", "kua_fraction",
+             "data_axis_angle_deg", "zero_deg", "zero_source")
+_AXIS_ROWS = ("axis", "data_axis", "axis_source", "frame_axis", "flipped",
+              "angle_to_defined_deg", "lateral_rms_deg", "frames_used", "zero_deg",
+              "zero_source")
+
+
+def _cell(value: Any, key: str) -> str:
+    if isinstance(value, list | tuple):
+        return " ".join(f"{v:.2f}" if key == "axis" else number(v, key) for v in value)
+    return number(value, key)
+
+
+def print_hinge_fit(fit: Mapping[str, Mapping[str, Any]], axes: Mapping[str, Mapping[str, Any]],
+                    warnings: Sequence[str] = (), out=None, within: str = "") -> None:
+    """The fit check of every hinge pair (``hinge_fit``), the hinges estimated from the data
+    (``hinge_axes``, with ``--estimate-axes``: ``within`` prefixes the table's title, e.g. the
+    edit's) and the warnings: one column per pair, one row per figure; the reasons and problems
+    as labelled lines."""
+    out = out or console()
+    for key, entries, rows in (("hinge_fit", fit, _FIT_ROWS), ("hinge_axes", axes, _AXIS_ROWS)):
+        if not entries:
+            continue
+        title = label(key) if key == "hinge_fit" else within + label(key)
+        t = table(title, [label("pairs"), *entries])
+        for row in rows:
+            t.add_row(label(row), *(_cell(e.get(row), row) for e in entries.values()))
+        out.print(t)
+        lines = []
+        for child, e in entries.items():
+            lines.append(f"{title} {child} {label('zero_reason')}: {e.get('zero_reason')}")
+            for problem in e.get("problems") or ():
+                lines.append(f"{title} {child} {label('problems')}: {problem}")
+        print_lines(lines, out)
+    print_lines([f"{label('warnings')}: {w}" for w in warnings], out)
 
 
 def print_keyframes(selection: Mapping[str, Any], out=None) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import expand_inputs, fmt, load_capture, stderr_console
-from .edit_cmd import add_edit_arguments, edit_capture, edit_summary
+from .edit_cmd import add_edit_arguments, edit_capture, edit_summary, fit_capture
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
 TRUTH_BESIDE = "beside"
@@ -46,8 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
-    """The eval report for one capture (the ``eval --json`` object).
+def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> dict:
+    """The eval report for one capture (the ``eval --json`` object; ``path`` names it in
+    errors).
 
     Beside :func:`~motionsphere.metrics.compare_report`'s keys: ``alpha``; ``edit`` (the
     edit's report, each pair with its ``distal_displacement_cm``); with --keyframes
@@ -63,7 +64,9 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
         truth = io.read_truth(args.truth, skeleton=motion.skeleton)
     elif args.plot:
         raise InputError(None, "--plot needs --truth (it compares with the true trajectory)")
-    result = edit_capture(motion, args, constraints, progress=False)
+    # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
+    motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
+    result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
     positions = position_report(motion, result.motion, truth) if truth is not None else None
     report = compare_report(motion, result.motion, truth, constraints, positions=positions)
     if report.get("truth_mismatch"):
@@ -75,6 +78,7 @@ def evaluate(motion, args: argparse.Namespace, constraints=None) -> dict:
     edit = edit_summary(motion, result)
     edit.pop("keyframes", None)  # reported once, as the top-level "keyframes"
     report["edit"] = edit
+    report["hinge_fit"] = hinges["fit"]
     if result.full_edit is not None:  # --keyframes: measure what interpolation costs
         from ..keyframes import keyframe_artifacts
 
@@ -117,7 +121,7 @@ def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
     if args.truth == TRUTH_BESIDE:
         args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
     motion, constraints = load_capture(path, args.profile)
-    return evaluate(motion, args, constraints)
+    return evaluate(motion, args, constraints, path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -196,6 +200,8 @@ def print_table(path: str, report: dict) -> None:
         _print_positions(report)
     if "alpha_sweep" in report:
         _print_alpha_sweep(report["alpha_sweep"])
+    if "hinge_fit" in report:
+        r.print_hinge_fit(report["hinge_fit"], {})
     if "edit" in report:
         r.print_edit(report["edit"])
     if "keyframes" in report:

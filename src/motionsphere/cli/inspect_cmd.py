@@ -6,7 +6,15 @@ import argparse
 from pathlib import Path
 
 from ._batch import add_batch_arguments, is_batch
-from ._common import add_profile_argument, expand_inputs, fmt, load_capture
+from ._common import (
+    add_estimate_axes_argument,
+    add_profile_argument,
+    expand_inputs,
+    fit_hinges_for,
+    fmt,
+    load_capture,
+    misfit_advice,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,16 +34,30 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="print the report as one JSON object (the figures of the text report); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
+    add_estimate_axes_argument(p)
     add_batch_arguments(p)
     p.set_defaults(func=run)
 
 
 def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     """The ``inspect`` report of one file (the batch worker)."""
+    from ..hinge_fit import misfits
     from ..metrics import inspect_report
 
     motion, constraints = load_capture(path, args.profile)
-    return inspect_report(motion, constraints)
+    motion, constraints, findings, hinges = fit_hinges_for(
+        motion, constraints, estimate=args.estimate_axes)
+    report = inspect_report(motion, constraints)
+    # the capture is described as it is; a hinge that does not fit is a warning here
+    report["hinge_fit"] = hinges["fit"]
+    report["hinge_axes"] = hinges["axes"]
+    bad = misfits(findings)
+    report["warnings"] = [
+        f"{child}: the skeleton's hinge does not fit the data: {what}; `edit` and `eval` "
+        f"refuse it: {misfit_advice(args.profile, estimate_option=True, written=False)}"
+        for child, what in bad
+    ]
+    return report
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,3 +99,4 @@ def _print_table(path: str, report: dict) -> None:
         t.add_row(name, *(r.joined(s[k], r.STATS) for k in angles),
                   r.number(s["kua_fraction"], "kua_fraction"), r.number(s["missing_frames"]))
     r.console().print(t)
+    r.print_hinge_fit(report["hinge_fit"], report["hinge_axes"], report["warnings"])

@@ -141,8 +141,13 @@ def run(args: argparse.Namespace) -> int:
     if args.edited:
         checked_alpha(args.alpha)
         from ..edit import edit_motion
+        from ._common import fit_hinges_for, misfit_advice, refuse_misfit
 
-        edited = edit_motion(motion, alpha=args.alpha, constraints=constraints).motion
+        # as `edit` does: the straight limb's zero from the data, the fit check, the edit
+        motion, constraints, findings, _estimates = fit_hinges_for(motion, constraints)
+        refuse_misfit(findings, args.input, misfit_advice(args.profile, estimate_option=False))
+        edited = edit_motion(motion, alpha=args.alpha, constraints=constraints,
+                             check_fit=False).motion
     elif args.compare:
         edited, _ = load_capture(args.compare, None)
         if edited.orientations.shape != motion.orientations.shape:

@@ -9,7 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ._common import add_profile_argument, load_capture
+from ._common import add_profile_argument, fit_hinges_for, load_capture, misfit_advice
 
 _LOOPBACK = {"localhost"}
 
@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise InputError(None, f"--port must be 0–65535, got {args.port}", field="port")
     motion, constraints = load_capture(args.input, args.profile)
+    # as `edit` does: the straight limb's zero from the data (the viewer checks the fit)
+    motion, constraints, _findings, _estimates = fit_hinges_for(motion, constraints)
     edited = None
     if args.edited:
         edited, _ = load_capture(args.edited, None)
@@ -93,6 +95,11 @@ def run(args: argparse.Namespace) -> int:
     viewer = launch_viewer(motion, edited=edited, host=args.host, port=args.port,
                            export_dir=args.export_dir, constraints=constraints,
                            title=Path(args.input).name)
+    if viewer.hinge_misfit is not None:
+        print(f"motionsphere view: warning: {args.input}: the skeleton's hinge does not fit the "
+              f"data: {viewer.hinge_misfit}; the edit is not applied: "
+              f"{misfit_advice(args.profile, estimate_option=False, written=False)}",
+              file=sys.stderr)
     print(f"motionsphere view: {viewer.url} (loaded {motion.n_frames} frames in "
           f"{viewer.load_seconds:.2f} s; exports go to {viewer.export_dir}; Ctrl-C to stop)",
           flush=True)
