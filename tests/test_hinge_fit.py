@@ -147,9 +147,11 @@ def test_wrong_skeleton_refused_and_repaired_by_the_estimate(captures, motion, w
             assert abs(repaired[i] - correct[i]) <= 0.5, (name, repaired[i], correct[i])
 
 
-@pytest.mark.parametrize("offset_deg", [-4.0, 4.0])
+@pytest.mark.parametrize("offset_deg", [-7.0, -4.0, 4.0])
 def test_no_false_alarm_on_a_walk_whose_straight_knee_is_off_the_zero(captures, offset_deg):
-    """Sensors whose straight knee sits a few degrees from the hinge zero still fit."""
+    """Sensors whose straight knee sits a few degrees from the hinge zero still fit.  The
+    synthetic walk's stance knee is itself 2.5–4° flexed (a real walk's), so 4° beyond the zero
+    leaves it within the 1° dead band of its own straight knee and 7° clearly beyond."""
     sensors = captures["walk"].sensors
     skeleton = sensors.skeleton
     local = sensors.local()
@@ -161,10 +163,11 @@ def test_no_false_alarm_on_a_walk_whose_straight_knee_is_off_the_zero(captures, 
     assert all(f.fits for f in check_hinge_fit(shifted).values())
     est = estimate_hinges(shifted)
     for child in ("right_lower_leg", "left_lower_leg"):
-        if offset_deg < 0:  # the knee straightens beyond the zero: estimated from the data
+        if offset_deg < -5.0:  # the knee straightens beyond the zero: estimated from the data
             assert est[child].zero_source == "data"
-            assert -offset_deg - 3.0 < -est[child].zero_deg < -offset_deg + 3.0
-        else:  # it never reaches the zero: the skeleton's is kept
+            # beyond the zero by the offset less the walk's own stance flexion (2.5–4°)
+            assert -offset_deg - 5.0 < -est[child].zero_deg < -offset_deg - 2.0
+        elif offset_deg > 0:  # it never reaches the zero: the skeleton's is kept
             assert est[child].zero_source == "skeleton"
 
 
@@ -261,14 +264,15 @@ def test_edit_and_eval_refuse_a_misfit_profile_and_estimate_axes_repairs(
 
 
 def test_zero_estimated_by_default_on_the_command_line(walk_dir, tmp_path, capsys):
-    """Knees straightening 4° beyond the skeleton's zero: found without --estimate-axes."""
+    """Knees straightening 3–4.5° beyond the skeleton's zero (7° less the walk's own 2.5–4°
+    stance flexion): found without --estimate-axes."""
     motion = io.read(walk_dir / "s1_walk_Xsens.sensors")
     skeleton = motion.skeleton
     local = motion.local()
     for child in ("right_lower_leg", "left_lower_leg"):
         _d0, h, _n = skeleton.hinge_frame(child)
         i = skeleton.index(child)
-        local[:, i] = qt.multiply(qt.from_axis_angle(h, np.deg2rad(-4.0)), local[:, i])
+        local[:, i] = qt.multiply(qt.from_axis_angle(h, np.deg2rad(-7.0)), local[:, i])
     path = tmp_path / "overshoot.npz"
     io.write(Motion.from_local(local, skeleton, fps=motion.fps), path)
     capsys.readouterr()
@@ -296,7 +300,8 @@ def test_inspect_warns_plot_refuses(walk_dir, tmp_path, capsys):
     assert any("right_lower_leg" in w and "--estimate-axes" in w for w in report["warnings"])
     assert main(["inspect", str(source), "--profile", profile]) == 0
     err = capsys.readouterr().err
-    assert "warning:" in err and "does NOT fit" in err
+    assert any(ln.startswith("warning:") and "right_lower_leg" in ln and "--estimate-axes" in ln
+               for ln in err.splitlines()), err
     assert main(["inspect", str(source), "--profile", profile, "--estimate-axes",
                  "--json"]) == 0
     report = json.loads(capsys.readouterr().out)

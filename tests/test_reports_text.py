@@ -171,8 +171,9 @@ def found(path: tuple[str, ...], value: Any, tables: list[Table], plain: list[st
 
 def missing_from_text(report: dict, text: str, skip: tuple[str, ...] = ()) -> list[str]:
     tables, plain = parse(text)
+    # an empty list (no warnings, no problems) holds no figure to show
     return [".".join(p) + f" = {v!r}" for p, v in leaves(report)
-            if p[0] not in skip and not found(p, v, tables, plain)]
+            if p[0] not in skip and v != [] and not found(p, v, tables, plain)]
 
 
 # ------------------------------------------------------------------------------ the runs
@@ -219,8 +220,8 @@ def test_parser_reads_a_table_and_its_folded_rows():
 
 
 def test_inspect_text_has_every_json_figure(capture, capsys):
-    report, text, _err = both(capsys, ["inspect", str(capture)])
-    assert missing_from_text(report, text) == []
+    report, text, err = both(capsys, ["inspect", str(capture)])
+    assert missing_from_text(report, text + "\n" + err) == []  # warnings are on stderr
 
 
 def test_eval_text_with_truth_has_every_json_figure(capture, capsys):

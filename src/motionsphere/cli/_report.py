@@ -87,7 +87,7 @@ LABELS: dict[str, str] = {
     "axis_source": "axis from",
     "flipped": "flexes the other way",
     "lateral_rms_deg": "lateral RMS °",
-    "warnings": "warning",
+    "warnings": "warning:",
     # key frames
     "keyframes": "key frames",
     "reasons": "reason",
@@ -241,7 +241,7 @@ def _cell(value: Any, key: str) -> str:
 
 
 def print_hinge_fit(fit: Mapping[str, Mapping[str, Any]], axes: Mapping[str, Mapping[str, Any]],
-                    warnings: Sequence[str] = (), out=None, within: str = "") -> None:
+                    warnings: Sequence[str] | None = None, out=None, within: str = "") -> None:
     """The fit check of every hinge pair (``hinge_fit``), the hinges estimated from the data
     (``hinge_axes``, with ``--estimate-axes``: ``within`` prefixes the table's title, e.g. the
     edit's) and the warnings: one column per pair, one row per figure; the reasons and problems
@@ -258,10 +258,12 @@ def print_hinge_fit(fit: Mapping[str, Mapping[str, Any]], axes: Mapping[str, Map
         lines = []
         for child, e in entries.items():
             lines.append(f"{title} {child} {label('zero_reason')}: {e.get('zero_reason')}")
-            for problem in e.get("problems") or ():
-                lines.append(f"{title} {child} {label('problems')}: {problem}")
+            if "problems" in e:
+                lines.append(f"{title} {child} {label('problems')}: "
+                             + ("; ".join(e["problems"]) or "none"))
         print_lines(lines, out)
-    print_lines([f"{label('warnings')}: {w}" for w in warnings], out)
+    if warnings:  # warnings go to stderr, like every warning of the command line
+        print_lines([f"{label('warnings')}: {w}" for w in warnings], console(stderr=True))
 
 
 def print_keyframes(selection: Mapping[str, Any], out=None) -> None:
