@@ -61,8 +61,8 @@ def test_edit_then_inspect_shows_hinges(walk, tmp_path, capsys):
     assert main(["inspect", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     for name in ("right_lower_leg", "left_lower_leg"):
-        # near full extension the knee keeps up to the default 5° laxity (the KCA's band)
-        assert report["segments"][name]["lateral_swing_deg"]["max"] <= 5.0 + 1e-6
+        # near full extension the knee keeps up to the default 7° laxity (the KCA's band)
+        assert report["segments"][name]["lateral_swing_deg"]["max"] <= 7.0 + 1e-6
         assert report["segments"][name]["relative_twist_deg"]["max"] < 1e-6
         assert report["segments"][name]["kua_fraction"] == 0.0
     # accelerations and every other channel survive bit-for-bit
@@ -95,8 +95,8 @@ def test_eval_json_has_the_design_keys(walk, tmp_path, capsys):
         assert set(seg[key]) >= {"shmd", "ehmd"}
         assert set(seg[key]["shmd"]) == STATS
     assert set(seg["kua_fraction"]) >= {"shmd", "ehmd"}
-    # at most the 5° laxity kept near full extension, none where the knee is bent
-    assert seg["lateral_swing_deg"]["ehmd"]["max"] <= 5.0 + 1e-6
+    # at most the 7° laxity kept near full extension, none where the knee is bent
+    assert seg["lateral_swing_deg"]["ehmd"]["max"] <= 7.0 + 1e-6
     assert seg["lateral_swing_deg"]["ehmd"]["p95"] < seg["lateral_swing_deg"]["shmd"]["p95"]
     assert set(report["joint_position_error_cm"]) >= {"shmd", "ehmd"}
     assert set(report["joint_position_error_cm"]["ehmd"]) == STATS

@@ -223,7 +223,7 @@ def test_default_set_contents():
         assert cs[knee].region.flexion_deg == pytest.approx((0.0, 150.0))
     for elbow in ("right_lower_arm", "left_lower_arm"):
         assert cs[elbow].twist_range_deg == pytest.approx((-90.0, 90.0))
-        assert cs[elbow].region.lateral_tolerance_deg == 5.0
+        assert cs[elbow].region.lateral_tolerance_deg == 7.0
 
 
 def test_rest_pose_inside_and_impossible_directions_outside():
@@ -312,7 +312,7 @@ def test_walk_is_inside_the_defaults():
         assert found[name].kua_fraction == 0.0, name
     for name in ("right_lower_arm", "left_lower_arm"):
         assert found[name].twist_fraction == 0.0
-    # 3° noise on both segments sometimes pushes a hinge out of its ±5° band, not often
+    # 3° noise on both segments sometimes pushes a hinge out of its ±7° band, not often
     for name in ("right_lower_leg", "left_lower_leg"):
         assert found[name].kua_fraction < 0.1
         lat = segment_angles(local, SK, name).lateral

@@ -213,7 +213,7 @@ def test_estimate_hinges_recovers_a_tilted_axis_of_an_exact_hinge(skeleton):
 
 
 def test_laxity_near_extension_is_kept_and_nothing_beyond(noisy_motion, skeleton):
-    """Default laxity κ₀ = 5°: near full extension a lateral swing up to κ(θ) stays (the limb is
+    """Default laxity κ₀ = 7°: near full extension a lateral swing up to κ(θ) stays (the limb is
     not moved for it), none stays beyond the conditioning band, and the knee has no twist."""
     from motionsphere.edit import DEFAULT_LAXITY, laxity_at
 
@@ -245,3 +245,11 @@ def test_laxity_near_extension_is_kept_and_nothing_beyond(noisy_motion, skeleton
         if child in KNEES:
             assert np.max(np.abs(a1.twist)) < 1e-9
     assert kept_somewhere > 50  # the noisy capture does reach the near-extension band
+
+
+def test_laxity_equals_the_kca_band_half_width():
+    """The edit keeps near extension what the KCA's hinge band allows: one number."""
+    from motionsphere.constraints import DEFAULT_LATERAL_TOLERANCE_DEG
+    from motionsphere.edit import DEFAULT_LAXITY
+
+    assert DEFAULT_LAXITY == pytest.approx(np.deg2rad(DEFAULT_LATERAL_TOLERANCE_DEG))

@@ -87,9 +87,11 @@ WORLD_BASIS = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 BORDER_TOL = 1e-9
 
 #: Default lateral tolerance of knee and elbow bands, degrees.  A true hinge has none; a few
-#: degrees absorb the soft-tissue and calibration error a good capture still has (measured:
-#: median knee lateral swing 1.5–3° on real data).
-DEFAULT_LATERAL_TOLERANCE_DEG = 5.0
+#: degrees absorb the varus–valgus laxity of a real knee and the calibration error a good
+#: capture still has (the optical truth of a real level walk shows knee lateral swing p95 ≈ 7°;
+#: sensor data median 1.5–3°).  Equal to the edit's near-extension laxity
+#: (:data:`motionsphere.edit.DEFAULT_LAXITY`), so an edited frame lies in the KCA.
+DEFAULT_LATERAL_TOLERANCE_DEG = 7.0
 
 
 # ----------------------------------------------------------------------------- helpers

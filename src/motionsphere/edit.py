@@ -47,9 +47,9 @@ zero; the edit is per-frame (causal), so the streaming editor gives the same res
 
 Near full extension a lateral bend can only become flexion by a large parent twist (ψ → 90° as
 φ_s → 0), so part of it must either move the distal joint or stay.  It stays, up to the joint's
-*laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 5° by default (a straight knee has a
-few degrees of varus–valgus laxity; 5° is the default half-width of the KCA's hinge band, so an
-edited frame lies in the KCA).  Only the lateral swing beyond κ is removed, by parent twist where
+*laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 7° by default (a straight knee has a
+few degrees of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the
+default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the lateral swing beyond κ is removed, by parent twist where
 the weight allows and by projection otherwise; a frame whose lateral swing is within κ is left
 as it is (parent bits untouched: a twist below 1e-12 rad counts as none), so the distal joint
 moves only by ``L sin(|β| − κ)`` at most, where |β| > κ and the weight is below 1.  κ is a
@@ -85,9 +85,12 @@ if TYPE_CHECKING:  # pragma: no cover
 DEFAULT_CONDITIONING = (np.deg2rad(10.0), np.deg2rad(30.0))
 
 #: Default lateral laxity κ₀ (radians) kept near full extension: the lateral swing a straight
-#: knee or elbow may keep (real knees have a few degrees of varus–valgus laxity there), equal to
-#: the default half-width of the hinge band of the KCA, so an edited frame lies in the KCA.
-DEFAULT_LAXITY = np.deg2rad(5.0)
+#: knee or elbow may keep (real knees have a few degrees of varus–valgus laxity there: the
+#: optical truth of a real level walk shows p95 ≈ 7°), equal to the default half-width of the
+#: hinge band of the KCA (``constraints.DEFAULT_LATERAL_TOLERANCE_DEG``), so an edited frame
+#: lies in the KCA.  On the synthetic walk it keeps the ankles within 2 cm (p95) of where the
+#: sensors put them relative to the hip; 5° gave 1.5–3.0 cm.
+DEFAULT_LAXITY = np.deg2rad(7.0)
 
 
 def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float]) -> np.ndarray:
