@@ -44,20 +44,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
+from .text import TextTokens, format_float, format_floats, read_input_bytes
 from .totalcapture import (
     IMU_TO_SEGMENT,
     VICON_TO_SEGMENT,
-    TextTokens,
-    format_float,
-    format_floats,
-    read_input_bytes,
 )
 
 __all__ = ["read_bvh", "write_bvh", "bvh_text"]
@@ -152,6 +148,9 @@ def bvh_text(motion: Motion) -> str:
     if ok.any():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # gimbal lock: the angles still give the rotation
+            from scipy.spatial.transform import (
+                Rotation,  # lazily: slow to import
+            )
             euler[ok] = Rotation.from_quat(local[ok], scalar_first=True).as_euler(
                 "ZXY", degrees=True
             )
@@ -316,6 +315,7 @@ def _euler_to_quat(angles: np.ndarray, axes: str) -> np.ndarray:
         return out
     ok = ~np.any(np.isnan(angles), axis=-1)
     if ok.any():
+        from scipy.spatial.transform import Rotation  # lazily: slow to import
         out[ok] = Rotation.from_euler(axes, angles[ok], degrees=True).as_quat(scalar_first=True)
     return out
 

@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
-from .totalcapture import (
+from .text import (
     _BAD_TABLE,
     _BOM,
     _NUMBER_RE,
