@@ -425,13 +425,19 @@ def _good_gt(directory: Path) -> None:
     (directory / "truth.npz").unlink()
 
 
+def _first_value(text: str, new: str) -> str:
+    """The ground-truth text with the first number of its first frame replaced by ``new``."""
+    header, first, rest = text.split("\n", 2)
+    return "\n".join([header, re.sub(r"^\S+", new, first), rest])
+
+
 GT_CASES = [
     ("unknown-joint", "gt_skel_gbl_ori.txt", lambda t: t.replace("Spine1", "Tail", 1), 1),
     ("short-line", "gt_skel_gbl_pos.txt", lambda t: t.replace("\t", "  ", 0).rsplit(" ", 1)[0]
      + "\n", 3),
-    ("inf", "gt_skel_gbl_pos.txt", lambda t: t.replace("0.0", "inf", 1), 2),
-    ("1e308", "gt_skel_gbl_pos.txt", lambda t: t.replace("0.0", "1e308", 1), 2),
-    ("non-unit", "gt_skel_gbl_ori.txt", lambda t: t.replace("1.0", "1.5", 1), 2),
+    ("inf", "gt_skel_gbl_pos.txt", lambda t: _first_value(t, "inf"), 2),
+    ("1e308", "gt_skel_gbl_pos.txt", lambda t: _first_value(t, "1e308"), 2),
+    ("non-unit", "gt_skel_gbl_ori.txt", lambda t: t.replace("0.707107", "0.907107", 1), 2),
     ("frames-differ", "gt_skel_gbl_ori.txt", lambda t: t.rsplit("\n", 2)[0] + "\n", None),
 ]
 

@@ -110,9 +110,11 @@ def test_bvh_round_trip(tmp_path, motion):
 def test_sensors_round_trip(tmp_path, motion):
     files = io.write(motion, tmp_path / "s1_x_Xsens.sensors")
     back = io.read(files[0])
-    assert rotation_error(back.orientations, motion.orientations) < 1e-12
+    # Six decimals on disk: the documented round trip of io.totalcapture.sensors_bytes.
+    assert rotation_error(back.orientations, motion.orientations) < 2e-6
     if motion.channels:
-        np.testing.assert_array_equal(back.channels["acc"], motion.channels["acc"])
+        np.testing.assert_allclose(back.channels["acc"], motion.channels["acc"], rtol=0,
+                                   atol=5e-7 * (1 + 1e-9))
     # Writing what was read reproduces the files byte for byte.
     out = tmp_path / "again"
     out.mkdir(exist_ok=True)

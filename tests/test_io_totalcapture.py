@@ -62,6 +62,23 @@ def make_capture(
     return path
 
 
+#: The documented round trip of a written quaternion: six decimals, then the reader's
+#: normalization, give back a rotation within 2·10⁻⁶ rad (io.totalcapture.sensors_bytes).
+SENSORS_ROUND_TRIP_RAD = 2e-6
+#: Ground truth: six significant digits, orientation within 2·10⁻⁵ rad (write_ground_truth).
+TRUTH_ROUND_TRIP_RAD = 2e-5
+
+
+def _rotation_angles(a, b):
+    """Angles (rad) between rotations a and b, sign-insensitive; NaN must match NaN."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    nan_a, nan_b = np.isnan(a).any(-1), np.isnan(b).any(-1)
+    assert np.array_equal(nan_a, nan_b)
+    a, b = a[~nan_a], b[~nan_a]
+    cos = np.abs(np.sum(a * b, axis=-1)) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return 2 * np.arccos(np.minimum(cos, 1.0))
+
+
 def _same_rotation(a, b, atol):
     """Distance between rotations regardless of quaternion sign; NaN must match NaN."""
     a, b = np.asarray(a), np.asarray(b)
@@ -120,9 +137,14 @@ def test_write_applies_inverse_calibration(tmp_path):
     r_bc = Rotation.from_quat(cal_q[13 + k], scalar_first=True)
     r_bone = Rotation.from_quat(rots[:, skel.index("left_lower_arm")], scalar_first=True)
     expected = (r_ref.inv() * r_bone * r_bc).as_quat(scalar_first=True)
-    _same_rotation(raw.quaternions[:, k], expected, 1e-14)
+    assert _rotation_angles(raw.quaternions[:, k], expected).max() <= SENSORS_ROUND_TRIP_RAD
+    # Printed as the dataset prints them: six decimals, each within half a unit of the last.
+    sign = np.sign(np.sum(raw.quaternions[:, k] * expected, axis=-1))[:, None]
+    assert np.abs(raw.quaternions[:, k] - sign * expected).max() <= 5e-7 * (1 + 1e-9)
+    line = files[0].read_text().splitlines()[2].split("\t")
+    assert all(len(f.split(".")[1]) == 6 for f in line[1:])
     back = io.read(files[0])
-    _same_rotation(back.orientations, rots, 1e-14)
+    assert _rotation_angles(back.orientations, rots).max() <= SENSORS_ROUND_TRIP_RAD
     np.testing.assert_array_equal(back.channels["acc"], motion.channels["acc"])
     # Identity calibration when the motion has none.
     plain = Motion(rots, skeleton=skel)
@@ -190,7 +212,7 @@ def test_edited_segment_changes_only_its_quaternion_text(tmp_path):
     assert old_f[5:] == new_f[5:]  # accelerations keep their text
     assert old_f[1:5] != new_f[1:5]
     back = io.read(files[0])
-    _same_rotation(back.orientations, edited.orientations, 1e-14)
+    assert _rotation_angles(back.orientations, edited.orientations).max() <= SENSORS_ROUND_TRIP_RAD
     # Unchanged segments come back bit for bit.
     mask = np.ones(back.orientations.shape[:2], bool)
     mask[1, j] = False
@@ -225,8 +247,10 @@ def test_sliced_frames_are_written_canonically(tmp_path):
     text = files[0].read_text()
     assert text.startswith("13\t2\n1\n")
     back = io.read(files[0])
-    _same_rotation(back.orientations, part.orientations, 1e-14)
-    np.testing.assert_array_equal(back.channels["gyro"], part.channels["gyro"])
+    assert _rotation_angles(back.orientations, part.orientations).max() <= SENSORS_ROUND_TRIP_RAD
+    # Channels are written with six decimals too.
+    np.testing.assert_allclose(back.channels["gyro"], part.channels["gyro"], rtol=0,
+                               atol=5e-7 * (1 + 1e-9))
 
 
 def test_npz_round_trip_keeps_byte_exact_sensors(tmp_path):
@@ -327,11 +351,13 @@ def test_ground_truth_round_trip(tmp_path):
     assert {p.name for p in written} == {"gt_skel_gbl_ori.txt", "gt_skel_gbl_pos.txt",
                                          "truth.npz"}
     again = io.read_truth(out)
-    _same_rotation(again.motion.orientations, truth.motion.orientations, 1e-15)
-    np.testing.assert_allclose(again.joints, truth.joints, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(again.ends, truth.ends, rtol=0, atol=1e-13)
+    angles = _rotation_angles(again.motion.orientations, truth.motion.orientations)
+    assert angles.max() <= TRUTH_ROUND_TRIP_RAD
+    # Six significant digits: within 5·10⁻⁶ relative of each coordinate (inches on disk).
+    np.testing.assert_allclose(again.joints, truth.joints, rtol=5e-6, atol=1e-12)
+    np.testing.assert_allclose(again.ends, truth.ends, rtol=5e-6, atol=1e-12)
     for name, arr in truth.extra_joints.items():
-        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=5e-6, atol=1e-12)
     np.testing.assert_array_equal(again.motion.channels["extra_orientations"].shape, (3, 8, 4))
     # the NPZ copy is exact
     exact = io.read_truth(out / "truth.npz")
@@ -349,22 +375,24 @@ def test_ground_truth_without_extras_derives_them(tmp_path):
     io.write_truth(truth, tmp_path)
     back = io.read_truth(tmp_path)
     hips, spine3 = joints[:, skel.index("pelvis")], joints[:, skel.index("chest")]
-    np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), atol=1e-14)
-    np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips),
-                               atol=1e-14)
+    tol = {"rtol": 5e-6, "atol": 1e-12}  # six significant digits on disk
+    np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), **tol)
+    np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips), **tol)
     np.testing.assert_allclose(
         back.extra_joints["RightShoulder"],
-        0.5 * (spine3 + joints[:, skel.index("right_upper_arm")]), atol=1e-14)
+        0.5 * (spine3 + joints[:, skel.index("right_upper_arm")]), **tol)
     np.testing.assert_allclose(back.extra_joints["LeftHand"],
-                               ends[:, skel.index("left_lower_arm")], atol=1e-14)
+                               ends[:, skel.index("left_lower_arm")], **tol)
     neck_q = back.motion.channels["extra_orientations"][:, tc.EXTRA_VICON_JOINTS.index("Neck")]
-    _same_rotation(neck_q, rots[:, skel.index("chest")], 1e-15)
+    assert _rotation_angles(neck_q, rots[:, skel.index("chest")]).max() <= TRUTH_ROUND_TRIP_RAD
     text = (tmp_path / "gt_skel_gbl_pos.txt").read_text().splitlines()
     assert text[0].split("\t") == list(tc.VICON_JOINTS)
     assert len(text[1].split("\t")) == 21 and len(text[1].split("\t")[0].split(" ")) == 3
     # Hips in inches
     hips_in = np.array(text[1].split("\t")[0].split(" "), float)
-    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], atol=1e-14)
+    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], rtol=5e-6, atol=1e-12)
+    digits = [len(x.lstrip("-").replace(".", "").lstrip("0")) for x in text[1].split()]
+    assert max(digits) <= 6 and "e" not in text[1]
 
 
 def test_ground_truth_frame_mismatch(tmp_path):

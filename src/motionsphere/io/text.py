@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -275,3 +276,275 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         return (a == b) | (np.isnan(a) & np.isnan(b))
 
+
+
+# ============================================================ fast path: fixed decimals
+#: Largest integer whose every neighbour is an exact double: below it, int / 10**k rounds once.
+_EXACT_INT = 2**53
+
+
+#: Byte map of :func:`fixed_decimals_to_float`: every byte from ``A`` (65) up becomes a space,
+#: so names (letters and ``_``) vanish from the number stream in the same pass that drops the
+#: points; digits, signs, points and whitespace are all below 65.
+LETTERS_TO_SPACE = bytes(range(65)) + b" " * 191
+
+
+def fixed_decimals_to_float(
+    data: bytes,
+    decimals: int,
+    n_expected: int,
+    integers: np.ndarray,
+    starts_of: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray | None:
+    """Parse every number of ``data`` printed with exactly ``decimals`` decimals, fast.
+
+    Parameters
+    ----------
+    data : the file's bytes.  Its only bytes from ``A`` (65) up must be names (the caller
+        checks that by counting them), which are blanked; every number is ``[-]digits.dddd``
+        with ``decimals`` digits after the point, except the integers.
+    decimals : the count k of decimals of every number.
+    n_expected : how many numbers there are.
+    integers : indices (in file order) of the numbers printed without a point.
+    starts_of : byte offsets in ``data`` of the numbers with the given indices.
+
+    Returns
+    -------
+    (n_expected,) float64, each the correctly rounded value of its text: the points are
+    removed and the names blanked in one ``bytes.translate``, the digits parsed as integers N
+    (``np.fromstring`` in integer mode, about ten times faster than in float mode) and N / 10**k
+    computed in one IEEE division, exact to the last bit for |N| < 2**53 (Clinger's fast path).
+    A printed ``-0.000`` gives −0.0 as a float parser would.  ``None`` when the text does not
+    have that form (any other character, another count of numbers or points, an integer too
+    long): the caller then parses with :class:`TextTokens`, which names the offending line.
+    """
+    digits = data.translate(LETTERS_TO_SPACE, b".")
+    if len(data) - len(digits) != n_expected - len(integers):
+        return None  # one point per decimal number
+    try:
+        with np.errstate(all="ignore"):
+            ints = np.fromstring(digits, dtype=np.int64, sep=" ")
+    except ValueError:
+        return None
+    del digits
+    if ints.size != n_expected or (ints.size and np.abs(ints).max() >= _EXACT_INT):
+        return None
+    values = ints / float(10**decimals)
+    values[integers] = ints[integers]
+    zero = np.flatnonzero(ints == 0)
+    if zero.size:  # "-0.000000": the integer parse lost the sign, a float parse keeps it
+        arr = np.frombuffer(data, np.uint8)
+        values[zero[arr[starts_of(zero)] == 45]] = -0.0
+    return values
+
+
+# ============================================================ vectorised number formatting
+def _digit_table(keep_last: bool) -> np.ndarray:
+    """(4, 1000) uint32: "000"…"999" packed little-endian, keeping u = 0…3 of the 3 digits.
+
+    ``keep_last``: keep the last u digits (integer parts: leading zeros dropped), else the first
+    u (fractions: trailing digits dropped).  A dropped digit is a NUL byte, removed on output;
+    one flat look-up per three digits is far faster than building them one by one.
+    """
+    out = np.zeros((4, 1000), dtype=np.uint32)
+    for u in range(4):
+        for v in range(1000):
+            digits = [48 + v // 100, 48 + v // 10 % 10, 48 + v % 10]
+            kept = [d if (k >= 3 - u if keep_last else k < u) else 0 for k, d in enumerate(digits)]
+            out[u, v] = kept[0] | kept[1] << 8 | kept[2] << 16
+    return out.ravel()
+
+
+_INT_DIGITS = _digit_table(keep_last=True)
+_FRAC_DIGITS = _digit_table(keep_last=False)
+
+#: 10**k as int64, k = 0 … 18.
+_POW10 = 10 ** np.arange(19, dtype=np.int64)
+
+#: Most decimals a number written to significant digits gets (smaller values print as 0).
+MAX_SIGNIFICANT_DECIMALS = 12
+
+
+def _put(words: np.ndarray, offset: int, packed: np.ndarray) -> None:
+    """OR 3 packed bytes (uint32, little-endian) into byte ``offset`` of every row's words."""
+    w, shift = divmod(offset, 8)
+    p = packed.astype(np.uint64)
+    words[:, w] |= p << np.uint64(8 * shift)
+    if shift > 5:  # the three bytes straddle two words
+        words[:, w + 1] |= p >> np.uint64(64 - 8 * shift)
+
+
+def number_cells(
+    values: np.ndarray,
+    *,
+    decimals: int | None = None,
+    significant: int | None = None,
+    prefix: bytes = b"",
+    suffix: bytes = b"",
+) -> np.ndarray:
+    """Text of many numbers at once: one row of bytes per number, NUL where nothing is printed.
+
+    Exactly one of ``decimals`` (C's ``%.{d}f``: that many decimals, zeros kept; ``0`` prints
+    an integer) or ``significant`` (C's ``%#.{s}g`` but never with an exponent: trailing zeros
+    kept, since readers take the printed decimals as the precision — ``0.00000``, ``1.00000``,
+    ``12.3457`` — at most :data:`MAX_SIGNIFICANT_DECIMALS` decimals).  NaN prints
+    ``nan``, infinities ``inf`` / ``-inf``; a negative number keeps its sign even when it rounds
+    to 0.  ``prefix`` / ``suffix`` (a separator, a line end) are put around every number.
+
+    The value printed is ``rint(|x| · 10**d) / 10**d``: within half a unit in the last printed
+    place of ``x`` (the product ``|x| · 10**d`` is rounded once more than an exact decimal
+    conversion, which moves only values within 2⁻⁵³ relative of a tie to the other side).
+
+    Returns
+    -------
+    (N, W) uint8, W a multiple of 8 (so that :func:`join_cells` can move rows as 64-bit words):
+    the text of ``values.ravel()[i]`` is ``row[row != 0]``.
+    """
+    if (decimals is None) == (significant is None):
+        raise ValueError("give exactly one of decimals= or significant=")
+    x = np.asarray(values, dtype=np.float64).ravel()
+    n = x.size
+    finite = np.isfinite(x)
+    ax = np.where(finite, np.abs(x), 0.0)
+    if significant is not None:
+        with np.errstate(divide="ignore"):
+            exponent = np.floor(np.log10(np.where(ax > 0, ax, 1.0)))
+        d = np.clip(significant - 1 - exponent, 0, MAX_SIGNIFICANT_DECIMALS).astype(np.int64)
+        m = np.rint(ax * _POW10.take(d))
+        # 9.999996 at six digits rounds up to 10.0000: one decimal fewer keeps six digits.
+        carry = np.flatnonzero((m >= 10.0**significant) & (d > 0))
+        d[carry] -= 1
+        m[carry] = np.rint(ax[carry] * _POW10.take(d[carry]))
+    else:
+        d = None
+        m = np.rint(ax * float(_POW10[decimals]))
+    fallback = np.flatnonzero(m >= _EXACT_INT)  # beyond exact integers: formatted by Python
+    m[fallback] = 0
+    mi = m.astype(np.int64)
+    del m
+    if d is None:
+        ip, frac = np.divmod(mi, _POW10[decimals])
+        width_frac = int(decimals)
+        keep = None
+    else:
+        ip, frac = np.divmod(mi, _POW10.take(d))
+        width_frac = int(d.max(initial=0))
+        frac = frac * _POW10.take(width_frac - d)  # left-align to width_frac digits
+        keep = d  # trailing zeros are kept: they say how precise the number is
+    del mi
+    n_int = np.ones(n, dtype=np.int64)
+    for k in range(1, 19):
+        above = ip >= _POW10[k]
+        if not above.any():
+            break
+        n_int += above
+    groups_int = -(-int(n_int.max(initial=1)) // 3)
+    groups_frac = -(-width_frac // 3)
+    head = len(prefix)
+    point = head + 1 + 3 * groups_int
+    width = point + 1 + 3 * groups_frac + len(suffix)
+    specials = {}
+    for i in np.flatnonzero(~finite).tolist():
+        specials[i] = "nan" if np.isnan(x[i]) else ("-inf" if x[i] < 0 else "inf")
+    for i in fallback.tolist():
+        specials[i] = (f"{x[i]:.{decimals}f}" if decimals is not None
+                       else np.format_float_positional(x[i], precision=significant,
+                                                       unique=False, fractional=False, trim="k"))
+    width = max(width, max((head + len(t) + len(suffix) for t in specials.values()), default=0))
+    words = np.zeros((n, -(-width // 8)), dtype=np.uint64)
+    for k, byte in enumerate(prefix):
+        words[:, k // 8] |= np.uint64(byte << 8 * (k % 8))
+    sign = (np.signbit(x) & finite).astype(np.uint64) * np.uint64(45)
+    w, sh = divmod(head, 8)
+    words[:, w] |= sign << np.uint64(8 * sh)
+    for r in range(groups_int):  # r = 0: units group, rightmost
+        used = np.clip(n_int - 3 * r, 0, 3)
+        group = ip // _POW10[3 * r] % 1000 if r else ip % 1000
+        _put(words, point - 3 * (r + 1), _INT_DIGITS.take(used * 1000 + group))
+    has_point = (keep > 0) if keep is not None else np.full(n, width_frac > 0)
+    w, sh = divmod(point, 8)
+    words[:, w] |= has_point.astype(np.uint64) * np.uint64(46 << 8 * sh)
+    for g in range(groups_frac):  # g = 0: first three decimals
+        pad = 3 * groups_frac - width_frac  # fraction digits are left-aligned to 3·groups
+        scaled = frac * _POW10[pad] if pad else frac
+        group = scaled // _POW10[3 * (groups_frac - 1 - g)] % 1000
+        kept = width_frac if keep is None else keep
+        used = np.clip(kept - 3 * g, 0, 3)
+        _put(words, point + 1 + 3 * g, _FRAC_DIGITS.take(used * 1000 + group))
+    cells = words.view(np.uint8).reshape(n, -1)
+    tail = point + 1 + 3 * groups_frac
+    if suffix:
+        cells[:, tail : tail + len(suffix)] = np.frombuffer(suffix, np.uint8)
+    for i, t in specials.items():
+        cells[i, head:] = 0
+        text = t.encode("ascii") + suffix
+        cells[i, head : head + len(text)] = np.frombuffer(text, np.uint8)
+    return cells
+
+
+def text_cells(texts: list[bytes], index: np.ndarray) -> np.ndarray:
+    """(N, W) uint8 rows ``texts[index[i]]``, NUL-padded to a multiple of 8 bytes."""
+    width = -(-max((len(t) for t in texts), default=1) // 8) * 8
+    table = np.zeros((len(texts), width), dtype=np.uint8)
+    for k, t in enumerate(texts):
+        table[k, : len(t)] = np.frombuffer(t, np.uint8)
+    return table.view(np.uint64)[np.asarray(index)].view(np.uint8)
+
+
+def join_cells(cells: list[np.ndarray]) -> bytes:
+    """Rows of cells side by side, row after row, without their NUL padding."""
+    words = np.concatenate([c.view(np.uint64) for c in cells], axis=1).view(np.uint8).ravel()
+    return words[words != 0].tobytes()
+
+
+#: Bytes of source text one vectorised splice step covers at most (bounds its index arrays).
+_SPLICE_BYTES = 1 << 22
+
+
+def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) -> bytes:
+    """``src`` with each span ``src[starts[i]:ends[i]]`` replaced by the text of cell row i.
+
+    Spans are sorted, disjoint and not adjacent (a separator between any two); everything
+    between them is kept byte for byte.  Built with byte masks a few MB at a time: the kept
+    source bytes are compressed out of the source and scattered, with the new text, into the
+    output, so no Python object per span is made.
+    """
+    n = int(starts.size)
+    if n == 0:
+        return src
+    used = cells != 0
+    lengths = used.sum(axis=1)
+    new_text = cells[used]
+    del used
+    new_off = np.concatenate([[0], np.cumsum(lengths)])
+    src_arr = np.frombuffer(src, np.uint8)
+    pieces: list[bytes] = []
+    pos = 0
+    a = 0
+    while a < n:
+        lo = int(starts[a])
+        b = int(np.searchsorted(ends, lo + _SPLICE_BYTES, side="right"))
+        b = min(max(b, a + 1), n)
+        pieces.append(src[pos:lo])
+        s, e, ln = starts[a:b] - lo, ends[a:b] - lo, lengths[a:b]
+        hi = lo + int(e[-1])
+        # Source bytes inside a replaced span: +1 at each start, −1 at each end, summed.
+        delta = np.zeros(hi - lo + 1, dtype=np.int8)
+        delta[s] = 1
+        delta[e] = -1
+        kept = src_arr[lo:hi][np.cumsum(delta[:-1], dtype=np.int8) == 0]
+        # Where the new texts go in the output.
+        at = s - np.concatenate([[0], np.cumsum(e - s)[:-1]]) + (new_off[a:b] - new_off[a])
+        total = kept.size + int(new_off[b] - new_off[a])
+        mark = np.zeros(total + 1, dtype=np.int8)
+        mark[at] = 1
+        mark[at + ln] -= 1
+        is_new = np.cumsum(mark[:-1], dtype=np.int8).view(bool)
+        out = np.empty(total, dtype=np.uint8)
+        out[is_new] = new_text[new_off[a] : new_off[b]]
+        out[~is_new] = kept
+        pieces.append(out.tobytes())
+        pos = hi
+        a = b
+    pieces.append(src[pos:])
+    return b"".join(pieces)

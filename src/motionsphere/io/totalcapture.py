@@ -44,11 +44,17 @@ from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
 from .text import (
+    _BOM,
     TextTokens,
     check_quaternion_norms,
+    fixed_decimals_to_float,
     format_floats,
+    join_cells,
+    number_cells,
     read_input_bytes,
     same_bits,
+    splice,
+    text_cells,
 )
 
 __all__ = [
@@ -206,7 +212,180 @@ class SensorsFile:
         return np.concatenate([np.asarray(p, dtype=np.float64) for p in parts], axis=-1)
 
 
-def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFile, TextTokens]:
+def _parse_sensors(
+    path: str | os.PathLike[str], data: bytes
+) -> tuple[SensorsFile, TextTokens | None]:
+    """Parse a ``.sensors`` file: the fast path for the dataset's own layout, else the general
+    tokenizer (which also finds and names every kind of bad input).
+
+    The second item is the file's tokens when the general path parsed it, ``None`` when the fast
+    path did (:func:`_field_spans` then finds the fields from the layout).
+    """
+    fast = _parse_sensors_fast(data)
+    if fast is not None:
+        return fast, None
+    return _parse_sensors_tokens(path, data)
+
+
+class _NotCanonical(Exception):
+    """The fast path does not apply; the general parser decides (and names any error)."""
+
+
+#: Decimals the fast path accepts (TotalCapture and motionsphere write six).
+_FAST_DECIMALS = range(1, 10)
+
+
+def _parse_sensors_fast(data: bytes) -> SensorsFile | None:
+    """Parse the layout TotalCapture and :func:`write_sensors` write, or return ``None``.
+
+    That layout: ``<sensors>\t<frames>``, then per frame the frame number alone on a line and
+    one line per sensor, fields separated by one tab, lines ended by ``\n``, every number with
+    the same count k of decimals (six in the dataset).  The structure is checked with a few
+    whole-buffer numpy passes (line ends, tabs, point positions, sensor names); the numbers are
+    parsed by :func:`~.text.fixed_decimals_to_float` (integers over 10**k, exact).  Anything
+    else — spaces, CR, a BOM, ``nan``, exponents, another count of decimals, any malformed
+    field — returns ``None`` and the general tokenizer parses the file, giving the same values
+    or the error naming its line.
+    """
+    try:
+        return _parse_canonical(data)
+    except _NotCanonical:
+        return None
+
+
+def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
+    """(line ends, sensors, frames, fields per sensor line) of a canonical ``.sensors`` file."""
+    if not data or data.startswith(_BOM) or b"\r" in data or b" " in data:
+        raise _NotCanonical
+    head = data[: data.find(b"\n")].split(b"\t")
+    if len(head) != 2 or not all(h.isdigit() and 0 < len(h) <= 9 for h in head):
+        raise _NotCanonical
+    n_sensors, n_frames = int(head[0]), int(head[1])
+    arr = np.frombuffer(data, np.uint8)
+    ends = np.flatnonzero(arr == 10)
+    if not data.endswith(b"\n"):
+        ends = np.append(ends, len(data))
+    if n_sensors < 1 or n_frames < 1 or ends.size != 1 + n_frames * (1 + n_sensors):
+        raise _NotCanonical
+    line2 = data[ends[1] + 1 : ends[2]]
+    width = line2.count(b"\t") + 1
+    if width not in (8, 14):
+        raise _NotCanonical
+    return ends, n_sensors, n_frames, width
+
+
+def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -> np.ndarray:
+    """(T·S, width − 1) offsets of every sensor line's tabs; checks there are no others."""
+    arr = np.frombuffer(data, np.uint8)
+    tabs = np.flatnonzero(arr == 9)
+    n_frames = (ends.size - 1) // (1 + n_sensors)
+    if tabs.size != 1 + n_frames * n_sensors * (width - 1) or tabs[0] > ends[0]:
+        raise _NotCanonical
+    # Sorted tabs, grouped (width − 1) per sensor line: if every group lies inside its line,
+    # every sensor line has exactly its tabs and the frame-number lines have none.
+    rows = tabs[1:].reshape(-1, width - 1)
+    line = np.arange(1, ends.size).reshape(n_frames, 1 + n_sensors)[:, 1:].ravel()
+    if not (np.all(rows[:, 0] > ends[line - 1]) and np.all(rows[:, -1] < ends[line])):
+        raise _NotCanonical
+    return rows
+
+
+def _parse_canonical(data: bytes) -> SensorsFile:
+    ends, n_sensors, n_frames, width = _canonical_lines(data)
+    tabs = _canonical_tabs(data, ends, n_sensors, width)
+    arr = np.frombuffer(data, np.uint8)
+    n_fields = width - 1
+    per_frame = 1 + n_sensors
+    line = np.arange(ends.size)
+    sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
+    name_start = ends[sensor_line - 1] + 1
+    name_end = tabs[:, 0]
+    lengths = name_end - name_start
+    name_bytes = np.repeat(name_start - np.cumsum(lengths) + lengths, lengths)
+    name_bytes += np.arange(name_bytes.size)
+    sensors = _canonical_names(data, arr[name_bytes], name_start, name_end, n_sensors)
+    # Field ends: the next tab, the last field ends at the line end.  Each must be k digits
+    # after a point, k fixed by the first field.
+    field_end = np.empty_like(tabs)
+    field_end[:, :-1] = tabs[:, 1:]
+    field_end[:, -1] = ends[sensor_line]
+    first = data[tabs[0, 0] + 1 : field_end[0, 0]]
+    k = len(first) - first.find(b".") - 1 if b"." in first else 0
+    if k not in _FAST_DECIMALS:
+        raise _NotCanonical
+    if not np.all(arr[field_end - (k + 1)] == 46) or np.any(field_end - tabs > 17):
+        raise _NotCanonical  # a point elsewhere, or more digits than an exact double holds
+    del field_end
+    if int(np.count_nonzero(arr >= 65)) != name_bytes.size:
+        raise _NotCanonical  # a letter outside the names: let the general parser name it
+    del name_bytes
+    # Token 0, 1: the header; then per frame its number and the fields.
+    per_frame_tokens = 1 + n_sensors * n_fields
+    frame_token = 2 + np.arange(n_frames) * per_frame_tokens
+    frame_start = ends[line[1::per_frame][:n_frames] - 1] + 1
+
+    def starts_of(index: np.ndarray) -> np.ndarray:
+        frame, slot = np.divmod(np.maximum(index - 2, 0), per_frame_tokens)
+        field = np.maximum(slot - 1, 0)
+        at = np.where(slot == 0, frame_start[frame],
+                      tabs.ravel()[frame * n_sensors * n_fields + field] + 1)
+        return np.where(index < 2, 0, at)
+
+    integers = np.concatenate([[0, 1], frame_token])
+    values = fixed_decimals_to_float(data, k, 2 + n_frames * per_frame_tokens, integers,
+                                     starts_of)
+    if values is None:
+        raise _NotCanonical
+    block = values[2:].reshape(n_frames, per_frame_tokens)
+    frame_numbers = block[:, 0].astype(np.int64)
+    fields = block[:, 1:].reshape(n_frames, n_sensors, n_fields)
+    quats = fields[..., :4]
+    if np.abs(fields[..., 4:]).max(initial=0.0) > _MAX_CHANNEL:
+        raise _NotCanonical  # the general path names the line
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        return np.full((idx.size, 4), k)
+
+    def fail(*_args) -> None:
+        raise _NotCanonical
+
+    check_quaternion_norms(quats, decimals_of, fail)
+    return SensorsFile(
+        sensors=sensors,
+        quaternions=np.ascontiguousarray(quats),
+        acc=np.ascontiguousarray(fields[..., 4:7]),
+        gyro=np.ascontiguousarray(fields[..., 7:10]) if width == 14 else None,
+        mag=np.ascontiguousarray(fields[..., 10:13]) if width == 14 else None,
+        frame_numbers=frame_numbers,
+        source_text=data,
+    )
+
+
+def _canonical_names(
+    data: bytes, name_bytes: np.ndarray, start: np.ndarray, end: np.ndarray, n_sensors: int
+) -> tuple[str, ...]:
+    """Sensor names of frame 1 (known, unique), and every frame repeats them in order.
+
+    ``name_bytes``: the bytes of every name, in file order.
+    """
+    first = []
+    for a, b in zip(start[:n_sensors].tolist(), end[:n_sensors].tolist(), strict=True):
+        name = data[a:b].decode("ascii", "replace")
+        if name not in IMU_TO_SEGMENT or name in first:
+            raise _NotCanonical
+        first.append(name)
+    lengths = (end - start).reshape(-1, n_sensors)
+    if not np.all(lengths == lengths[:1]):
+        raise _NotCanonical
+    frames = name_bytes.reshape(lengths.shape[0], -1)
+    if not np.all(frames == frames[:1]):
+        raise _NotCanonical
+    return tuple(first)
+
+
+def _parse_sensors_tokens(
+    path: str | os.PathLike[str], data: bytes
+) -> tuple[SensorsFile, TextTokens]:
     tok = TextTokens(path, data)
     if len(tok) == 0:
         raise InputError(path, "empty file", line=1)
@@ -348,10 +527,10 @@ def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFi
 # The last parses of capture bytes, so writing a capture just read does not parse it again.
 # Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
 # arrays are never handed to callers.
-_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens]] = []
+_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens | None]] = []
 
 
-def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens]:
+def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens | None]:
     for cached_data, sf, tok in _PARSE_CACHE:
         if cached_data is data:
             return sf, tok
@@ -360,7 +539,7 @@ def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens]:
     return sf, tok
 
 
-def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens) -> None:
+def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens | None) -> None:
     _PARSE_CACHE.insert(0, (data, sf, tok))
     del _PARSE_CACHE[2:]
 
@@ -441,14 +620,26 @@ def _sensor_line_width(sf: SensorsFile) -> int:
     return 14 if sf.auxfields else 8
 
 
+#: Decimals of every number motionsphere writes to a ``.sensors`` file (TotalCapture's own).
+SENSORS_DECIMALS = 6
+
+#: Frames formatted per vectorised step (bounds the writer's temporary arrays).
+_WRITE_FRAMES = 4096
+
+
 def sensors_bytes(sf: SensorsFile) -> bytes:
     """The text of ``sf`` as a ``.sensors`` file.
 
     If ``sf.source_text`` holds a file with the same frames and sensors, its text is kept for
     every field whose value is bitwise unchanged (NaN counts as equal to NaN) and the file is
-    reproduced byte for byte when nothing changed.  Changed fields are written with
-    :func:`repr`.  Without a source text the canonical layout is written: tab-separated fields,
-    ``\\n`` line ends, frame numbers from 1.
+    reproduced byte for byte when nothing changed.  Changed fields are written as the dataset
+    writes them, with :data:`SENSORS_DECIMALS` decimals (``nan`` for a missing sample).
+    Without a source text the canonical layout is written: tab-separated fields, ``\n`` line
+    ends, frame numbers from 1, every number with six decimals.
+
+    Round trip: a value written and read back differs from it by at most half a unit of the
+    sixth decimal, 5·10⁻⁷ (plus 2⁻⁵³ relative); a unit quaternion so written comes back, after
+    the reader's normalization, as a rotation within 2·‖δ‖ ≤ 2·10⁻⁶ rad (0.00012°) of it.
     """
     fields = sf.fields()
     if sf.source_text is not None:
@@ -466,54 +657,72 @@ def sensors_bytes(sf: SensorsFile) -> bytes:
     return _canonical_sensors(sf, fields)
 
 
-def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens, fields: np.ndarray) -> bytes:
+def _field_spans(
+    sf: SensorsFile, tok: TextTokens | None, changed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Byte spans ``(starts, ends)`` in ``sf.source_text`` of the fields flagged in ``changed``
+    (T, n, F), in file order: from the tokens of the general parser, or, for a file the fast
+    path read, from its tabs and line ends (found again: two passes, cheaper than keeping them).
+    """
+    width = _sensor_line_width(sf)
+    n_frames, n_sensors = changed.shape[:2]
+    flat = np.flatnonzero(changed)
+    frame, rest = np.divmod(flat, n_sensors * (width - 1))
+    sensor, field = np.divmod(rest, width - 1)
+    if tok is not None:
+        tokens_per_frame = 1 + n_sensors * width
+        which = 2 + frame * tokens_per_frame + 1 + sensor * width + 1 + field
+        return tok.starts[which], tok.ends[which]
+    ends, _, _, _ = _canonical_lines(sf.source_text)
+    tabs = _canonical_tabs(sf.source_text, ends, n_sensors, width)
+    row = frame * n_sensors + sensor
+    starts = tabs[row, field] + 1
+    line = 1 + frame * (1 + n_sensors) + 1 + sensor
+    last = field == width - 2
+    stops = np.where(last, ends[line], tabs[row, np.minimum(field + 1, width - 2)])
+    return starts, stops
+
+
+def _splice(
+    sf: SensorsFile, old: SensorsFile, tok: TextTokens | None, fields: np.ndarray
+) -> bytes:
     old_fields = old.fields()
     changed = ~same_bits(fields, old_fields)
+    del old_fields
     # A quaternion is written whole: if any component changed, rewrite all four.
     q_changed = np.any(changed[..., :4], axis=-1)
     changed[..., :4] |= q_changed[..., None]
     if not changed.any():
         return sf.source_text
-    width = _sensor_line_width(sf)
-    n_frames, n_sensors = fields.shape[:2]
-    tokens_per_frame = 1 + n_sensors * width
-    field_tok = (
-        2
-        + np.arange(n_frames)[:, None, None] * tokens_per_frame
-        + 1
-        + np.arange(n_sensors)[None, :, None] * width
-        + 1
-        + np.arange(width - 1)[None, None, :]
-    )
-    which = field_tok[changed]  # C order = file order
-    new_text = [s.encode("ascii") for s in format_floats(fields[changed])]
-    src = sf.source_text
-    # Text kept between replaced tokens: src[0:s0], src[e0:s1], ..., src[e_last:].
-    gap_starts = [0, *tok.ends[which].tolist()]
-    gap_ends = [*tok.starts[which].tolist(), len(src)]
-    gaps = [src[a:b] for a, b in zip(gap_starts, gap_ends, strict=True)]
-    pieces = [None] * (2 * len(new_text) + 1)
-    pieces[0::2] = gaps
-    pieces[1::2] = new_text
-    return b"".join(pieces)
+    starts, ends = _field_spans(sf, tok, changed)
+    cells = number_cells(fields[changed], decimals=SENSORS_DECIMALS)
+    return splice(sf.source_text, starts, ends, cells)
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
-    n_frames, n_sensors = fields.shape[:2]
-    text = format_floats(fields)
-    per_line = fields.shape[2]
-    names = list(sf.sensors)
+    """Header, then per frame its number and one tab-separated line per sensor (vectorised:
+    one row of cells per sensor line, the frame-number line glued in front of the first)."""
+    n_frames, n_sensors, per_line = fields.shape
     frame_numbers = (
         np.arange(1, n_frames + 1) if sf.frame_numbers is None else np.asarray(sf.frame_numbers)
-    ).tolist()
-    out = [f"{n_sensors}\t{n_frames}\n"]
-    k = 0
-    for t in range(n_frames):
-        out.append(f"{frame_numbers[t]}\n")
-        for s in range(n_sensors):
-            out.append(names[s] + "\t" + "\t".join(text[k : k + per_line]) + "\n")
-            k += per_line
-    return "".join(out).encode("ascii")
+    )
+    names = [s.encode("ascii") for s in sf.sensors]
+    out = [f"{n_sensors}\t{n_frames}\n".encode("ascii")]
+    for a in range(0, n_frames, _WRITE_FRAMES):
+        b = min(a + _WRITE_FRAMES, n_frames)
+        rows = (b - a) * n_sensors
+        first = np.zeros(rows, dtype=bool)
+        first[::n_sensors] = True
+        numbers = np.repeat(frame_numbers[a:b], n_sensors).astype(np.float64)
+        frame_cell = number_cells(numbers, decimals=0, suffix=b"\n")
+        frame_cell[~first] = 0
+        cells = [frame_cell, text_cells(names, np.tile(np.arange(n_sensors), b - a))]
+        values = fields[a:b].reshape(rows, per_line)
+        for f in range(per_line):
+            cells.append(number_cells(values[:, f], decimals=SENSORS_DECIMALS, prefix=b"\t",
+                                      suffix=b"\n" if f == per_line - 1 else b""))
+        out.append(join_cells(cells))
+    return b"".join(out)
 
 
 def write_sensors(path: str | os.PathLike[str], sf: SensorsFile) -> Path:
@@ -1065,19 +1274,26 @@ def _truth_arrays(truth: GroundTruth) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+#: Significant digits of every number motionsphere writes to a ground-truth file.
+TRUTH_SIGNIFICANT = 6
+
+
 def _gt_text(values: np.ndarray) -> bytes:
-    """Header of joint names, then per frame tab-separated groups of space-separated numbers."""
+    """Header of joint names, then per frame tab-separated groups of space-separated numbers,
+    each with :data:`TRUTH_SIGNIFICANT` significant digits (the dataset's precision; no
+    exponent), vectorised a block of frames at a time."""
     n_frames, n_joints, group = values.shape
-    text = format_floats(values)
-    out = ["\t".join(VICON_JOINTS) + "\n"]
-    k = 0
-    for _ in range(n_frames):
-        groups = []
-        for _ in range(n_joints):
-            groups.append(" ".join(text[k : k + group]))
-            k += group
-        out.append("\t".join(groups) + "\n")
-    return "".join(out).encode("ascii")
+    out = ["\t".join(VICON_JOINTS).encode("ascii") + b"\n"]
+    for a in range(0, n_frames, _WRITE_FRAMES):
+        block = values[a : a + _WRITE_FRAMES].reshape(-1, n_joints * group)
+        cells = []
+        for c in range(n_joints * group):
+            prefix = b"" if c == 0 else (b"\t" if c % group == 0 else b" ")
+            suffix = b"\n" if c == n_joints * group - 1 else b""
+            cells.append(number_cells(block[:, c], significant=TRUTH_SIGNIFICANT,
+                                      prefix=prefix, suffix=suffix))
+        out.append(join_cells(cells))
+    return b"".join(out)
 
 
 def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
@@ -1091,6 +1307,10 @@ def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
 
 def write_ground_truth(truth: GroundTruth, directory: str | os.PathLike[str]) -> list[Path]:
     """Write ``gt_skel_gbl_ori.txt`` and ``gt_skel_gbl_pos.txt`` (inches) into ``directory``.
+
+    Numbers have six significant digits, as the dataset's: read back, each value is within
+    5·10⁻⁶ of itself relative (and 5·10⁻¹³ absolute), so an orientation within 2·10⁻⁵ rad and
+    a position within 5·10⁻⁶ of its distance from the origin.
 
     Mapped joints take the segments' orientations and proximal-joint positions (Hips: the root
     positions when present).  The other joints take ``extra_joints`` when present, otherwise
