@@ -33,8 +33,11 @@ def make_capture(
     bom: bool = False,
     zero_sample: tuple[int, int] | None = None,
     stem: str = "s1_acting1",
+    fixed: bool = False,
 ):
-    """Hand-write a small capture the way TotalCapture's files look (6-decimal numbers)."""
+    """Hand-write a small capture the way TotalCapture's files look (6-decimal quaternions;
+    channels with 6 significant digits, or with ``fixed`` the quaternions' decimals, the
+    dataset's own layout that the reader's fast path takes)."""
     rng = np.random.default_rng(seed)
     quats = Rotation.random(n_frames * 13, random_state=seed).as_quat(scalar_first=True)
     quats = quats.reshape(n_frames, 13, 4)
@@ -46,7 +49,8 @@ def make_capture(
             q = quats[t, k]
             if zero_sample == (t, k):
                 q = np.zeros(4)
-            nums = [_fmt(x, decimals) for x in q] + [f"{x:g}" for x in extra[t, k]]
+            nums = [_fmt(x, decimals) for x in q] + [
+                _fmt(x, decimals) if fixed else f"{x:g}" for x in extra[t, k]]
             lines.append(sep.join([name, *nums]))
     text = newline.join(lines) + newline
     suffix = "_Xsens_AuxFields.sensors" if aux else "_Xsens.sensors"
@@ -416,3 +420,106 @@ def test_ground_truth_header_in_another_order(tmp_path):
     j = tc.VICON_JOINTS.index("LeftLeg")
     np.testing.assert_allclose(truth.joints[:, truth.motion.skeleton.index("left_lower_leg")],
                                pos[:, j] * tc.INCH, atol=1e-15)
+
+
+# ------------------------------------------------------------------ capture rate sidecar
+def test_rate_sidecar_keeps_a_100_hz_capture_at_100_hz(tmp_path):
+    skel = totalcapture_skeleton()
+    rots = Rotation.random(5 * 13, random_state=3).as_quat(scalar_first=True).reshape(5, 13, 4)
+    files = io.write(Motion(rots, fps=100.0, skeleton=skel), tmp_path / "a_Xsens.sensors")
+    assert files[-1] == tmp_path / "a_Xsens.sensors.fps"
+    assert files[-1].read_text() == "100\n"
+    back = io.read(files[0])
+    assert back.fps == 100.0
+    again = io.write(back, tmp_path / "b_Xsens.sensors")  # through another write
+    assert io.read(again[0]).fps == 100.0
+    assert io.read(again[0], fps=50).fps == 50.0  # the --fps override wins
+    (tmp_path / "n.npz").unlink(missing_ok=True)
+    io.write(back, tmp_path / "n.npz")
+    assert io.read(tmp_path / "n.npz").fps == 100.0
+    assert io.read(tmp_path / "n.npz", fps=25).fps == 25.0
+
+
+def test_no_sidecar_means_60_hz_and_none_is_left_stale(tmp_path):
+    skel = totalcapture_skeleton()
+    rots = np.tile(skel.rest, (3, 1, 1))
+    files = io.write(Motion(rots, fps=60.0, skeleton=skel), tmp_path / "c_Xsens.sensors")
+    assert not tc.rate_path(files[0]).exists() and len(files) == 3
+    assert io.read(files[0]).fps == 60.0
+    tc.rate_path(files[0]).write_text("120\n")
+    assert io.read(files[0]).fps == 120.0
+    files = io.write(Motion(rots, fps=60.0, skeleton=skel), files[0])
+    assert tc.rate_path(files[0]).read_text() == "60\n"  # rewritten, not left saying 120
+
+
+@pytest.mark.parametrize("text", ["", "fast\n", "0\n", "-5\n", "nan\n", "inf\n"])
+def test_bad_rate_sidecar_names_it(tmp_path, text):
+    src = make_capture(tmp_path, n_frames=2)
+    tc.rate_path(src).write_text(text)
+    with pytest.raises(InputError) as e:
+        io.read(src)
+    assert str(tc.rate_path(src)) in str(e.value) and e.value.line == 1
+
+
+def test_bad_fps_override(tmp_path):
+    src = make_capture(tmp_path, n_frames=2)
+    with pytest.raises(InputError, match="--fps"):
+        io.read(src, fps=0.0)
+
+
+# ------------------------------------------------------------------ fast path = general path
+@pytest.mark.parametrize("kwargs", [{}, {"aux": True}, {"decimals": 4}, {"n_frames": 1}])
+def test_fast_path_gives_the_general_parsers_bits(tmp_path, kwargs):
+    """The dataset's own layout goes through the fast path; the values must be bitwise those of
+    the general tokenizer (which also parses every other layout)."""
+    src = make_capture(tmp_path, seed=4, fixed=True, **kwargs)
+    data = src.read_bytes()
+    fast = tc._parse_sensors_fast(data)
+    assert fast is not None
+    slow, _ = tc._parse_sensors_tokens(src, data)
+    for name in ("quaternions", "acc", "gyro", "mag", "frame_numbers"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        if a is None:
+            assert b is None
+            continue
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(np.signbit(a), np.signbit(b))
+    assert fast.sensors == slow.sensors
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda t: t.replace("\t", " ", 1),                   # spaces: general layout
+        lambda t: t.replace("\n", "\r\n"),                   # CRLF
+        lambda t: t.replace("0.", "0.0", 1),                 # a field with 7 decimals
+        lambda t: t.replace("\t-", "\t- ", 1),               # a stray space
+        lambda t: t.replace("\t0.", "\tnan\t0.", 1),       # nan: a missing sample
+        lambda t: t.replace("\t0.", "\t1e0.", 1),           # an exponent
+        lambda t: t.replace("Head", "Hoad", 1),              # unknown sensor
+        lambda t: t.rsplit("\n", 3)[0] + "\n",               # truncated
+    ],
+)
+def test_fast_path_declines_anything_else(tmp_path, mutate):
+    text = make_capture(tmp_path, n_frames=3, fixed=True).read_text()
+    assert tc._parse_sensors_fast(text.encode("ascii")) is not None
+    assert tc._parse_sensors_fast(mutate(text).encode("ascii")) is None
+
+
+def test_edit_of_an_edited_file_changes_nothing_beyond_the_bound(tmp_path):
+    from motionsphere.edit import edit_motion
+
+    src = make_capture(tmp_path, n_frames=40, seed=5, fixed=True)
+    once = io.write(edit_motion(io.read(src)).motion, tmp_path / "once_Xsens.sensors")
+    read_once = io.read(once[0])
+    twice = io.write(edit_motion(read_once).motion, tmp_path / "twice_Xsens.sensors")
+    read_twice = io.read(twice[0])
+    # Editing the rounded rotations again moves them by no more than a few times what writing
+    # six decimals can explain (docs/formats.md: 1e-5 rad).
+    angles = _rotation_angles(read_twice.orientations, read_once.orientations)
+    assert angles.max() <= 5 * SENSORS_ROUND_TRIP_RAD
+    a = once[0].read_text().splitlines()
+    b = twice[0].read_text().splitlines()
+    assert len(a) == len(b) and a[:2] == b[:2]
+    assert all(x.split("\t")[0] == y.split("\t")[0] and x.split("\t")[5:] == y.split("\t")[5:]
+               for x, y in zip(a[2:], b[2:], strict=True))

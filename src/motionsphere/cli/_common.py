@@ -26,6 +26,14 @@ def add_profile_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_fps_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--fps", type=float, default=None, metavar="F",
+        help="frames per second of the input, overriding the rate stored with it (a .sensors "
+        "file: its .fps sidecar, else TotalCapture's 60)",
+    )
+
+
 def expand_inputs(patterns: list[str]) -> list[Path]:
     """Paths named on the command line; globs (``captures/**/*.sensors``) are expanded.
 
@@ -44,14 +52,17 @@ def expand_inputs(patterns: list[str]) -> list[Path]:
     return paths
 
 
-def load_capture(path: str | os.PathLike[str], profile: str | None = None):
-    """Read a capture; with a profile, its skeleton (lengths, axes, ranges) replaces the default.
+def load_capture(
+    path: str | os.PathLike[str], profile: str | None = None, fps: float | None = None
+):
+    """Read a capture; with a profile, its skeleton (lengths, axes, ranges) replaces the default;
+    ``fps`` (``--fps``) overrides the rate stored with it.
 
     Returns ``(motion, constraints)``; constraints is None without a profile (defaults apply).
     """
     from .. import io
 
-    motion = io.read(path)
+    motion = io.read(path, fps=fps)
     if profile is None:
         return motion, None
     skeleton, constraints = apply_profile(motion.skeleton, profile)

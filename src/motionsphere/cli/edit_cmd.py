@@ -8,6 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
+    add_fps_argument,
     add_profile_argument,
     checked_alpha,
     expand_inputs,
@@ -41,6 +42,7 @@ def add_edit_arguments(p: argparse.ArgumentParser) -> None:
         "reports the angle to the skeleton's axes",
     )
     add_profile_argument(p)
+    add_fps_argument(p)
     from ..keyframes import EASES, MODES
 
     kf = p.add_argument_group(
@@ -209,7 +211,7 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     from .. import io
 
     check_output(input_path, output, args.force)
-    motion, constraints = load_capture(input_path, args.profile)
+    motion, constraints = load_capture(input_path, args.profile, args.fps)
     result = edit_capture(motion, args, constraints, progress=progress)
     written = io.write(result.motion, output)
     return {"input": str(input_path), "written": [str(p) for p in written],

@@ -84,7 +84,7 @@ def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
     the capture's folder."""
     if args.truth == TRUTH_BESIDE:
         args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
-    motion, constraints = load_capture(path, args.profile)
+    motion, constraints = load_capture(path, args.profile, args.fps)
     return evaluate(motion, args, constraints)
 
 

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ._batch import add_batch_arguments, is_batch
-from ._common import add_profile_argument, expand_inputs, fmt, load_capture
+from ._common import add_fps_argument, add_profile_argument, expand_inputs, fmt, load_capture
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN §7 keys); "
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
+    add_fps_argument(p)
     add_batch_arguments(p)
     p.set_defaults(func=run)
 
@@ -33,7 +34,7 @@ def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     """The ``inspect`` report of one file (the batch worker)."""
     from ..metrics import inspect_report
 
-    motion, constraints = load_capture(path, args.profile)
+    motion, constraints = load_capture(path, args.profile, args.fps)
     return inspect_report(motion, constraints)
 
 

@@ -4,7 +4,7 @@
 suffix         format                                                 module
 =============  =====================================================  =========================
 ``.sensors``   TotalCapture Xsens capture (+ calibration files        :mod:`.totalcapture`
-               beside it, found by name)
+               beside it, found by name; rate sidecar ``.fps``)
 ``.npz``       motionsphere native, lossless                          :mod:`.npz`
 ``.csv``       one row per frame                                      :mod:`.csv`
 ``.bvh``       Biovision hierarchy (Blender, MotionBuilder)           :mod:`.bvh`
@@ -22,6 +22,7 @@ its input and returns the list of files it wrote.  See ``docs/formats.md``.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
@@ -61,11 +62,15 @@ def _suffix(path: Path, action: str) -> str:
     return suffix
 
 
-def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> Motion:
+def read(
+    path: str | os.PathLike[str], *, skeleton: Skeleton | None = None, fps: float | None = None
+) -> Motion:
     """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``).
 
     A ``.sensors`` file needs its calibration files beside it
-    (``X_Xsens[_AuxFields].sensors`` → ``X_calib_imu_ref.txt``, ``X_calib_imu_bone.txt``).
+    (``X_Xsens[_AuxFields].sensors`` → ``X_calib_imu_ref.txt``, ``X_calib_imu_bone.txt``); its
+    rate comes from the sidecar ``X_Xsens.sensors.fps`` (absent: TotalCapture's 60 Hz).  Every
+    other format stores its rate.  ``fps`` overrides the rate of any format.
 
     Raises
     ------
@@ -79,12 +84,16 @@ def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> M
     if not path.exists():
         raise InputError(path, "file not found")
     if suffix == ".sensors":
-        return totalcapture.read_capture(path, skeleton=skeleton)
+        return totalcapture.read_capture(path, skeleton=skeleton, fps=fps)
     if suffix == ".npz":
-        return npz.read_motion(path, skeleton=skeleton)
-    if suffix == ".csv":
-        return csv_format.read_csv(path, skeleton=skeleton)
-    return bvh.read_bvh(path, skeleton=skeleton)
+        motion = npz.read_motion(path, skeleton=skeleton)
+    elif suffix == ".csv":
+        motion = csv_format.read_csv(path, skeleton=skeleton)
+    else:
+        motion = bvh.read_bvh(path, skeleton=skeleton)
+    if fps is not None:
+        motion = replace(motion, fps=totalcapture.checked_fps(fps, "--fps"))
+    return motion
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -283,58 +282,125 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 _EXACT_INT = 2**53
 
 
-#: Byte map of :func:`fixed_decimals_to_float`: every byte from ``A`` (65) up becomes a space,
-#: so names (letters and ``_``) vanish from the number stream in the same pass that drops the
-#: points; digits, signs, points and whitespace are all below 65.
-LETTERS_TO_SPACE = bytes(range(65)) + b" " * 191
+def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
+    """(N,) uint64: the 8 bytes ``data[at[i] : at[i] + 8]`` of each offset, little-endian
+    (byte 0 lowest), NUL beyond either end of ``data``."""
+    at = np.asarray(at, dtype=np.int64)
+    if len(data) >= 8:
+        # An overlapping, unaligned view: element i is the 8 bytes from offset i.
+        view = np.ndarray((len(data) - 7,), dtype="<u8", buffer=data, strides=(1,))
+        if at.size == 0 or (at.min() >= 0 and at.max() <= len(data) - 8):
+            return view[at]
+        inside = (at >= 0) & (at <= len(data) - 8)
+        out = np.zeros(at.size, dtype=np.uint64)
+        out[inside] = view[at[inside]]
+    else:
+        out = np.zeros(at.size, dtype=np.uint64)
+        inside = np.zeros(at.size, dtype=bool)
+    for i in np.flatnonzero(~inside).tolist():  # at most a few, at the ends of the file
+        a = int(at[i])
+        lo, hi = max(a, 0), min(a + 8, len(data))
+        chunk = b"\0" * (lo - a) + data[lo:hi] if hi > lo else b""
+        out[i] = int.from_bytes(chunk.ljust(8, b"\0"), "little")
+    return out
+
+
+_ONES = np.uint64(0x0101010101010101)
+_HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
+_LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
+
+
+def digit_runs(
+    windows: np.ndarray, count: np.ndarray | int, *, at_end: bool
+) -> np.ndarray | None:
+    """Values of runs of 1–8 ASCII digits held in 8-byte windows (:func:`byte_windows`), or
+    ``None`` if any byte of a run is not a digit.
+
+    ``at_end``: each run is the last ``count`` bytes of its window, else the first.  SWAR: the
+    digits are moved to the top bytes, checked (high nibble 3, low nibble ≤ 9) and combined
+    pairwise, ``d·10 + d'``, ``dd·100 + dd'``, ``dddd·10⁴ + dddd'``, with three multiplications
+    of whole 64-bit words — every number of a file in a dozen array operations.
+    """
+    if np.ndim(count) == 0:
+        if not 1 <= int(count) <= 8:
+            return None
+        gap = np.uint64(8 * (8 - int(count)))
+    else:
+        count = np.asarray(count, dtype=np.int64)
+        if count.size and (count.min() < 1 or count.max() > 8):
+            return None
+        gap = ((8 - count) * 8).astype(np.uint64)
+    if at_end:
+        x = (windows >> gap) << gap  # bytes before the run cleared
+    else:
+        x = windows << gap  # the run moved to the top; bytes after it shifted out
+    zeros = (np.uint64(0x3030303030303030) >> gap) << gap
+    if not (np.all((x & _HIGH_NIBBLES) == zeros)
+            and np.all(((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES == 0)):
+        return None
+    x = x - zeros  # byte i: the digit value, most significant digit in the lowest byte
+    x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
+    x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
+    x = (x * np.uint64(10000) + (x >> np.uint64(32))) & np.uint64(0xFFFFFFFF)
+    return x.astype(np.int64)
 
 
 def fixed_decimals_to_float(
-    data: bytes,
-    decimals: int,
-    n_expected: int,
-    integers: np.ndarray,
-    starts_of: Callable[[np.ndarray], np.ndarray],
+    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int
 ) -> np.ndarray | None:
-    """Parse every number of ``data`` printed with exactly ``decimals`` decimals, fast.
+    """Values of numbers ``[-]digits.dddd`` printed with exactly ``decimals`` decimals, fast.
 
     Parameters
     ----------
-    data : the file's bytes.  Its only bytes from ``A`` (65) up must be names (the caller
-        checks that by counting them), which are blanked; every number is ``[-]digits.dddd``
-        with ``decimals`` digits after the point, except the integers.
-    decimals : the count k of decimals of every number.
-    n_expected : how many numbers there are.
-    integers : indices (in file order) of the numbers printed without a point.
-    starts_of : byte offsets in ``data`` of the numbers with the given indices.
+    data : the file's bytes.
+    starts, points : (N,) byte offsets of each number's first byte and of its point.
+    decimals : k, 1 … 8; the byte after the k-th decimal must be a tab, a line end or the end.
 
     Returns
     -------
-    (n_expected,) float64, each the correctly rounded value of its text: the points are
-    removed and the names blanked in one ``bytes.translate``, the digits parsed as integers N
-    (``np.fromstring`` in integer mode, about ten times faster than in float mode) and N / 10**k
-    computed in one IEEE division, exact to the last bit for |N| < 2**53 (Clinger's fast path).
-    A printed ``-0.000`` gives −0.0 as a float parser would.  ``None`` when the text does not
-    have that form (any other character, another count of numbers or points, an integer too
-    long): the caller then parses with :class:`TextTokens`, which names the offending line.
+    (N,) float64, each the correctly rounded value of its text: integer part (1–8 digits) and
+    decimals are read as integers by :func:`digit_runs`, N = int·10**k + frac, and N / 10**k is
+    one IEEE division, exact to the last bit as N < 2**53 (Clinger's fast path) — the bits a
+    float parser gives, ``-0.000`` included.  ``None`` when any number does not have that form;
+    the caller then parses with :class:`TextTokens`, which names the offending line.
     """
-    digits = data.translate(LETTERS_TO_SPACE, b".")
-    if len(data) - len(digits) != n_expected - len(integers):
-        return None  # one point per decimal number
-    try:
-        with np.errstate(all="ignore"):
-            ints = np.fromstring(digits, dtype=np.int64, sep=" ")
-    except ValueError:
+    if not 1 <= decimals <= 8:
         return None
-    del digits
-    if ints.size != n_expected or (ints.size and np.abs(ints).max() >= _EXACT_INT):
+    values = np.empty(points.size)
+    # A block at a time: the dozen array operations per number then run in cache.
+    for a in range(0, points.size, _PARSE_BLOCK):
+        block = _fixed_block(data, starts[a : a + _PARSE_BLOCK], points[a : a + _PARSE_BLOCK],
+                             decimals)
+        if block is None:
+            return None
+        values[a : a + _PARSE_BLOCK] = block
+    return values
+
+
+#: Numbers :func:`fixed_decimals_to_float` parses per step (its arrays stay in cache).
+_PARSE_BLOCK = 1 << 16
+
+
+def _fixed_block(
+    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int
+) -> np.ndarray | None:
+    arr = np.frombuffer(data, np.uint8)
+    ends = points + decimals + 1
+    if points.size and ends.max() > len(data):
         return None
-    values = ints / float(10**decimals)
-    values[integers] = ints[integers]
-    zero = np.flatnonzero(ints == 0)
-    if zero.size:  # "-0.000000": the integer parse lost the sign, a float parse keeps it
-        arr = np.frombuffer(data, np.uint8)
-        values[zero[arr[starts_of(zero)] == 45]] = -0.0
+    after = arr[np.minimum(ends, len(data) - 1)]
+    if not np.all((after == 9) | (after == 10) | (ends == len(data))):
+        return None
+    negative = arr[starts] == 45
+    frac = digit_runs(byte_windows(data, points + 1), decimals, at_end=False)
+    whole = digit_runs(byte_windows(data, points - 8), points - starts - negative, at_end=True)
+    if frac is None or whole is None:
+        return None
+    mantissa = whole * _POW10[decimals] + frac
+    if mantissa.size and mantissa.max() >= _EXACT_INT:
+        return None
+    values = mantissa / float(_POW10[decimals])
+    np.negative(values, out=values, where=negative)
     return values
 
 

@@ -46,7 +46,9 @@ from .atomic import atomic_write_bytes
 from .text import (
     _BOM,
     TextTokens,
+    byte_windows,
     check_quaternion_norms,
+    digit_runs,
     fixed_decimals_to_float,
     format_floats,
     join_cells,
@@ -73,6 +75,8 @@ __all__ = [
     "read_calibration",
     "write_calibration",
     "read_capture",
+    "read_rate",
+    "rate_path",
     "write_capture",
     "read_ground_truth",
     "write_ground_truth",
@@ -232,7 +236,7 @@ class _NotCanonical(Exception):
 
 
 #: Decimals the fast path accepts (TotalCapture and motionsphere write six).
-_FAST_DECIMALS = range(1, 10)
+_FAST_DECIMALS = range(1, 9)
 
 
 def _parse_sensors_fast(data: bytes) -> SensorsFile | None:
@@ -241,8 +245,9 @@ def _parse_sensors_fast(data: bytes) -> SensorsFile | None:
     That layout: ``<sensors>\t<frames>``, then per frame the frame number alone on a line and
     one line per sensor, fields separated by one tab, lines ended by ``\n``, every number with
     the same count k of decimals (six in the dataset).  The structure is checked with a few
-    whole-buffer numpy passes (line ends, tabs, point positions, sensor names); the numbers are
-    parsed by :func:`~.text.fixed_decimals_to_float` (integers over 10**k, exact).  Anything
+    whole-buffer numpy passes (line ends, tabs, points, sensor names); every byte of every
+    number is checked and parsed by :func:`~.text.fixed_decimals_to_float` (integers over
+    10**k, exact).  Anything
     else — spaces, CR, a BOM, ``nan``, exponents, another count of decimals, any malformed
     field — returns ``None`` and the general tokenizer parses the file, giving the same values
     or the error naming its line.
@@ -304,41 +309,22 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     name_bytes = np.repeat(name_start - np.cumsum(lengths) + lengths, lengths)
     name_bytes += np.arange(name_bytes.size)
     sensors = _canonical_names(data, arr[name_bytes], name_start, name_end, n_sensors)
-    # Field ends: the next tab, the last field ends at the line end.  Each must be k digits
-    # after a point, k fixed by the first field.
-    field_end = np.empty_like(tabs)
-    field_end[:, :-1] = tabs[:, 1:]
-    field_end[:, -1] = ends[sensor_line]
-    first = data[tabs[0, 0] + 1 : field_end[0, 0]]
+    # Every field is [-]digits.dddd with the k decimals of the first; fields and points pair
+    # up in file order (fixed_decimals_to_float checks each field's bytes from its tab on).
+    first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
-    if k not in _FAST_DECIMALS:
+    points = np.flatnonzero(arr == 46)
+    if k not in _FAST_DECIMALS or points.size != tabs.size:
         raise _NotCanonical
-    if not np.all(arr[field_end - (k + 1)] == 46) or np.any(field_end - tabs > 17):
-        raise _NotCanonical  # a point elsewhere, or more digits than an exact double holds
-    del field_end
-    if int(np.count_nonzero(arr >= 65)) != name_bytes.size:
-        raise _NotCanonical  # a letter outside the names: let the general parser name it
-    del name_bytes
-    # Token 0, 1: the header; then per frame its number and the fields.
-    per_frame_tokens = 1 + n_sensors * n_fields
-    frame_token = 2 + np.arange(n_frames) * per_frame_tokens
-    frame_start = ends[line[1::per_frame][:n_frames] - 1] + 1
-
-    def starts_of(index: np.ndarray) -> np.ndarray:
-        frame, slot = np.divmod(np.maximum(index - 2, 0), per_frame_tokens)
-        field = np.maximum(slot - 1, 0)
-        at = np.where(slot == 0, frame_start[frame],
-                      tabs.ravel()[frame * n_sensors * n_fields + field] + 1)
-        return np.where(index < 2, 0, at)
-
-    integers = np.concatenate([[0, 1], frame_token])
-    values = fixed_decimals_to_float(data, k, 2 + n_frames * per_frame_tokens, integers,
-                                     starts_of)
-    if values is None:
+    fields = fixed_decimals_to_float(data, tabs.ravel() + 1, points, k)
+    del points
+    frame_line = line[1::per_frame][:n_frames]
+    frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
+    frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
+                               at_end=True)
+    if fields is None or frame_numbers is None:
         raise _NotCanonical
-    block = values[2:].reshape(n_frames, per_frame_tokens)
-    frame_numbers = block[:, 0].astype(np.int64)
-    fields = block[:, 1:].reshape(n_frames, n_sensors, n_fields)
+    fields = fields.reshape(n_frames, n_sensors, n_fields)
     quats = fields[..., :4]
     if np.abs(fields[..., 4:]).max(initial=0.0) > _MAX_CHANNEL:
         raise _NotCanonical  # the general path names the line
@@ -883,17 +869,62 @@ def _calibration_dict(quats: Mapping[str, np.ndarray]) -> dict[str, list[float]]
     return {k: [float(x) for x in np.asarray(v, dtype=np.float64)] for k, v in quats.items()}
 
 
+# ============================================================ capture rate sidecar
+#: Suffix of the rate sidecar: ``X_Xsens.sensors`` → ``X_Xsens.sensors.fps``.
+RATE_SUFFIX = ".fps"
+
+
+def rate_path(sensors_path: str | os.PathLike[str]) -> Path:
+    """The rate sidecar beside a ``.sensors`` file: its name plus :data:`RATE_SUFFIX`."""
+    p = Path(sensors_path)
+    return p.with_name(p.name + RATE_SUFFIX)
+
+
+def read_rate(sensors_path: str | os.PathLike[str]) -> float:
+    """Frames per second of a ``.sensors`` capture: its sidecar, else TotalCapture's 60.
+
+    The ``.sensors`` format has no rate field (its header is ``<sensors> <frames>``), so a
+    capture at another rate carries it in a one-line text file beside it,
+    ``X_Xsens.sensors.fps``, holding one positive number (``100``).  No sidecar means 60 Hz.
+    """
+    path = rate_path(sensors_path)
+    if not path.exists():
+        return TOTALCAPTURE_FPS
+    text = read_input_bytes(path).decode("ascii", "replace").strip()
+    return checked_fps(text, path, line=1)
+
+
+def checked_fps(value: str | float, where: str | os.PathLike[str] | None, line=None) -> float:
+    """``value`` as a rate in frames per second; not a positive finite number is bad input."""
+    try:
+        fps = float(value)
+    except ValueError:
+        fps = float("nan")
+    if not (np.isfinite(fps) and fps > 0):
+        shown = value if isinstance(value, str) else f"{value:g}"
+        raise InputError(where, f"frames per second must be a positive number, got {shown!r}",
+                         line=line)
+    return fps
+
+
+def rate_bytes(fps: float) -> bytes:
+    """The text of a rate sidecar: the shortest decimal that reads back as ``fps``."""
+    return f"{float(fps)!r}\n".encode("ascii").replace(b".0\n", b"\n")
+
+
 def read_capture(
-    path: str | os.PathLike[str], skeleton: Skeleton | None = None
+    path: str | os.PathLike[str], skeleton: Skeleton | None = None, fps: float | None = None
 ) -> Motion:
     """Read a TotalCapture capture: the ``.sensors`` file and the two calibration files beside it.
+
+    The rate is ``fps`` when given, else that of the rate sidecar (:func:`read_rate`), else 60.
 
     Returns
     -------
     Motion
         ``orientations`` (T, S, 4): R_bone = R_ref · R_imu · R_bone_calib⁻¹ per IMU, in the
         skeleton's segment order (NaN for missing samples and for segments without an IMU);
-        ``fps`` 60; ``channels["acc"]`` (and ``"gyro"``, ``"mag"`` for AuxFields) (T, S, 3)
+        ``fps`` as above; ``channels["acc"]`` (and ``"gyro"``, ``"mag"`` for AuxFields) (T, S, 3)
         per segment, untouched; ``meta["calibration"] = {"ref": {imu: wxyz}, "bone": {...}}``;
         ``meta["totalcapture"]`` holds what :func:`write_capture` needs to write the files back
         byte for byte (the original bytes, sensor order, the calibration as read).
@@ -902,6 +933,7 @@ def read_capture(
     path = Path(path)
     data = read_input_bytes(path)
     sf, tok = _parse_sensors(path, data)
+    fps = read_rate(path) if fps is None else checked_fps(fps, "--fps")
     ref_path, bone_path = calibration_paths(path)
     calib_text: dict[str, bytes] = {}
     calib: dict[str, dict[str, np.ndarray]] = {}
@@ -952,8 +984,7 @@ def read_capture(
         meta["notes"] = [f"sensors without a segment in the skeleton kept only for writing: "
                          f"{', '.join(unmapped)}"]
     _remember_parse(data, sf, tok)  # read_capture copies out of sf; the cache stays pristine
-    return Motion(orientations, fps=TOTALCAPTURE_FPS, skeleton=skeleton, channels=channels,
-                  meta=meta)
+    return Motion(orientations, fps=fps, skeleton=skeleton, channels=channels, meta=meta)
 
 
 def _channel(motion: Motion, name: str) -> np.ndarray | None:
@@ -1072,6 +1103,9 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
             out[cpath] = bytes(text)
         else:
             out[cpath] = calibration_bytes(quat_map, order=sensors)
+    rate = rate_path(path)
+    if motion.fps != TOTALCAPTURE_FPS or rate.exists():  # no stale rate left beside it
+        out[rate] = rate_bytes(motion.fps)
     return out
 
 
@@ -1096,9 +1130,12 @@ def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     motion has both ``gyro`` and ``mag``.  All three files are formatted before any is
     written, then each is written atomically.
 
+    The rate goes to the sidecar ``<path>.fps`` (:func:`read_rate`) when it is not
+    TotalCapture's 60 Hz, or when a sidecar is already there (so none is left stale).
+
     Returns
     -------
-    The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``.
+    The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``, then the sidecar if any.
     """
     return [atomic_write_bytes(p, data) for p, data in capture_bytes(motion, path).items()]
 
