@@ -358,10 +358,10 @@ def test_ground_truth_round_trip(tmp_path):
     angles = _rotation_angles(again.motion.orientations, truth.motion.orientations)
     assert angles.max() <= TRUTH_ROUND_TRIP_RAD
     # Six significant digits: within 5·10⁻⁶ relative of each coordinate (inches on disk).
-    np.testing.assert_allclose(again.joints, truth.joints, rtol=5e-6, atol=1e-12)
-    np.testing.assert_allclose(again.ends, truth.ends, rtol=5e-6, atol=1e-12)
+    np.testing.assert_allclose(again.joints, truth.joints, rtol=5e-6, atol=2e-10)
+    np.testing.assert_allclose(again.ends, truth.ends, rtol=5e-6, atol=2e-10)
     for name, arr in truth.extra_joints.items():
-        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=5e-6, atol=1e-12)
+        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=5e-6, atol=2e-10)
     np.testing.assert_array_equal(again.motion.channels["extra_orientations"].shape, (3, 8, 4))
     # the NPZ copy is exact
     exact = io.read_truth(out / "truth.npz")
@@ -379,7 +379,7 @@ def test_ground_truth_without_extras_derives_them(tmp_path):
     io.write_truth(truth, tmp_path)
     back = io.read_truth(tmp_path)
     hips, spine3 = joints[:, skel.index("pelvis")], joints[:, skel.index("chest")]
-    tol = {"rtol": 5e-6, "atol": 1e-12}  # six significant digits on disk
+    tol = {"rtol": 5e-6, "atol": 2e-10}  # six significant digits on disk
     np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), **tol)
     np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips), **tol)
     np.testing.assert_allclose(
@@ -394,7 +394,7 @@ def test_ground_truth_without_extras_derives_them(tmp_path):
     assert len(text[1].split("\t")) == 21 and len(text[1].split("\t")[0].split(" ")) == 3
     # Hips in inches
     hips_in = np.array(text[1].split("\t")[0].split(" "), float)
-    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], rtol=5e-6, atol=1e-12)
+    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], rtol=5e-6, atol=2e-10)
     digits = [len(x.lstrip("-").replace(".", "").lstrip("0")) for x in text[1].split()]
     assert max(digits) <= 6 and "e" not in text[1]
 

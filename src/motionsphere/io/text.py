@@ -346,15 +346,16 @@ def digit_runs(
 
 
 def fixed_decimals_to_float(
-    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int
+    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int | np.ndarray
 ) -> np.ndarray | None:
-    """Values of numbers ``[-]digits.dddd`` printed with exactly ``decimals`` decimals, fast.
+    """Values of numbers ``[-]digits.dddd`` given where they start and where their point is.
 
     Parameters
     ----------
     data : the file's bytes.
     starts, points : (N,) byte offsets of each number's first byte and of its point.
-    decimals : k, 1 … 8; the byte after the k-th decimal must be a tab, a line end or the end.
+    decimals : k, 1 … 8, for all numbers or (N,) each; the byte after the k-th decimal must be
+        a tab, a space, a line end or the end of the data.
 
     Returns
     -------
@@ -364,42 +365,49 @@ def fixed_decimals_to_float(
     float parser gives, ``-0.000`` included.  ``None`` when any number does not have that form;
     the caller then parses with :class:`TextTokens`, which names the offending line.
     """
-    if not 1 <= decimals <= 8:
+    k = np.asarray(decimals)
+    if k.size and (k.min() < 1 or k.max() > 8):
         return None
     values = np.empty(points.size)
     # A block at a time: the dozen array operations per number then run in cache.
     for a in range(0, points.size, _PARSE_BLOCK):
-        block = _fixed_block(data, starts[a : a + _PARSE_BLOCK], points[a : a + _PARSE_BLOCK],
-                             decimals)
+        b = a + _PARSE_BLOCK
+        block = _fixed_block(data, starts[a:b], points[a:b], k if k.ndim == 0 else k[a:b])
         if block is None:
             return None
-        values[a : a + _PARSE_BLOCK] = block
+        values[a:b] = block
     return values
 
 
 #: Numbers :func:`fixed_decimals_to_float` parses per step (its arrays stay in cache).
 _PARSE_BLOCK = 1 << 16
 
+#: Bytes that may follow a number's last decimal: tab, line end, space.
+_AFTER_NUMBER = np.zeros(256, dtype=bool)
+_AFTER_NUMBER[[9, 10, 32]] = True
+
 
 def _fixed_block(
-    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int
+    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray
 ) -> np.ndarray | None:
     arr = np.frombuffer(data, np.uint8)
-    ends = points + decimals + 1
+    ends = points + k + 1
     if points.size and ends.max() > len(data):
         return None
     after = arr[np.minimum(ends, len(data) - 1)]
-    if not np.all((after == 9) | (after == 10) | (ends == len(data))):
+    if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
         return None
     negative = arr[starts] == 45
-    frac = digit_runs(byte_windows(data, points + 1), decimals, at_end=False)
+    frac = digit_runs(byte_windows(data, points + 1), int(k) if k.ndim == 0 else k,
+                      at_end=False)
     whole = digit_runs(byte_windows(data, points - 8), points - starts - negative, at_end=True)
     if frac is None or whole is None:
         return None
-    mantissa = whole * _POW10[decimals] + frac
+    scale = _POW10[int(k)] if k.ndim == 0 else _POW10.take(k)
+    mantissa = whole * scale + frac
     if mantissa.size and mantissa.max() >= _EXACT_INT:
         return None
-    values = mantissa / float(_POW10[decimals])
+    values = mantissa / (float(scale) if k.ndim == 0 else scale.astype(np.float64))
     np.negative(values, out=values, where=negative)
     return values
 
@@ -428,7 +436,7 @@ _FRAC_DIGITS = _digit_table(keep_last=False)
 _POW10 = 10 ** np.arange(19, dtype=np.int64)
 
 #: Most decimals a number written to significant digits gets (smaller values print as 0).
-MAX_SIGNIFICANT_DECIMALS = 12
+MAX_SIGNIFICANT_DECIMALS = 8
 
 
 def _put(words: np.ndarray, offset: int, packed: np.ndarray) -> None:

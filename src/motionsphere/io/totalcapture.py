@@ -1141,9 +1141,91 @@ def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
 
 
 # ============================================================ ground truth
+class _LazyTokens:
+    """The tokens of a file, made only if an error message needs a line number."""
+
+    def __init__(self, path: Path, data: bytes) -> None:
+        self._args = (path, data)
+        self._tok: TextTokens | None = None
+
+    def _get(self) -> TextTokens:
+        if self._tok is None:
+            self._tok = TextTokens(*self._args)
+        return self._tok
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __getattr__(self, name: str):
+        return getattr(self._get(), name)
+
+
+#: Bytes that separate numbers in a ground-truth file: tab, line end, space.
+_GT_SEPARATORS = np.zeros(256, dtype=bool)
+_GT_SEPARATORS[[9, 10, 32]] = True
+
+
+def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | None:
+    """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
+
+    That layout: the joint names on the first line, then one line per frame, numbers
+    separated by one space or tab, each with a point and 1–8 decimals (their own count each),
+    ``\n`` line ends.  Values and decimals come from :func:`~.text.fixed_decimals_to_float`;
+    orientation files are checked against the printed precision here.  Anything else, or any
+    check failing, returns ``None``: the general tokenizer parses and names the error.
+    """
+    if not data or data.startswith(_BOM) or b"\r" in data:
+        return None
+    head_end = data.find(b"\n")
+    if head_end < 0:
+        return None
+    names = [n.decode("ascii", "replace") for n in data[:head_end].split(b"\t")]
+    if sorted(names) != sorted(VICON_JOINTS):
+        return None
+    arr = np.frombuffer(data, np.uint8)
+    seps = np.flatnonzero(_GT_SEPARATORS[arr])
+    seps = seps[np.searchsorted(seps, head_end, side="right"):]
+    if not data.endswith(b"\n"):
+        seps = np.append(seps, len(data))
+    per_line = len(names) * group
+    if seps.size == 0 or seps.size % per_line:
+        return None
+    n_frames = seps.size // per_line
+    line_ends = seps[per_line - 1 :: per_line]
+    if not np.all(arr[line_ends[:-1]] == 10) or np.count_nonzero(arr == 10) != n_frames + (
+            1 if data.endswith(b"\n") else 0):
+        return None  # the line ends are exactly every per_line-th separator
+    starts = np.concatenate([[head_end + 1], seps[:-1] + 1])
+    if not np.all(seps > starts):
+        return None  # an empty field: two separators in a row
+    points = np.flatnonzero(arr == 46)
+    if points.size != seps.size or (points.size and points[0] < head_end):
+        return None
+    decimals = seps - points - 1
+    values = fixed_decimals_to_float(data, starts, points, decimals)
+    if values is None:
+        return None
+    values = values.reshape(n_frames, len(names), group)
+    if group == 4:
+        q = qt.from_xyzw(values)
+        dec = qt.from_xyzw(decimals.reshape(n_frames, len(names), 4))
+
+        def fail(*_args) -> None:
+            raise _NotCanonical
+
+        try:
+            check_quaternion_norms(q, lambda idx: dec.reshape(-1, 4)[idx], fail)
+        except _NotCanonical:
+            return None
+    return names, values
+
+
 def _parse_gt(path: Path, group: int) -> tuple[list[str], np.ndarray, TextTokens]:
     """Header names and (T, 21, group) values of a ``gt_skel_gbl_*.txt`` file."""
     data = read_input_bytes(path)
+    fast = _parse_gt_fast(data, group)
+    if fast is not None:
+        return fast[0], fast[1], _LazyTokens(path, data)
     tok = TextTokens(path, data)
     if len(tok) == 0:
         raise InputError(path, "empty file", line=1)
@@ -1345,9 +1427,10 @@ def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
 def write_ground_truth(truth: GroundTruth, directory: str | os.PathLike[str]) -> list[Path]:
     """Write ``gt_skel_gbl_ori.txt`` and ``gt_skel_gbl_pos.txt`` (inches) into ``directory``.
 
-    Numbers have six significant digits, as the dataset's: read back, each value is within
-    5·10⁻⁶ of itself relative (and 5·10⁻¹³ absolute), so an orientation within 2·10⁻⁵ rad and
-    a position within 5·10⁻⁶ of its distance from the origin.
+    Numbers have six significant digits, as the dataset's, and at most eight decimals: read
+    back, each value is within 5·10⁻⁶ of itself relative or 5·10⁻⁹ absolute, so an
+    orientation within 2·10⁻⁵ rad and a position within 5·10⁻⁶ of its distance from the
+    origin (or 1.3·10⁻¹⁰ m).
 
     Mapped joints take the segments' orientations and proximal-joint positions (Hips: the root
     positions when present).  The other joints take ``extra_joints`` when present, otherwise
