@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -91,10 +91,14 @@ def atomic_write(
     _fsync_directory(directory)
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically and return the path."""
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Sequence[bytes]) -> Path:
+    """Write ``data`` (bytes, or byte pieces written one after the other) to ``path``
+    atomically and return the path."""
     with atomic_write(path, "wb") as f:
-        f.write(data)
+        if isinstance(data, (bytes, bytearray, memoryview)):
+            f.write(data)
+        else:
+            f.writelines(data)
     return Path(path)
 
 

@@ -282,6 +282,28 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 _EXACT_INT = 2**53
 
 
+#: Bytes of a file one whole-buffer scan looks at per step (bounds its temporary masks).
+_SCAN_BYTES = 1 << 22
+
+
+def find_bytes(data: bytes, values: bytes) -> np.ndarray:
+    """(N,) int64 offsets, in order, of every byte of ``data`` that is one of ``values``.
+
+    Sized first by ``bytes.count`` (C speed, no copy), then filled a few MB at a time, so no
+    file-sized mask or second copy of the result is ever made.
+    """
+    arr = np.frombuffer(data, np.uint8)
+    out = np.empty(sum(data.count(bytes([v])) for v in values), dtype=np.int64)
+    table = np.zeros(256, dtype=bool)
+    table[list(values)] = True
+    n = 0
+    for a in range(0, arr.size, _SCAN_BYTES):
+        hit = np.flatnonzero(table[arr[a : a + _SCAN_BYTES]])
+        out[n : n + hit.size] = hit + a
+        n += hit.size
+    return out
+
+
 def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
     """(N,) uint64: the 8 bytes ``data[at[i] : at[i] + 8]`` of each offset, little-endian
     (byte 0 lowest), NUL beyond either end of ``data``."""
@@ -346,14 +368,15 @@ def digit_runs(
 
 
 def fixed_decimals_to_float(
-    data: bytes, starts: np.ndarray, points: np.ndarray, decimals: int | np.ndarray
+    data: bytes, before: np.ndarray, points: np.ndarray, decimals: int | np.ndarray
 ) -> np.ndarray | None:
     """Values of numbers ``[-]digits.dddd`` given where they start and where their point is.
 
     Parameters
     ----------
     data : the file's bytes.
-    starts, points : (N,) byte offsets of each number's first byte and of its point.
+    before, points : (N,) byte offsets of the separator before each number (its first byte is
+        the next) and of its point.
     decimals : k, 1 … 8, for all numbers or (N,) each; the byte after the k-th decimal must be
         a tab, a space, a line end or the end of the data.
 
@@ -372,7 +395,7 @@ def fixed_decimals_to_float(
     # A block at a time: the dozen array operations per number then run in cache.
     for a in range(0, points.size, _PARSE_BLOCK):
         b = a + _PARSE_BLOCK
-        block = _fixed_block(data, starts[a:b], points[a:b], k if k.ndim == 0 else k[a:b])
+        block = fixed_block(data, before[a:b] + 1, points[a:b], k if k.ndim == 0 else k[a:b])
         if block is None:
             return None
         values[a:b] = block
@@ -387,9 +410,11 @@ _AFTER_NUMBER = np.zeros(256, dtype=bool)
 _AFTER_NUMBER[[9, 10, 32]] = True
 
 
-def _fixed_block(
-    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray
+def fixed_block(
+    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int
 ) -> np.ndarray | None:
+    """:func:`fixed_decimals_to_float` of one block, given each number's first byte."""
+    k = np.asarray(k)
     arr = np.frombuffer(data, np.uint8)
     ends = points + k + 1
     if points.size and ends.max() > len(data):
@@ -576,7 +601,15 @@ _SPLICE_BYTES = 1 << 22
 
 
 def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) -> bytes:
-    """``src`` with each span ``src[starts[i]:ends[i]]`` replaced by the text of cell row i.
+    """``src`` with each span ``src[starts[i]:ends[i]]`` replaced by the text of cell row i."""
+    return b"".join(splice_pieces(src, starts, ends, cells))
+
+
+def splice_pieces(
+    src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray
+) -> list[bytes]:
+    """:func:`splice` as consecutive pieces (written one after the other, never joined: the
+    file is then not held twice).
 
     Spans are sorted, disjoint and not adjacent (a separator between any two); everything
     between them is kept byte for byte.  Built with byte masks a few MB at a time: the kept
@@ -585,7 +618,7 @@ def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) 
     """
     n = int(starts.size)
     if n == 0:
-        return src
+        return [src]
     used = cells != 0
     lengths = used.sum(axis=1)
     new_text = cells[used]
@@ -621,4 +654,4 @@ def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) 
         pos = hi
         a = b
     pieces.append(src[pos:])
-    return b"".join(pieces)
+    return pieces

@@ -49,13 +49,15 @@ from .text import (
     byte_windows,
     check_quaternion_norms,
     digit_runs,
+    find_bytes,
+    fixed_block,
     fixed_decimals_to_float,
     format_floats,
     join_cells,
     number_cells,
     read_input_bytes,
     same_bits,
-    splice,
+    splice_pieces,
     text_cells,
 )
 
@@ -266,8 +268,7 @@ def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
     if len(head) != 2 or not all(h.isdigit() and 0 < len(h) <= 9 for h in head):
         raise _NotCanonical
     n_sensors, n_frames = int(head[0]), int(head[1])
-    arr = np.frombuffer(data, np.uint8)
-    ends = np.flatnonzero(arr == 10)
+    ends = find_bytes(data, b"\n")
     if not data.endswith(b"\n"):
         ends = np.append(ends, len(data))
     if n_sensors < 1 or n_frames < 1 or ends.size != 1 + n_frames * (1 + n_sensors):
@@ -281,8 +282,7 @@ def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
 
 def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -> np.ndarray:
     """(T·S, width − 1) offsets of every sensor line's tabs; checks there are no others."""
-    arr = np.frombuffer(data, np.uint8)
-    tabs = np.flatnonzero(arr == 9)
+    tabs = find_bytes(data, b"\t")
     n_frames = (ends.size - 1) // (1 + n_sensors)
     if tabs.size != 1 + n_frames * n_sensors * (width - 1) or tabs[0] > ends[0]:
         raise _NotCanonical
@@ -298,35 +298,46 @@ def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -
 def _parse_canonical(data: bytes) -> SensorsFile:
     ends, n_sensors, n_frames, width = _canonical_lines(data)
     tabs = _canonical_tabs(data, ends, n_sensors, width)
-    arr = np.frombuffer(data, np.uint8)
     n_fields = width - 1
     per_frame = 1 + n_sensors
     line = np.arange(ends.size)
     sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
-    name_start = ends[sensor_line - 1] + 1
-    name_end = tabs[:, 0]
-    lengths = name_end - name_start
-    name_bytes = np.repeat(name_start - np.cumsum(lengths) + lengths, lengths)
-    name_bytes += np.arange(name_bytes.size)
-    sensors = _canonical_names(data, arr[name_bytes], name_start, name_end, n_sensors)
-    # Every field is [-]digits.dddd with the k decimals of the first; fields and points pair
-    # up in file order (fixed_decimals_to_float checks each field's bytes from its tab on).
+    sensors = _canonical_names(data, ends[sensor_line - 1] + 1, tabs[:, 0], n_sensors)
+    # Every field is [-]digits.dddd with the k decimals of the first, its point k + 1 bytes
+    # before the next tab or the line end; no other point anywhere.
     first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
-    points = np.flatnonzero(arr == 46)
-    if k not in _FAST_DECIMALS or points.size != tabs.size:
+    if k not in _FAST_DECIMALS or data.count(b".") != tabs.size:
         raise _NotCanonical
-    fields = fixed_decimals_to_float(data, tabs.ravel() + 1, points, k)
-    del points
+    arr = np.frombuffer(data, np.uint8)
+    rows_total = n_frames * n_sensors
+    quats = np.empty((rows_total, 4))
+    channels = np.empty((rows_total, n_fields - 4))
+    step = max(1, _PARSE_ROWS // n_fields)
+    for a in range(0, rows_total, step):  # sensor lines, a block at a time
+        rows = tabs[a : a + step]
+        stop = np.empty_like(rows)
+        stop[:, :-1] = rows[:, 1:]
+        stop[:, -1] = ends[sensor_line[a : a + step]]
+        points = stop - (k + 1)
+        if not np.all(arr[points] == 46):
+            raise _NotCanonical
+        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k)
+        if block is None:
+            raise _NotCanonical
+        block = block.reshape(-1, n_fields)
+        quats[a : a + step] = block[:, :4]
+        channels[a : a + step] = block[:, 4:]
     frame_line = line[1::per_frame][:n_frames]
     frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
     frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
                                at_end=True)
-    if fields is None or frame_numbers is None:
+    if frame_numbers is None:
         raise _NotCanonical
-    fields = fields.reshape(n_frames, n_sensors, n_fields)
-    quats = fields[..., :4]
-    if np.abs(fields[..., 4:]).max(initial=0.0) > _MAX_CHANNEL:
+    del tabs
+    quats = quats.reshape(n_frames, n_sensors, 4)
+    channels = channels.reshape(n_frames, n_sensors, n_fields - 4)
+    if np.abs(channels).max(initial=0.0) > _MAX_CHANNEL:
         raise _NotCanonical  # the general path names the line
 
     def decimals_of(idx: np.ndarray) -> np.ndarray:
@@ -336,24 +347,27 @@ def _parse_canonical(data: bytes) -> SensorsFile:
         raise _NotCanonical
 
     check_quaternion_norms(quats, decimals_of, fail)
+    aux = width == 14
     return SensorsFile(
         sensors=sensors,
-        quaternions=np.ascontiguousarray(quats),
-        acc=np.ascontiguousarray(fields[..., 4:7]),
-        gyro=np.ascontiguousarray(fields[..., 7:10]) if width == 14 else None,
-        mag=np.ascontiguousarray(fields[..., 10:13]) if width == 14 else None,
+        quaternions=quats,
+        acc=np.ascontiguousarray(channels[..., :3]) if aux else channels,
+        gyro=np.ascontiguousarray(channels[..., 3:6]) if aux else None,
+        mag=np.ascontiguousarray(channels[..., 6:9]) if aux else None,
         frame_numbers=frame_numbers,
         source_text=data,
     )
 
 
-def _canonical_names(
-    data: bytes, name_bytes: np.ndarray, start: np.ndarray, end: np.ndarray, n_sensors: int
-) -> tuple[str, ...]:
-    """Sensor names of frame 1 (known, unique), and every frame repeats them in order.
+#: Numbers the fast ``.sensors`` path parses per block.
+_PARSE_ROWS = 1 << 16
 
-    ``name_bytes``: the bytes of every name, in file order.
-    """
+
+def _canonical_names(
+    data: bytes, start: np.ndarray, end: np.ndarray, n_sensors: int
+) -> tuple[str, ...]:
+    """Sensor names of frame 1 (known, unique), and every frame repeats them in order (names
+    up to 8 bytes are compared as one 64-bit word each)."""
     first = []
     for a, b in zip(start[:n_sensors].tolist(), end[:n_sensors].tolist(), strict=True):
         name = data[a:b].decode("ascii", "replace")
@@ -361,10 +375,11 @@ def _canonical_names(
             raise _NotCanonical
         first.append(name)
     lengths = (end - start).reshape(-1, n_sensors)
-    if not np.all(lengths == lengths[:1]):
+    if not np.all(lengths == lengths[:1]) or lengths.max() > 8:
         raise _NotCanonical
-    frames = name_bytes.reshape(lengths.shape[0], -1)
-    if not np.all(frames == frames[:1]):
+    shift = (np.uint64(8) * (np.uint64(8) - lengths[0].astype(np.uint64)))
+    words = (byte_windows(data, start).reshape(-1, n_sensors) << shift) >> shift
+    if not np.all(words == words[:1]):
         raise _NotCanonical
     return tuple(first)
 
@@ -639,7 +654,7 @@ def sensors_bytes(sf: SensorsFile) -> bytes:
             and old.n_frames == sf.n_frames
             and old.auxfields == sf.auxfields
         ):
-            return _splice(sf, old, tok, fields)
+            return b"".join(_splice(sf, old, tok, fields))
     return _canonical_sensors(sf, fields)
 
 
@@ -647,42 +662,84 @@ def _field_spans(
     sf: SensorsFile, tok: TextTokens | None, changed: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Byte spans ``(starts, ends)`` in ``sf.source_text`` of the fields flagged in ``changed``
-    (T, n, F), in file order: from the tokens of the general parser, or, for a file the fast
-    path read, from its tabs and line ends (found again: two passes, cheaper than keeping them).
-    """
+    (T, n, F), in file order, from the tokens of the general parser."""
     width = _sensor_line_width(sf)
-    n_frames, n_sensors = changed.shape[:2]
-    flat = np.flatnonzero(changed)
-    frame, rest = np.divmod(flat, n_sensors * (width - 1))
+    n_sensors = changed.shape[1]
+    frame, rest = np.divmod(np.flatnonzero(changed), n_sensors * (width - 1))
     sensor, field = np.divmod(rest, width - 1)
-    if tok is not None:
-        tokens_per_frame = 1 + n_sensors * width
-        which = 2 + frame * tokens_per_frame + 1 + sensor * width + 1 + field
-        return tok.starts[which], tok.ends[which]
-    ends, _, _, _ = _canonical_lines(sf.source_text)
-    tabs = _canonical_tabs(sf.source_text, ends, n_sensors, width)
-    row = frame * n_sensors + sensor
-    starts = tabs[row, field] + 1
-    line = 1 + frame * (1 + n_sensors) + 1 + sensor
-    last = field == width - 2
-    stops = np.where(last, ends[line], tabs[row, np.minimum(field + 1, width - 2)])
-    return starts, stops
+    which = 2 + frame * (1 + n_sensors * width) + 1 + sensor * width + 1 + field
+    return tok.starts[which], tok.ends[which]
+
+
+def _canonical_spans(
+    sf: SensorsFile, changed: np.ndarray, fields: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Spans and new text of the changed fields of a file in the fast path's layout.
+
+    A changed quaternion is one span, ``w\tx\ty\tz`` from its first tab to its fifth (the
+    layout has one tab between fields, so that is the text the file would have); a changed
+    channel value is a span of its own.  Tabs and line ends are found again (two scans, cheaper
+    than keeping them from the read).
+    """
+    data = sf.source_text
+    width = _sensor_line_width(sf)
+    n_sensors = changed.shape[1]
+    ends, _, _, _ = _canonical_lines(data)
+    tabs = _canonical_tabs(data, ends, n_sensors, width)
+    q_rows = np.flatnonzero(changed[..., 0].ravel())
+    q = fields.reshape(-1, width - 1)[q_rows, :4]
+    q_cells = np.concatenate(
+        [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c], decimals=SENSORS_DECIMALS,
+                                      prefix=b"\t" if c else b"") for c in range(4)], axis=1)
+         for a in range(0, q_rows.size, _FORMAT_BLOCK)]) if q_rows.size else np.zeros((0, 8),
+                                                                                   np.uint8)
+    starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], [q_cells]
+    del q
+    other = np.flatnonzero(changed[..., 4:].ravel())
+    if other.size:
+        row, field = np.divmod(other, width - 5)
+        field += 4
+        line = 1 + row // n_sensors * (1 + n_sensors) + 1 + row % n_sensors
+        starts.append(tabs[row, field] + 1)
+        stops.append(np.where(field == width - 2, ends[line],
+                              tabs[row, np.minimum(field + 1, width - 2)]))
+        cells.append(number_cells(fields.reshape(-1, width - 1)[row, field],
+                                  decimals=SENSORS_DECIMALS))
+    width_cells = max(c.shape[1] for c in cells)
+    cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
+    starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
+    order = np.argsort(starts, kind="stable")
+    return starts[order], stops[order], cells[order]
 
 
 def _splice(
     sf: SensorsFile, old: SensorsFile, tok: TextTokens | None, fields: np.ndarray
-) -> bytes:
-    old_fields = old.fields()
-    changed = ~same_bits(fields, old_fields)
-    del old_fields
+) -> list[bytes]:
+    parts = [(old.quaternions, 0), (old.acc, 4)]
+    if sf.auxfields:
+        parts += [(old.gyro, 7), (old.mag, 10)]
+    changed = np.empty(fields.shape, dtype=bool)
+    for part, at in parts:  # compared part by part: no second (T, n, F) array
+        changed[..., at : at + 3 + (at == 0)] = ~same_bits(fields[..., at : at + part.shape[-1]],
+                                                          part)
     # A quaternion is written whole: if any component changed, rewrite all four.
-    q_changed = np.any(changed[..., :4], axis=-1)
-    changed[..., :4] |= q_changed[..., None]
+    changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
     if not changed.any():
-        return sf.source_text
-    starts, ends = _field_spans(sf, tok, changed)
-    cells = number_cells(fields[changed], decimals=SENSORS_DECIMALS)
-    return splice(sf.source_text, starts, ends, cells)
+        return [sf.source_text]
+    if tok is None:
+        starts, ends, cells = _canonical_spans(sf, changed, fields)
+    else:
+        starts, ends = _field_spans(sf, tok, changed)
+        values = fields[changed]
+        cells = np.concatenate([
+            number_cells(values[a : a + _FORMAT_BLOCK], decimals=SENSORS_DECIMALS)
+            for a in range(0, values.size, _FORMAT_BLOCK)])
+        del values
+    return splice_pieces(sf.source_text, starts, ends, cells)
+
+
+#: Numbers formatted per call of :func:`~.text.number_cells` (bounds its temporaries).
+_FORMAT_BLOCK = 1 << 18
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
@@ -1000,8 +1057,11 @@ def _channel(motion: Motion, name: str) -> np.ndarray | None:
     return ch
 
 
-def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, bytes]:
-    """The three files of :func:`write_capture` as ``{path: bytes}``, nothing written yet."""
+def capture_bytes(
+    motion: Motion, path: str | os.PathLike[str]
+) -> dict[Path, bytes | list[bytes]]:
+    """The files of :func:`write_capture` as ``{path: bytes}``, nothing written yet (an edited
+    ``.sensors`` file as a list of consecutive pieces, so it is never held twice)."""
     path = Path(path)
     tc = motion.meta.get("totalcapture") or {}
     skeleton = motion.skeleton
@@ -1049,7 +1109,6 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
             mag[:] = old.mag
         read_cal = tc.get("calibration_read") or {}
         old_ref, old_bone = _calibration_arrays(read_cal, sensors)
-        old_orient = imu_to_bone(old.quaternions, old_ref, old_bone)
     chans = {name: _channel(motion, name) for name in ("acc", "gyro", "mag")}
     for k, imu in enumerate(sensors):
         if imu not in seg_of:
@@ -1061,7 +1120,9 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
             same_cal = bool(
                 np.all(same_bits(ref[k], old_ref[k])) and np.all(same_bits(bone[k], old_bone[k]))
             )
-            keep = np.all(same_bits(new_q, old_orient[:, k]), axis=-1) if same_cal else None
+            # One sensor at a time: no second (T, n, 4) array of the whole capture.
+            keep = np.all(same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k],
+                                                       old_bone[k])), axis=-1) if same_cal else None
             if keep is not None:
                 quats[:, k] = np.where(keep[:, None], old.quaternions[:, k], computed)
             else:
@@ -1160,11 +1221,6 @@ class _LazyTokens:
         return getattr(self._get(), name)
 
 
-#: Bytes that separate numbers in a ground-truth file: tab, line end, space.
-_GT_SEPARATORS = np.zeros(256, dtype=bool)
-_GT_SEPARATORS[[9, 10, 32]] = True
-
-
 def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | None:
     """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
 
@@ -1183,7 +1239,7 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     if sorted(names) != sorted(VICON_JOINTS):
         return None
     arr = np.frombuffer(data, np.uint8)
-    seps = np.flatnonzero(_GT_SEPARATORS[arr])
+    seps = find_bytes(data, b"\t\n ")
     seps = seps[np.searchsorted(seps, head_end, side="right"):]
     if not data.endswith(b"\n"):
         seps = np.append(seps, len(data))
@@ -1195,14 +1251,15 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     if not np.all(arr[line_ends[:-1]] == 10) or np.count_nonzero(arr == 10) != n_frames + (
             1 if data.endswith(b"\n") else 0):
         return None  # the line ends are exactly every per_line-th separator
-    starts = np.concatenate([[head_end + 1], seps[:-1] + 1])
-    if not np.all(seps > starts):
+    before = np.concatenate([[head_end], seps[:-1]])
+    if not np.all(seps - before > 1):
         return None  # an empty field: two separators in a row
-    points = np.flatnonzero(arr == 46)
+    points = find_bytes(data, b".")
     if points.size != seps.size or (points.size and points[0] < head_end):
         return None
     decimals = seps - points - 1
-    values = fixed_decimals_to_float(data, starts, points, decimals)
+    del seps
+    values = fixed_decimals_to_float(data, before, points, decimals)
     if values is None:
         return None
     values = values.reshape(n_frames, len(names), group)
