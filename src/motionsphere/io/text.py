@@ -287,13 +287,15 @@ _SCAN_BYTES = 1 << 22
 
 
 def find_bytes(data: bytes, values: bytes) -> np.ndarray:
-    """(N,) int64 offsets, in order, of every byte of ``data`` that is one of ``values``.
+    """(N,) offsets, in order, of every byte of ``data`` that is one of ``values`` (int32 for
+    files under 2 GB, else int64).
 
     Sized first by ``bytes.count`` (C speed, no copy), then filled a few MB at a time, so no
     file-sized mask or second copy of the result is ever made.
     """
     arr = np.frombuffer(data, np.uint8)
-    out = np.empty(sum(data.count(bytes([v])) for v in values), dtype=np.int64)
+    dtype = np.int32 if len(data) < 2**31 else np.int64  # half the memory for every file < 2 GB
+    out = np.empty(sum(data.count(bytes([v])) for v in values), dtype=dtype)
     table = np.zeros(256, dtype=bool)
     table[list(values)] = True
     n = 0

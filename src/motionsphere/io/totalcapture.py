@@ -642,7 +642,6 @@ def sensors_bytes(sf: SensorsFile) -> bytes:
     sixth decimal, 5·10⁻⁷ (plus 2⁻⁵³ relative); a unit quaternion so written comes back, after
     the reader's normalization, as a rotation within 2·‖δ‖ ≤ 2·10⁻⁶ rad (0.00012°) of it.
     """
-    fields = sf.fields()
     if sf.source_text is not None:
         try:
             old, tok = _parse_sensors("<source>", sf.source_text)
@@ -654,8 +653,8 @@ def sensors_bytes(sf: SensorsFile) -> bytes:
             and old.n_frames == sf.n_frames
             and old.auxfields == sf.auxfields
         ):
-            return b"".join(_splice(sf, old, tok, fields))
-    return _canonical_sensors(sf, fields)
+            return b"".join(_splice(sf, old, tok))
+    return _canonical_sensors(sf, sf.fields())
 
 
 def _field_spans(
@@ -672,7 +671,7 @@ def _field_spans(
 
 
 def _canonical_spans(
-    sf: SensorsFile, changed: np.ndarray, fields: np.ndarray
+    sf: SensorsFile, changed: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Spans and new text of the changed fields of a file in the fast path's layout.
 
@@ -687,7 +686,7 @@ def _canonical_spans(
     ends, _, _, _ = _canonical_lines(data)
     tabs = _canonical_tabs(data, ends, n_sensors, width)
     q_rows = np.flatnonzero(changed[..., 0].ravel())
-    q = fields.reshape(-1, width - 1)[q_rows, :4]
+    q = sf.quaternions.reshape(-1, 4)[q_rows]
     q_cells = np.concatenate(
         [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c], decimals=SENSORS_DECIMALS,
                                       prefix=b"\t" if c else b"") for c in range(4)], axis=1)
@@ -703,8 +702,9 @@ def _canonical_spans(
         starts.append(tabs[row, field] + 1)
         stops.append(np.where(field == width - 2, ends[line],
                               tabs[row, np.minimum(field + 1, width - 2)]))
-        cells.append(number_cells(fields.reshape(-1, width - 1)[row, field],
-                                  decimals=SENSORS_DECIMALS))
+        channels = np.concatenate([p.reshape(-1, 3) for p in (sf.acc, sf.gyro, sf.mag)
+                                   if p is not None], axis=1)
+        cells.append(number_cells(channels[row, field - 4], decimals=SENSORS_DECIMALS))
     width_cells = max(c.shape[1] for c in cells)
     cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
     starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
@@ -712,25 +712,24 @@ def _canonical_spans(
     return starts[order], stops[order], cells[order]
 
 
-def _splice(
-    sf: SensorsFile, old: SensorsFile, tok: TextTokens | None, fields: np.ndarray
-) -> list[bytes]:
-    parts = [(old.quaternions, 0), (old.acc, 4)]
+def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens | None) -> list[bytes]:
+    parts = [(sf.quaternions, old.quaternions, 0), (sf.acc, old.acc, 4)]
     if sf.auxfields:
-        parts += [(old.gyro, 7), (old.mag, 10)]
-    changed = np.empty(fields.shape, dtype=bool)
-    for part, at in parts:  # compared part by part: no second (T, n, F) array
-        changed[..., at : at + 3 + (at == 0)] = ~same_bits(fields[..., at : at + part.shape[-1]],
-                                                          part)
+        parts += [(sf.gyro, old.gyro, 7), (sf.mag, old.mag, 10)]
+    n_fields = _sensor_line_width(sf) - 1
+    changed = np.empty((sf.n_frames, len(sf.sensors), n_fields), dtype=bool)
+    for new, was, at in parts:  # compared part by part: no (T, n, F) copy of the fields
+        changed[..., at : at + new.shape[-1]] = ~same_bits(np.asarray(new, dtype=np.float64),
+                                                          was)
     # A quaternion is written whole: if any component changed, rewrite all four.
     changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
     if not changed.any():
         return [sf.source_text]
     if tok is None:
-        starts, ends, cells = _canonical_spans(sf, changed, fields)
+        starts, ends, cells = _canonical_spans(sf, changed)
     else:
         starts, ends = _field_spans(sf, tok, changed)
-        values = fields[changed]
+        values = sf.fields()[changed]
         cells = np.concatenate([
             number_cells(values[a : a + _FORMAT_BLOCK], decimals=SENSORS_DECIMALS)
             for a in range(0, values.size, _FORMAT_BLOCK)])
@@ -1143,7 +1142,7 @@ def capture_bytes(
         source_text=source_text if old is not None else None,
     )
     if old is not None and old.auxfields == sf.auxfields:
-        out = {path: _splice(sf, old, old_tok, sf.fields())}  # source already parsed
+        out = {path: _splice(sf, old, old_tok)}  # source already parsed
     else:
         sf.source_text = None
         out = {path: sensors_bytes(sf)}
@@ -1251,7 +1250,7 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     if not np.all(arr[line_ends[:-1]] == 10) or np.count_nonzero(arr == 10) != n_frames + (
             1 if data.endswith(b"\n") else 0):
         return None  # the line ends are exactly every per_line-th separator
-    before = np.concatenate([[head_end], seps[:-1]])
+    before = np.concatenate([np.array([head_end], dtype=seps.dtype), seps[:-1]])
     if not np.all(seps - before > 1):
         return None  # an empty field: two separators in a row
     points = find_bytes(data, b".")
