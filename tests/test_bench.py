@@ -166,5 +166,31 @@ def test_bench_quick_json(capsys):
     assert figures["edit_frames"] == 100_000
     assert figures["eval_frames"] == 36_000  # 10 minutes at 60 Hz
     assert figures["baseline_max_difference"] <= 1e-9
+    assert figures["commands_frames"] == 3600  # --quick: the commands on 1 minute
+    for name in ("inspect", "edit_sensors", "edit_npz", "eval"):
+        c = figures["commands"][name]
+        assert c["exit_code"] == 0 and c["wall_s"] > 0 and c["peak_rss_mib"] > 20, name
     assert figures["speedup_vs_baseline"] == pytest.approx(
         figures["edit_frames_per_s"] / figures["baseline_frames_per_s"])
+
+
+def test_bench_commands_runs_the_real_commands(tmp_path):
+    """Each timed command really ran and wrote what it should; the figures are consistent."""
+    from motionsphere import io
+    from motionsphere.benchmarking import bench_commands
+
+    figures = bench_commands(seconds=5.0, directory=tmp_path)
+    assert figures["commands_frames"] == 300
+    sensors = tmp_path / "capture" / "s1_walk_Xsens.sensors"
+    assert io.read(sensors).n_frames == 300
+    for name, c in figures["commands"].items():
+        assert c["exit_code"] == 0, name
+        assert c["frames_per_s"] == pytest.approx(300 / c["wall_s"])
+        assert c["memory_bound_mib"] == pytest.approx(150 + 2 * c["input_mib"])
+        assert c["command"].startswith("motionsphere ")
+    assert figures["commands"]["eval"]["input_mib"] > figures["commands"]["inspect"]["input_mib"]
+    if figures["tokenizer_s"] is None:
+        assert "pandas" in figures["tokenizer_note"] and figures["read_vs_tokenizer"] is None
+    else:
+        assert figures["read_vs_tokenizer"] == pytest.approx(
+            figures["read_s"] / figures["tokenizer_s"])

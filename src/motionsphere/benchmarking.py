@@ -13,7 +13,14 @@ Everything here runs from an installed package (no files of the source tree are 
 * :func:`bench_io`: TotalCapture ``.sensors`` read (parse + calibration), parse only, write,
   and NPZ read throughput (MB/s of the files), best of a few runs;
 * :func:`bench_eval`: the time ``eval`` spends on a 10-minute capture (edit + the full
-  report against ground truth; the synthesis is not timed).
+  report against ground truth; the synthesis is not timed);
+* :func:`bench_commands`: what a user waits for — the whole process (start-up, read, work,
+  write) of ``inspect``, ``edit`` to ``.sensors`` and to ``.npz`` and ``eval`` with truth on a
+  capture as ``synth`` writes it, each with its wall time, peak resident memory (``wait4``'s
+  ``ru_maxrss`` of that child), frames per second and the load average when it started;
+* :func:`bench_tokenizer`: ``io.read`` of that ``.sensors`` file beside pandas' C tokenizer
+  on the same file in the same run (pandas from the optional ``bench`` extra; without it the
+  ratio is skipped and said).
 
 Timings are wall clock (``time.perf_counter``).  The machine may be shared: the report
 records the load average before and after so that a figure can be judged.
@@ -24,6 +31,8 @@ from __future__ import annotations
 import math
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 import tracemalloc
@@ -254,12 +263,142 @@ def bench_eval(seconds: float = 600.0, repeats: int = 1) -> dict[str, float]:
     return {"eval_frames": capture.sensors.n_frames, "eval_10min_s": run_s}
 
 
-def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict:
-    """Every figure of ``motionsphere bench`` (``--quick``: 10⁵ instead of 10⁶ edit frames).
+#: Peak resident memory allowed for inspect, edit and eval on file inputs:
+#: MEMORY_BASE_MIB + MEMORY_PER_INPUT × the size of their input files.
+MEMORY_BASE_MIB = 150.0
+MEMORY_PER_INPUT = 2.0
 
-    Keys (DESIGN §7 and more): ``edit_frames_per_s``, ``baseline_frames_per_s``,
-    ``speedup_vs_baseline``, ``parse_mb_per_s``, ``read_mb_per_s``, ``write_mb_per_s``,
-    ``npz_read_mb_per_s``, ``peak_memory_ratio``, ``eval_10min_s`` and the details.
+
+def _load() -> float | None:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
+def run_process(argv: list[str], env: dict[str, str] | None = None) -> dict[str, Any]:
+    """Run one command to its end: wall seconds, peak RSS (MiB) and exit code of that process.
+
+    Peak RSS is ``ru_maxrss`` from :func:`os.wait4` of the child (Linux: KiB), so it is the
+    process's own high-water mark, start-up included.
+    """
+    load = _load()
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return {"wall_s": wall, "peak_rss_mib": usage.ru_maxrss / 1024.0,
+            "exit_code": proc.returncode, "load_average": load}
+
+
+def command_lines(sensors: Path, truth: Path, out: Path) -> dict[str, list[str]]:
+    """The ``motionsphere`` arguments :func:`bench_commands` times, by name."""
+    return {
+        "inspect": ["inspect", str(sensors), "--json"],
+        "edit_sensors": ["edit", str(sensors), "-o", str(out / "edited_Xsens.sensors"),
+                         "--force"],
+        "edit_npz": ["edit", str(sensors), "-o", str(out / "edited.npz"), "--force"],
+        "eval": ["eval", str(sensors), "--truth", str(truth), "--json"],
+    }
+
+
+def bench_commands(
+    seconds: float = 600.0,
+    repeats: int = 1,
+    python: str | None = None,
+    env: dict[str, str] | None = None,
+    directory: str | os.PathLike[str] | None = None,
+) -> dict[str, Any]:
+    """Whole-process wall time and peak memory of inspect / edit / eval on a synthetic walk.
+
+    The capture (``seconds`` of walking, 60 Hz, seed 3: ``motionsphere synth --motion walk
+    --seconds 600 --seed 3`` for the default) is written by :func:`motionsphere.synth.
+    write_capture` into ``directory`` (a temporary one by default; an existing capture there is
+    reused).  Each command runs ``repeats`` times in a fresh ``python -m motionsphere``
+    (``python``: another interpreter, ``env``: e.g. a ``PYTHONPATH`` of another checkout); the
+    figures are those of the fastest run.  ``memory_bound_mib`` is
+    :data:`MEMORY_BASE_MIB` + :data:`MEMORY_PER_INPUT` × the input files (the ``.sensors`` file
+    and its calibration; for eval also the two truth files).
+    """
+    from .synth import synthesize, write_capture
+
+    python = python or sys.executable
+    with tempfile.TemporaryDirectory(prefix="motionsphere-bench-") as tmp:
+        base = Path(directory) if directory is not None else Path(tmp)
+        capture_dir = base / "capture"
+        sensors = capture_dir / "s1_walk_Xsens.sensors"
+        if not sensors.exists():
+            write_capture(synthesize("walk", seconds=seconds, seed=3), capture_dir, "walk")
+        out = Path(tmp) / "out"
+        out.mkdir()
+        frames = int(round(seconds * 60.0))
+        inputs = [sensors, *sensors.parent.glob("s1_walk_calib_imu_*.txt")]
+        truth = [capture_dir / "gt_skel_gbl_ori.txt", capture_dir / "gt_skel_gbl_pos.txt"]
+        mib = 2.0**20
+        results: dict[str, Any] = {}
+        for name, args in command_lines(sensors, capture_dir, out).items():
+            runs = [run_process([python, "-m", "motionsphere", *args], env)
+                    for _ in range(repeats)]
+            best = min(runs, key=lambda r: r["wall_s"])
+            if best["exit_code"] != 0:
+                raise RuntimeError(f"motionsphere {' '.join(args)} exited {best['exit_code']}")
+            size = sum(p.stat().st_size for p in inputs + (truth if name == "eval" else []))
+            results[name] = {
+                **best,
+                "frames_per_s": frames / best["wall_s"],
+                "input_mib": size / mib,
+                "memory_bound_mib": MEMORY_BASE_MIB + MEMORY_PER_INPUT * size / mib,
+                "command": "motionsphere " + " ".join(args),
+            }
+        tokenizer = bench_tokenizer(sensors)
+        sensors_mib = sensors.stat().st_size / mib
+    return {"commands_frames": frames, "commands_seconds": seconds,
+            "sensors_mib": sensors_mib, "commands": results, **tokenizer}
+
+
+def bench_tokenizer(sensors: str | os.PathLike[str], repeats: int = 3) -> dict[str, Any]:
+    """``io.read`` of a ``.sensors`` capture beside pandas' C tokenizer on the same file.
+
+    The tokenizer: ``pandas.read_csv(path, sep="\\t", header=None, skiprows=1, names=8 columns,
+    engine="c")`` (frame-number lines read as short rows) — parsing only, no checks, no
+    calibration, which ``read`` also does.  Best of ``repeats``, interleaved.  Without pandas
+    (``pip install motionsphere[bench]``) the ratio is ``None`` and ``tokenizer_note`` says so.
+    """
+    from . import io
+
+    path = Path(sensors)
+    try:
+        import pandas as pd
+    except ImportError:
+        pd = None
+    read_s, tok_s = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        io.read(path)
+        read_s.append(time.perf_counter() - t0)
+        if pd is not None:
+            t0 = time.perf_counter()
+            pd.read_csv(path, sep="\t", header=None, skiprows=1, names=list(range(8)),
+                        engine="c")
+            tok_s.append(time.perf_counter() - t0)
+    out: dict[str, Any] = {"read_s": min(read_s),
+                           "read_sensors_mb_per_s": path.stat().st_size / 1e6 / min(read_s)}
+    if pd is None:
+        out.update(tokenizer_s=None, read_vs_tokenizer=None,
+                   tokenizer_note="pandas is not installed (pip install motionsphere[bench]): "
+                   "no C-tokenizer ratio")
+    else:
+        out.update(tokenizer_s=min(tok_s), read_vs_tokenizer=min(read_s) / min(tok_s),
+                   tokenizer_note=f"pandas {pd.__version__} read_csv, C engine")
+    return out
+
+
+def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict:
+    """Every figure of ``motionsphere bench`` (``--quick``: 10⁵ instead of 10⁶ edit frames and
+    the whole commands on a 1-minute instead of the 10-minute capture: not the headline).
+
+    Keys: ``edit_frames_per_s``, ``baseline_frames_per_s``, ``speedup_vs_baseline``,
+    ``parse_mb_per_s``, ``read_mb_per_s``, ``write_mb_per_s``, ``npz_read_mb_per_s``,
+    ``peak_memory_ratio``, ``eval_10min_s``, ``commands`` (:func:`bench_commands`),
+    ``read_vs_tokenizer`` (:func:`bench_tokenizer`) and the details.
     """
     say = progress or (lambda _msg: None)
     frames = 100_000 if quick else 1_000_000
@@ -277,7 +416,9 @@ def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) 
     figures.update(bench_io(seconds=20.0 if quick else 60.0, repeats=2 if quick else 3))
     say("eval of a 10-minute capture")
     figures.update(bench_eval(600.0))
-    figures["load_average"] = [load_before, os.getloadavg()[0] if load_before is not None
-                               else None]
+    minutes = 1 if quick else 10
+    say(f"whole commands on a {minutes}-minute capture, and read beside the C tokenizer")
+    figures.update(bench_commands(60.0 * minutes))
+    figures["load_average"] = [load_before, _load() if load_before is not None else None]
     figures["cpu_count"] = os.cpu_count()
     return figures

@@ -16,9 +16,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "straightforward per-frame implementation with scipy Rotation objects (run on a slice "
         "and scaled, checked to agree to 1e-9); TotalCapture .sensors read/parse/write and NPZ "
         "read throughput; peak memory of the edit relative to its orientation array; the eval "
-        "time of a 10-minute capture. Timings are wall clock: run it on a quiet machine.",
+        "time of a 10-minute capture; then what a user waits for: the whole process of inspect, "
+        "edit (to .sensors and to .npz) and eval with truth on the 10-minute capture synth "
+        "writes (1 minute with --quick), with wall time, peak memory, frames/s and the load "
+        "average, and read beside pandas' C tokenizer (the bench extra). Timings are wall "
+        "clock: run it on a quiet machine.",
     )
-    p.add_argument("--quick", action="store_true", help="10⁵ edit frames and fewer repeats")
+    p.add_argument("--quick", action="store_true",
+                   help="10⁵ edit frames, fewer repeats, whole commands on a 1-minute capture "
+                   "(a smoke test, not the headline figures)")
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     p.set_defaults(func=run)
 
@@ -59,6 +65,17 @@ def _print_table(f: dict) -> None:
         ("eval, 10-minute capture", f"{f['eval_10min_s']:.2f} s",
          f"{f['eval_frames']:,} frames: edit + report with truth"),
     ]
+    minutes = f["commands_seconds"] / 60
+    for name, c in f["commands"].items():
+        rows.append((f"{name.replace('_', ' → .')} ({minutes:g} min)", f"{c['wall_s']:.2f} s",
+                     f"{c['frames_per_s']:,.0f} frames/s, peak {c['peak_rss_mib']:.0f} MiB "
+                     f"(bound {c['memory_bound_mib']:.0f}), load {c['load_average']:.2f}"))
+    ratio = f.get("read_vs_tokenizer")
+    rows.append((".sensors read / C tokenizer",
+                 "–" if ratio is None else f"{ratio:.2f}×",
+                 f"read {f['read_s']:.2f} s ({f['read_sensors_mb_per_s']:.0f} MB/s)"
+                 + ("" if f.get("tokenizer_s") is None else f", tokenizer {f['tokenizer_s']:.2f} s")
+                 + f"; {f['tokenizer_note']}"))
     for row in rows:
         table.add_row(*row)
     load = f.get("load_average") or [None, None]
