@@ -296,11 +296,13 @@ def find_bytes(data: bytes, values: bytes) -> np.ndarray:
     arr = np.frombuffer(data, np.uint8)
     dtype = np.int32 if len(data) < 2**31 else np.int64  # half the memory for every file < 2 GB
     out = np.empty(sum(data.count(bytes([v])) for v in values), dtype=dtype)
-    table = np.zeros(256, dtype=bool)
-    table[list(values)] = True
     n = 0
     for a in range(0, arr.size, _SCAN_BYTES):
-        hit = np.flatnonzero(table[arr[a : a + _SCAN_BYTES]])
+        block = arr[a : a + _SCAN_BYTES]
+        mask = block == values[0]  # comparisons: faster than a table look-up per byte
+        for v in values[1:]:
+            mask |= block == v
+        hit = np.flatnonzero(mask)
         out[n : n + hit.size] = hit + a
         n += hit.size
     return out
@@ -637,19 +639,16 @@ def splice_pieces(
         pieces.append(src[pos:lo])
         s, e, ln = starts[a:b] - lo, ends[a:b] - lo, lengths[a:b]
         hi = lo + int(e[-1])
-        # Source bytes inside a replaced span: +1 at each start, −1 at each end, summed.
-        delta = np.zeros(hi - lo + 1, dtype=np.int8)
-        delta[s] = 1
-        delta[e] = -1
-        kept = src_arr[lo:hi][np.cumsum(delta[:-1], dtype=np.int8) == 0]
-        # Where the new texts go in the output.
-        at = s - np.concatenate([[0], np.cumsum(e - s)[:-1]]) + (new_off[a:b] - new_off[a])
-        total = kept.size + int(new_off[b] - new_off[a])
-        mark = np.zeros(total + 1, dtype=np.int8)
-        mark[at] = 1
-        mark[at + ln] -= 1
-        is_new = np.cumsum(mark[:-1], dtype=np.int8).view(bool)
-        out = np.empty(total, dtype=np.uint8)
+        gaps = s - np.concatenate([[0], e[:-1]])  # kept bytes before each span
+        # Source: keep gap i, drop span i, ...; output: gap i, new text i, ... — both masks
+        # are runs of alternating values, made by one np.repeat each.
+        runs = np.empty(2 * (b - a), dtype=np.int64)
+        runs[0::2], runs[1::2] = gaps, e - s
+        alternate = np.tile(np.array([True, False]), b - a)
+        kept = src_arr[lo:hi][np.repeat(alternate, runs)]
+        runs[1::2] = ln
+        is_new = np.repeat(~alternate, runs)
+        out = np.empty(is_new.size, dtype=np.uint8)
         out[is_new] = new_text[new_off[a] : new_off[b]]
         out[~is_new] = kept
         pieces.append(out.tobytes())
