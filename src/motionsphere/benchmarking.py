@@ -28,6 +28,7 @@ records the load average before and after so that a figure can be judged.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import statistics
@@ -273,20 +274,37 @@ def _load() -> float | None:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
 
 
+#: Runs one command and reports it (see :func:`run_process`): a small process forks it, so
+#: the command's peak-memory count starts from that small process, not from ours (Linux carries
+#: a forked process's high-water mark across ``exec``).
+_LAUNCHER = """
+import json, os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.dup2(null, 2)
+    os.execv(sys.argv[1], sys.argv[1:])
+_, status, usage = os.wait4(pid, 0)
+print(json.dumps({"wall_s": time.perf_counter() - t0, "maxrss_kib": usage.ru_maxrss,
+                  "exit_code": os.waitstatus_to_exitcode(status)}))
+"""
+
+
 def run_process(argv: list[str], env: dict[str, str] | None = None) -> dict[str, Any]:
     """Run one command to its end: wall seconds, peak RSS (MiB) and exit code of that process.
 
-    Peak RSS is ``ru_maxrss`` from :func:`os.wait4` of the child (Linux: KiB), so it is the
-    process's own high-water mark, start-up included.
+    Peak RSS is ``ru_maxrss`` from :func:`os.wait4` of the command (Linux: KiB), its own
+    high-water mark, start-up included; the command is forked by a small launcher process so
+    that the mark does not start from this (large) process's.
     """
     load = _load()
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return {"wall_s": wall, "peak_rss_mib": usage.ru_maxrss / 1024.0,
-            "exit_code": proc.returncode, "load_average": load}
+    done = subprocess.run([sys.executable, "-c", _LAUNCHER, *argv], env=env, check=True,
+                          capture_output=True, text=True)
+    r = json.loads(done.stdout)
+    return {"wall_s": r["wall_s"], "peak_rss_mib": r["maxrss_kib"] / 1024.0,
+            "exit_code": r["exit_code"], "load_average": load}
 
 
 def command_lines(sensors: Path, truth: Path, out: Path) -> dict[str, list[str]]:
