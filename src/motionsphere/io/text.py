@@ -288,24 +288,17 @@ _SCAN_BYTES = 1 << 22
 
 def find_bytes(data: bytes, values: bytes) -> np.ndarray:
     """(N,) offsets, in order, of every byte of ``data`` that is one of ``values`` (int32 for
-    files under 2 GB, else int64).
-
-    Sized first by ``bytes.count`` (C speed, no copy), then filled a few MB at a time, so no
-    file-sized mask or second copy of the result is ever made.
-    """
+    files under 2 GB, else int64), found a few MB at a time so no file-sized mask is made."""
     arr = np.frombuffer(data, np.uint8)
     dtype = np.int32 if len(data) < 2**31 else np.int64  # half the memory for every file < 2 GB
-    out = np.empty(sum(data.count(bytes([v])) for v in values), dtype=dtype)
-    n = 0
+    parts = []
     for a in range(0, arr.size, _SCAN_BYTES):
         block = arr[a : a + _SCAN_BYTES]
         mask = block == values[0]  # comparisons: faster than a table look-up per byte
         for v in values[1:]:
             mask |= block == v
-        hit = np.flatnonzero(mask)
-        out[n : n + hit.size] = hit + a
-        n += hit.size
-    return out
+        parts.append(np.flatnonzero(mask).astype(dtype) + dtype(a))
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
 
 def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:

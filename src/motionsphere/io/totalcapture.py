@@ -304,10 +304,10 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
     sensors = _canonical_names(data, ends[sensor_line - 1] + 1, tabs[:, 0], n_sensors)
     # Every field is [-]digits.dddd with the k decimals of the first, its point k + 1 bytes
-    # before the next tab or the line end; no other point anywhere.
+    # before the next tab or the line end (fixed_block checks every other byte is a digit).
     first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
-    if k not in _FAST_DECIMALS or data.count(b".") != tabs.size:
+    if k not in _FAST_DECIMALS:
         raise _NotCanonical
     arr = np.frombuffer(data, np.uint8)
     rows_total = n_frames * n_sensors
@@ -907,9 +907,34 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     """
     q = np.asarray(quaternions, dtype=np.float64)
     missing = qt.is_missing(q)
-    out = qt.normalize(qt.multiply(qt.multiply(ref, qt.normalize(q)), qt.conjugate(bone)))
+    # p ↦ ref·p·bone⁻¹ is linear in p: one 4×4 matrix per sensor, applied by a matrix product
+    # (BLAS) instead of two elementwise Hamilton products; the final normalization also
+    # normalizes the printed quaternion (the map preserves norms).
+    m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
+        qt.conjugate(np.asarray(bone, dtype=np.float64)))
+    if q.ndim == 2:
+        out = q @ m.T
+    else:
+        out = np.empty_like(q)
+        for k in range(q.shape[1]):
+            out[:, k] = q[:, k] @ m[k].T
+    out = qt.normalize(out)
     out[missing] = np.nan
     return out
+
+
+def _left_matrix(p: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) L(p) with p·q = L(p) q (Hamilton product, scalar first)."""
+    w, x, y, z = np.moveaxis(p, -1, 0)
+    return np.stack([np.stack([w, -x, -y, -z], -1), np.stack([x, w, -z, y], -1),
+                     np.stack([y, z, w, -x], -1), np.stack([z, -y, x, w], -1)], -2)
+
+
+def _right_matrix(r: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) R(r) with q·r = R(r) q (Hamilton product, scalar first)."""
+    w, x, y, z = np.moveaxis(r, -1, 0)
+    return np.stack([np.stack([w, -x, -y, -z], -1), np.stack([x, w, z, -y], -1),
+                     np.stack([y, -z, w, x], -1), np.stack([z, y, -x, w], -1)], -2)
 
 
 def bone_to_imu(orientations: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> np.ndarray:
