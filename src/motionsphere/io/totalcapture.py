@@ -907,17 +907,15 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     """
     q = np.asarray(quaternions, dtype=np.float64)
     missing = qt.is_missing(q)
-    # p ↦ ref·p·bone⁻¹ is linear in p: one 4×4 matrix per sensor, applied by a matrix product
-    # (BLAS) instead of two elementwise Hamilton products; the final normalization also
-    # normalizes the printed quaternion (the map preserves norms).
+    # p ↦ ref·p·bone⁻¹ is linear in p: one 4×4 matrix per sensor (16 multiply-adds over the
+    # frames instead of two Hamilton products); the final normalization also normalizes the
+    # printed quaternion (the map preserves norms).
     m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
         qt.conjugate(np.asarray(bone, dtype=np.float64)))
-    if q.ndim == 2:
-        out = q @ m.T
-    else:
-        out = np.empty_like(q)
-        for k in range(q.shape[1]):
-            out[:, k] = q[:, k] @ m[k].T
+    out = np.empty_like(q)
+    for i in range(4):
+        out[..., i] = (m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
+                       + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3])
     out = qt.normalize(out)
     out[missing] = np.nan
     return out
