@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -91,9 +91,9 @@ def atomic_write(
     _fsync_directory(directory)
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Sequence[bytes]) -> Path:
-    """Write ``data`` (bytes, or byte pieces written one after the other) to ``path``
-    atomically and return the path."""
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[bytes]) -> Path:
+    """Write ``data`` (bytes, or byte pieces — any iterable, consumed as it is written) to
+    ``path`` atomically and return the path."""
     with atomic_write(path, "wb") as f:
         if isinstance(data, (bytes, bytearray, memoryview)):
             f.write(data)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -604,9 +605,9 @@ def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) 
 
 def splice_pieces(
     src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray
-) -> list[bytes]:
-    """:func:`splice` as consecutive pieces (written one after the other, never joined: the
-    file is then not held twice).
+) -> Iterator[bytes | memoryview]:
+    """:func:`splice` as consecutive pieces, made as they are consumed (a writer writes each
+    and drops it: the new file is never held in memory whole; kept text is a view of ``src``).
 
     Spans are sorted, disjoint and not adjacent (a separator between any two); everything
     between them is kept byte for byte.  Built with byte masks a few MB at a time: the kept
@@ -615,21 +616,22 @@ def splice_pieces(
     """
     n = int(starts.size)
     if n == 0:
-        return [src]
+        yield src
+        return
+    view = memoryview(src)
     used = cells != 0
     lengths = used.sum(axis=1)
     new_text = cells[used]
     del used
     new_off = np.concatenate([[0], np.cumsum(lengths)])
     src_arr = np.frombuffer(src, np.uint8)
-    pieces: list[bytes] = []
     pos = 0
     a = 0
     while a < n:
         lo = int(starts[a])
         b = int(np.searchsorted(ends, lo + _SPLICE_BYTES, side="right"))
         b = min(max(b, a + 1), n)
-        pieces.append(src[pos:lo])
+        yield view[pos:lo]
         s, e, ln = starts[a:b] - lo, ends[a:b] - lo, lengths[a:b]
         hi = lo + int(e[-1])
         gaps = s - np.concatenate([[0], e[:-1]])  # kept bytes before each span
@@ -644,8 +646,7 @@ def splice_pieces(
         out = np.empty(is_new.size, dtype=np.uint8)
         out[is_new] = new_text[new_off[a] : new_off[b]]
         out[~is_new] = kept
-        pieces.append(out.tobytes())
+        yield out.tobytes()
         pos = hi
         a = b
-    pieces.append(src[pos:])
-    return pieces
+    yield view[pos:]

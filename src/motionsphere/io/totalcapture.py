@@ -32,7 +32,7 @@ from __future__ import annotations
 import copy
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -712,7 +712,9 @@ def _canonical_spans(
     return starts[order], stops[order], cells[order]
 
 
-def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens | None) -> list[bytes]:
+def _splice(
+    sf: SensorsFile, old: SensorsFile, tok: TextTokens | None
+) -> Iterator[bytes | memoryview]:
     parts = [(sf.quaternions, old.quaternions, 0), (sf.acc, old.acc, 4)]
     if sf.auxfields:
         parts += [(sf.gyro, old.gyro, 7), (sf.mag, old.mag, 10)]
@@ -724,7 +726,7 @@ def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens | None) -> list[b
     # A quaternion is written whole: if any component changed, rewrite all four.
     changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
     if not changed.any():
-        return [sf.source_text]
+        return iter([sf.source_text])
     if tok is None:
         starts, ends, cells = _canonical_spans(sf, changed)
     else:
@@ -1081,9 +1083,10 @@ def _channel(motion: Motion, name: str) -> np.ndarray | None:
 
 def capture_bytes(
     motion: Motion, path: str | os.PathLike[str]
-) -> dict[Path, bytes | list[bytes]]:
-    """The files of :func:`write_capture` as ``{path: bytes}``, nothing written yet (an edited
-    ``.sensors`` file as a list of consecutive pieces, so it is never held twice)."""
+) -> dict[Path, bytes | Iterator[bytes | memoryview]]:
+    """The files of :func:`write_capture` as ``{path: bytes}``, nothing written yet — except
+    an edited ``.sensors`` file: its changed numbers are formatted, but the file is given as
+    pieces made while it is written (:func:`~.text.splice_pieces`), so it is never held whole."""
     path = Path(path)
     tc = motion.meta.get("totalcapture") or {}
     skeleton = motion.skeleton
@@ -1115,7 +1118,7 @@ def capture_bytes(
     n_frames, n = motion.n_frames, len(sensors)
 
     quats = np.full((n_frames, n, 4), np.nan)
-    acc = np.zeros((n_frames, n, 3))
+    acc = np.zeros((n_frames, n, 3)) if old is None else old.acc.copy()
     aux = path.name.endswith("_AuxFields.sensors") or (
         "gyro" in motion.channels and "mag" in motion.channels
     )
@@ -1125,7 +1128,6 @@ def capture_bytes(
     mag = np.zeros((n_frames, n, 3)) if aux else None
     if old is not None:
         quats[:] = old.quaternions
-        acc[:] = old.acc
         if aux and old.auxfields:
             gyro[:] = old.gyro
             mag[:] = old.mag
