@@ -619,11 +619,6 @@ def splice_pieces(
         yield src
         return
     view = memoryview(src)
-    used = cells != 0
-    lengths = used.sum(axis=1)
-    new_text = cells[used]
-    del used
-    new_off = np.concatenate([[0], np.cumsum(lengths)])
     src_arr = np.frombuffer(src, np.uint8)
     pos = 0
     a = 0
@@ -632,7 +627,11 @@ def splice_pieces(
         b = int(np.searchsorted(ends, lo + _SPLICE_BYTES, side="right"))
         b = min(max(b, a + 1), n)
         yield view[pos:lo]
-        s, e, ln = starts[a:b] - lo, ends[a:b] - lo, lengths[a:b]
+        s, e = starts[a:b] - lo, ends[a:b] - lo
+        used = cells[a:b] != 0
+        ln = used.sum(axis=1)
+        new_text = cells[a:b][used]
+        del used
         hi = lo + int(e[-1])
         gaps = s - np.concatenate([[0], e[:-1]])  # kept bytes before each span
         # Source: keep gap i, drop span i, ...; output: gap i, new text i, ... — both masks
@@ -644,7 +643,7 @@ def splice_pieces(
         runs[1::2] = ln
         is_new = np.repeat(~alternate, runs)
         out = np.empty(is_new.size, dtype=np.uint8)
-        out[is_new] = new_text[new_off[a] : new_off[b]]
+        out[is_new] = new_text
         out[~is_new] = kept
         yield out.tobytes()
         pos = hi

@@ -687,11 +687,13 @@ def _canonical_spans(
     tabs = _canonical_tabs(data, ends, n_sensors, width)
     q_rows = np.flatnonzero(changed[..., 0].ravel())
     q = sf.quaternions.reshape(-1, 4)[q_rows]
-    q_cells = np.concatenate(
-        [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c], decimals=SENSORS_DECIMALS,
-                                      prefix=b"\t" if c else b"") for c in range(4)], axis=1)
-         for a in range(0, q_rows.size, _FORMAT_BLOCK)]) if q_rows.size else np.zeros((0, 8),
-                                                                                   np.uint8)
+    blocks = [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c],
+                                           decimals=SENSORS_DECIMALS, prefix=b"\t" if c else b"")
+                              for c in range(4)], axis=1)
+              for a in range(0, q_rows.size, _FORMAT_BLOCK)]
+    q_cells = (blocks[0] if len(blocks) == 1 else np.concatenate(blocks)) if blocks else (
+        np.zeros((0, 8), np.uint8))
+    del blocks
     starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], [q_cells]
     del q
     other = np.flatnonzero(changed[..., 4:].ravel())
@@ -705,6 +707,8 @@ def _canonical_spans(
         channels = np.concatenate([p.reshape(-1, 3) for p in (sf.acc, sf.gyro, sf.mag)
                                    if p is not None], axis=1)
         cells.append(number_cells(channels[row, field - 4], decimals=SENSORS_DECIMALS))
+    if len(cells) == 1:  # only quaternions changed (an edit): already in file order
+        return starts[0], stops[0], cells[0]
     width_cells = max(c.shape[1] for c in cells)
     cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
     starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
@@ -740,7 +744,7 @@ def _splice(
 
 
 #: Numbers formatted per call of :func:`~.text.number_cells` (bounds its temporaries).
-_FORMAT_BLOCK = 1 << 18
+_FORMAT_BLOCK = 1 << 16
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
