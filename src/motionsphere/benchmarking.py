@@ -327,24 +327,23 @@ def bench_commands(
 ) -> dict[str, Any]:
     """Whole-process wall time and peak memory of inspect / edit / eval on a synthetic walk.
 
-    The capture (``seconds`` of walking, 60 Hz, seed 3: ``motionsphere synth --motion walk
-    --seconds 600 --seed 3`` for the default) is written by :func:`motionsphere.synth.
-    write_capture` into ``directory`` (a temporary one by default; an existing capture there is
-    reused).  Each command runs ``repeats`` times in a fresh ``python -m motionsphere``
+    The capture is written by ``motionsphere synth --motion walk --seconds S --seed 3`` (60 Hz;
+    S = ``seconds``) into ``directory`` (a temporary one by default; an existing capture there
+    is reused), in its own process so that this one stays small.  Each command runs ``repeats`` times in a fresh ``python -m motionsphere``
     (``python``: another interpreter, ``env``: e.g. a ``PYTHONPATH`` of another checkout); the
     figures are those of the fastest run.  ``memory_bound_mib`` is
     :data:`MEMORY_BASE_MIB` + :data:`MEMORY_PER_INPUT` × the input files (the ``.sensors`` file
     and its calibration; for eval also the two truth files).
     """
-    from .synth import synthesize, write_capture
-
     python = python or sys.executable
     with tempfile.TemporaryDirectory(prefix="motionsphere-bench-") as tmp:
         base = Path(directory) if directory is not None else Path(tmp)
         capture_dir = base / "capture"
         sensors = capture_dir / "s1_walk_Xsens.sensors"
-        if not sensors.exists():
-            write_capture(synthesize("walk", seconds=seconds, seed=3), capture_dir, "walk")
+        if not sensors.exists():  # by the command itself, in its own process (ours stays small)
+            subprocess.run([sys.executable, "-m", "motionsphere", "synth", "-o", str(capture_dir),
+                            "--motion", "walk", "--seconds", f"{seconds:g}", "--seed", "3"],
+                           check=True, capture_output=True)
         out = Path(tmp) / "out"
         out.mkdir()
         frames = int(round(seconds * 60.0))
