@@ -329,9 +329,10 @@ def bench_commands(
 
     The capture is written by ``motionsphere synth --motion walk --seconds S --seed 3`` (60 Hz;
     S = ``seconds``) into ``directory`` (a temporary one by default; an existing capture there
-    is reused), in its own process so that this one stays small.  Each command runs ``repeats`` times in a fresh ``python -m motionsphere``
-    (``python``: another interpreter, ``env``: e.g. a ``PYTHONPATH`` of another checkout); the
-    figures are those of the fastest run.  ``memory_bound_mib`` is
+    is reused), in its own process so that this one stays small.  Each command runs
+    ``repeats`` times in a fresh ``python -m motionsphere`` (``python``: another interpreter,
+    ``env``: e.g. a ``PYTHONPATH`` of another checkout); the figures are those of the fastest
+    run.  ``memory_bound_mib`` is
     :data:`MEMORY_BASE_MIB` + :data:`MEMORY_PER_INPUT` × the input files (the ``.sensors`` file
     and its calibration; for eval also the two truth files).
     """
