@@ -3,16 +3,15 @@
 Two ways in.  :class:`TextTokens` finds every whitespace-separated token of any text file with
 numpy and parses them with one ``np.fromstring``; it accepts every layout the formats allow
 (tabs or spaces, CRLF, a BOM, blank lines) and finds the line of any bad token.
-:func:`fixed_decimals_to_float` is the fast path for the layout datasets write themselves: every
-number printed with the same count of decimals.  It parses the digits as integers
-(``np.fromstring`` of integers is about ten times faster than of floats) and divides by
-``10**k``: an integer below 2**53 and ``10**k`` (k ≤ 22) are exact doubles, so one IEEE
-division gives the correctly rounded value of the printed decimal, the same bits a float
-parser gives.
+:func:`fixed_decimals_to_float` is the fast path for the layout datasets write themselves: numbers
+``[-]digits.dddd`` at known places.  It reads integer part and decimals as integers, eight
+digits at a time with SWAR arithmetic on 64-bit words (:func:`digit_runs`), and divides by
+``10**k``: an integer below 2**53 and ``10**k`` are exact doubles, so one IEEE division gives
+the correctly rounded value of the printed decimal, the same bits a float parser gives.
 
 Out, :func:`number_cells` formats many numbers at once to a fixed count of decimals or of
-significant digits (as C's ``%.6f`` and ``%.6g`` would, without exponents) into a character
-matrix, and :func:`join_cells` / :func:`splice` assemble a file from such cells.
+significant digits (C's ``%.6f`` and ``%#.6g``, without exponents) into NUL-padded byte rows,
+and :func:`join_cells` / :func:`splice_pieces` assemble a file from such rows.
 """
 
 from __future__ import annotations

@@ -17,14 +17,17 @@ Bone orientation in the Vicon world (DESIGN §5)::
     R_bone = R_ref · R_imu · R_bone_calib⁻¹          (read)
     R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
 
-Parsing is vectorized over the whole file (one tokenization of the bytes with numpy, one
-``np.fromstring`` for every number); Python loops run only over sensors/joints (≤ 21) or, on
-the error path, to find the offending line.
+Parsing is vectorized over the whole file: the layout the dataset writes (tabs, ``\n``, one
+count of decimals) takes a fast path that checks and converts every number at once
+(:func:`~.text.fixed_decimals_to_float`); any other layout, and every bad input, goes to the
+general tokenizer (:class:`~.text.TextTokens`), which names the offending line.  Python loops
+run only over sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
 
 Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
 original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
-the file byte for byte; edited quaternions are written with :func:`repr` (the shortest text that
-round-trips a float64 exactly), every other field keeps its original text.
+the file byte for byte; edited numbers are written as the dataset writes them (six decimals in
+``.sensors``, six significant digits in ground truth), every other field keeps its original
+text.  A capture's rate travels in the sidecar ``X_Xsens.sensors.fps`` (:func:`read_rate`).
 """
 
 from __future__ import annotations
@@ -1213,7 +1216,8 @@ def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     R_imu = R_ref⁻¹ · R_bone · R_bone_calib with the calibration of ``meta["calibration"]``
     (identity for IMUs it lacks).  Samples whose orientation, calibration and channels are
     bitwise those read are written with their original text (an unedited capture is reproduced
-    byte for byte); changed numbers are written with :func:`repr`; missing samples as ``nan``.
+    byte for byte); changed numbers are written with six decimals (:func:`sensors_bytes`);
+    missing samples as ``nan``.
     Channels ``acc`` / ``gyro`` / ``mag`` (T, S, 3) are written per IMU (zeros when absent);
     the AuxFields variant is written when the file name ends in ``_AuxFields.sensors`` or the
     motion has both ``gyro`` and ``mag``.  All three files are formatted before any is
