@@ -523,3 +523,17 @@ def test_edit_of_an_edited_file_changes_nothing_beyond_the_bound(tmp_path):
     assert len(a) == len(b) and a[:2] == b[:2]
     assert all(x.split("\t")[0] == y.split("\t")[0] and x.split("\t")[5:] == y.split("\t")[5:]
                for x, y in zip(a[2:], b[2:], strict=True))
+
+
+def test_synth_at_100_hz_stays_100_hz_through_edit(tmp_path):
+    """The rate travels with the files: synth --fps 100 → edit → .sensors and .npz."""
+    from motionsphere.cli import main
+
+    assert main(["synth", "-o", str(tmp_path / "cap"), "--fps", "100", "--seconds", "1"]) == 0
+    src = tmp_path / "cap" / "s1_walk_Xsens.sensors"
+    assert tc.rate_path(src).read_text() == "100\n" and io.read(src).fps == 100.0
+    for out in (tmp_path / "e_Xsens.sensors", tmp_path / "e.npz"):
+        assert main(["edit", str(src), "-o", str(out)]) == 0
+        assert io.read(out).fps == 100.0
+    assert main(["edit", str(src), "-o", str(tmp_path / "f.npz"), "--fps", "50"]) == 0
+    assert io.read(tmp_path / "f.npz").fps == 50.0
