@@ -59,10 +59,15 @@ def test_edit_then_inspect_shows_hinges(walk, tmp_path, capsys):
     capsys.readouterr()
     assert main(["inspect", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
+    # The edited quaternions are written with six decimals, as the dataset's: each rotation
+    # reads back within 2e-6 rad (docs/formats.md), so a knee's relative angles within
+    # 2 × 2e-6 rad = 2.3e-4 degrees of the edit's zero.
     for name in ("right_lower_leg", "left_lower_leg"):
-        assert report["segments"][name]["lateral_swing_deg"]["max"] < 1e-6
-        assert report["segments"][name]["relative_twist_deg"]["max"] < 1e-6
-        assert report["segments"][name]["kua_fraction"] == 0.0
+        assert report["segments"][name]["lateral_swing_deg"]["max"] < 2.3e-4
+        assert report["segments"][name]["relative_twist_deg"]["max"] < 2.3e-4
+        # Frames the edit clamped at full extension lie on the KCA border; rounding to six
+        # decimals moves some of them up to 4e-6 rad past it (the border tolerance is 1e-9).
+        assert report["segments"][name]["kua_fraction"] < 1e-3
     # accelerations and every other channel survive bit-for-bit
     a, b = io.read(source), io.read(out)
     assert np.array_equal(a.channels["acc"], b.channels["acc"])
