@@ -227,11 +227,13 @@ def test_written_capture_reads_back_with_the_same_statistics(tmp_path):
     # the IMU file holds R_imu = R_ref⁻¹ R_bone R_bone_calib, not the bone orientations
     raw = (tmp_path / "s1_walk_Xsens.sensors").read_text().splitlines()
     assert raw[0].split() == ["13", str(cap.n_frames)]
-    assert qt.angle_between(motion.orientations, cap.sensors.orientations).max() < 1e-9
-    np.testing.assert_allclose(motion.channels["acc"], cap.imu_acc, atol=1e-9)
+    # Six decimals on disk, as TotalCapture's: within the documented 2e-6 rad round trip.
+    assert qt.angle_between(motion.orientations, cap.sensors.orientations).max() < 2e-6
+    np.testing.assert_allclose(motion.channels["acc"], cap.imu_acc, atol=5e-7 * (1 + 1e-9))
     truth = io.read_truth(tmp_path)
+    # Truth files hold six significant digits: within 5e-6 of each coordinate, relative.
     np.testing.assert_allclose(truth.motion.root_positions, cap.truth.motion.root_positions,
-                               atol=1e-6)
+                               rtol=5e-6, atol=1e-9)
     a = synth.error_statistics(motion, truth.motion, pooled=True)
     b = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
     for kind in ("lateral", "twist"):
@@ -246,8 +248,10 @@ def test_cli_writes_the_files(tmp_path, capsys):
     assert main(["synth", "-o", str(tmp_path / "out"), "--motion", "mixed", "--seconds", "4",
                  "--seed", "2", "--fps", "30"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 7 and all((tmp_path / "out").joinpath(p.split("/")[-1]).is_file()
+    # 30 fps is not TotalCapture's 60: the rate sidecar is the eighth file.
+    assert len(lines) == 8 and all((tmp_path / "out").joinpath(p.split("/")[-1]).is_file()
                                    for p in lines)
+    assert any(p.endswith("s1_mixed_Xsens.sensors.fps") for p in lines)
     motion = io.read(tmp_path / "out" / "s1_mixed_Xsens.sensors")
     assert motion.n_frames == 120
 
