@@ -238,7 +238,8 @@ def test_written_capture_reads_back_with_the_same_statistics(tmp_path):
     b = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
     for kind in ("lateral", "twist"):
         for joint in ("knee", "elbow"):
-            assert a[kind][joint]["p95"] == pytest.approx(b[kind][joint]["p95"], abs=1e-6)
+            # two rotations, each within 2e-6 rad of the written one: 2.3e-4 degrees
+            assert a[kind][joint]["p95"] == pytest.approx(b[kind][joint]["p95"], abs=2.3e-4)
     assert 7.5 < a["lateral"]["knee"]["p95"] < 11.5
     native = io.read(tmp_path / "walk.npz")
     np.testing.assert_array_equal(native.orientations, cap.sensors.orientations)
