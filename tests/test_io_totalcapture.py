@@ -33,8 +33,11 @@ def make_capture(
     bom: bool = False,
     zero_sample: tuple[int, int] | None = None,
     stem: str = "s1_acting1",
+    fixed: bool = False,
 ):
-    """Hand-write a small capture the way TotalCapture's files look (6-decimal numbers)."""
+    """Hand-write a small capture the way TotalCapture's files look (6-decimal quaternions;
+    channels with 6 significant digits, or with ``fixed`` the quaternions' decimals, the
+    dataset's own layout that the reader's fast path takes)."""
     rng = np.random.default_rng(seed)
     quats = Rotation.random(n_frames * 13, random_state=seed).as_quat(scalar_first=True)
     quats = quats.reshape(n_frames, 13, 4)
@@ -46,7 +49,8 @@ def make_capture(
             q = quats[t, k]
             if zero_sample == (t, k):
                 q = np.zeros(4)
-            nums = [_fmt(x, decimals) for x in q] + [f"{x:g}" for x in extra[t, k]]
+            nums = [_fmt(x, decimals) for x in q] + [
+                _fmt(x, decimals) if fixed else f"{x:g}" for x in extra[t, k]]
             lines.append(sep.join([name, *nums]))
     text = newline.join(lines) + newline
     suffix = "_Xsens_AuxFields.sensors" if aux else "_Xsens.sensors"
@@ -60,6 +64,23 @@ def make_capture(
         )
         (directory / f"{stem}_calib_imu_{kind}.txt").write_text(f"13\n{body}")
     return path
+
+
+#: The documented round trip of a written quaternion: six decimals, then the reader's
+#: normalization, give back a rotation within 2·10⁻⁶ rad (io.totalcapture.sensors_bytes).
+SENSORS_ROUND_TRIP_RAD = 2e-6
+#: Ground truth: six significant digits, orientation within 2·10⁻⁵ rad (write_ground_truth).
+TRUTH_ROUND_TRIP_RAD = 2e-5
+
+
+def _rotation_angles(a, b):
+    """Angles (rad) between rotations a and b, sign-insensitive; NaN must match NaN."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    nan_a, nan_b = np.isnan(a).any(-1), np.isnan(b).any(-1)
+    assert np.array_equal(nan_a, nan_b)
+    a, b = a[~nan_a], b[~nan_a]
+    cos = np.abs(np.sum(a * b, axis=-1)) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return 2 * np.arccos(np.minimum(cos, 1.0))
 
 
 def _same_rotation(a, b, atol):
@@ -120,9 +141,14 @@ def test_write_applies_inverse_calibration(tmp_path):
     r_bc = Rotation.from_quat(cal_q[13 + k], scalar_first=True)
     r_bone = Rotation.from_quat(rots[:, skel.index("left_lower_arm")], scalar_first=True)
     expected = (r_ref.inv() * r_bone * r_bc).as_quat(scalar_first=True)
-    _same_rotation(raw.quaternions[:, k], expected, 1e-14)
+    assert _rotation_angles(raw.quaternions[:, k], expected).max() <= SENSORS_ROUND_TRIP_RAD
+    # Printed as the dataset prints them: six decimals, each within half a unit of the last.
+    sign = np.sign(np.sum(raw.quaternions[:, k] * expected, axis=-1))[:, None]
+    assert np.abs(raw.quaternions[:, k] - sign * expected).max() <= 5e-7 * (1 + 1e-9)
+    line = files[0].read_text().splitlines()[2].split("\t")
+    assert all(len(f.split(".")[1]) == 6 for f in line[1:])
     back = io.read(files[0])
-    _same_rotation(back.orientations, rots, 1e-14)
+    assert _rotation_angles(back.orientations, rots).max() <= SENSORS_ROUND_TRIP_RAD
     np.testing.assert_array_equal(back.channels["acc"], motion.channels["acc"])
     # Identity calibration when the motion has none.
     plain = Motion(rots, skeleton=skel)
@@ -190,7 +216,7 @@ def test_edited_segment_changes_only_its_quaternion_text(tmp_path):
     assert old_f[5:] == new_f[5:]  # accelerations keep their text
     assert old_f[1:5] != new_f[1:5]
     back = io.read(files[0])
-    _same_rotation(back.orientations, edited.orientations, 1e-14)
+    assert _rotation_angles(back.orientations, edited.orientations).max() <= SENSORS_ROUND_TRIP_RAD
     # Unchanged segments come back bit for bit.
     mask = np.ones(back.orientations.shape[:2], bool)
     mask[1, j] = False
@@ -225,8 +251,10 @@ def test_sliced_frames_are_written_canonically(tmp_path):
     text = files[0].read_text()
     assert text.startswith("13\t2\n1\n")
     back = io.read(files[0])
-    _same_rotation(back.orientations, part.orientations, 1e-14)
-    np.testing.assert_array_equal(back.channels["gyro"], part.channels["gyro"])
+    assert _rotation_angles(back.orientations, part.orientations).max() <= SENSORS_ROUND_TRIP_RAD
+    # Channels are written with six decimals too.
+    np.testing.assert_allclose(back.channels["gyro"], part.channels["gyro"], rtol=0,
+                               atol=5e-7 * (1 + 1e-9))
 
 
 def test_npz_round_trip_keeps_byte_exact_sensors(tmp_path):
@@ -327,11 +355,13 @@ def test_ground_truth_round_trip(tmp_path):
     assert {p.name for p in written} == {"gt_skel_gbl_ori.txt", "gt_skel_gbl_pos.txt",
                                          "truth.npz"}
     again = io.read_truth(out)
-    _same_rotation(again.motion.orientations, truth.motion.orientations, 1e-15)
-    np.testing.assert_allclose(again.joints, truth.joints, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(again.ends, truth.ends, rtol=0, atol=1e-13)
+    angles = _rotation_angles(again.motion.orientations, truth.motion.orientations)
+    assert angles.max() <= TRUTH_ROUND_TRIP_RAD
+    # Six significant digits: within 5·10⁻⁶ relative of each coordinate (inches on disk).
+    np.testing.assert_allclose(again.joints, truth.joints, rtol=5e-6, atol=2e-10)
+    np.testing.assert_allclose(again.ends, truth.ends, rtol=5e-6, atol=2e-10)
     for name, arr in truth.extra_joints.items():
-        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(again.extra_joints[name], arr, rtol=5e-6, atol=2e-10)
     np.testing.assert_array_equal(again.motion.channels["extra_orientations"].shape, (3, 8, 4))
     # the NPZ copy is exact
     exact = io.read_truth(out / "truth.npz")
@@ -349,22 +379,24 @@ def test_ground_truth_without_extras_derives_them(tmp_path):
     io.write_truth(truth, tmp_path)
     back = io.read_truth(tmp_path)
     hips, spine3 = joints[:, skel.index("pelvis")], joints[:, skel.index("chest")]
-    np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), atol=1e-14)
-    np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips),
-                               atol=1e-14)
+    tol = {"rtol": 5e-6, "atol": 2e-10}  # six significant digits on disk
+    np.testing.assert_allclose(back.extra_joints["Spine1"], 0.5 * (hips + spine3), **tol)
+    np.testing.assert_allclose(back.extra_joints["Spine"], hips + 0.25 * (spine3 - hips), **tol)
     np.testing.assert_allclose(
         back.extra_joints["RightShoulder"],
-        0.5 * (spine3 + joints[:, skel.index("right_upper_arm")]), atol=1e-14)
+        0.5 * (spine3 + joints[:, skel.index("right_upper_arm")]), **tol)
     np.testing.assert_allclose(back.extra_joints["LeftHand"],
-                               ends[:, skel.index("left_lower_arm")], atol=1e-14)
+                               ends[:, skel.index("left_lower_arm")], **tol)
     neck_q = back.motion.channels["extra_orientations"][:, tc.EXTRA_VICON_JOINTS.index("Neck")]
-    _same_rotation(neck_q, rots[:, skel.index("chest")], 1e-15)
+    assert _rotation_angles(neck_q, rots[:, skel.index("chest")]).max() <= TRUTH_ROUND_TRIP_RAD
     text = (tmp_path / "gt_skel_gbl_pos.txt").read_text().splitlines()
     assert text[0].split("\t") == list(tc.VICON_JOINTS)
     assert len(text[1].split("\t")) == 21 and len(text[1].split("\t")[0].split(" ")) == 3
     # Hips in inches
     hips_in = np.array(text[1].split("\t")[0].split(" "), float)
-    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], atol=1e-14)
+    np.testing.assert_allclose(hips_in * 0.0254, joints[0, 0], rtol=5e-6, atol=2e-10)
+    digits = [len(x.lstrip("-").replace(".", "").lstrip("0")) for x in text[1].split()]
+    assert max(digits) <= 6 and "e" not in text[1]
 
 
 def test_ground_truth_frame_mismatch(tmp_path):
@@ -388,3 +420,120 @@ def test_ground_truth_header_in_another_order(tmp_path):
     j = tc.VICON_JOINTS.index("LeftLeg")
     np.testing.assert_allclose(truth.joints[:, truth.motion.skeleton.index("left_lower_leg")],
                                pos[:, j] * tc.INCH, atol=1e-15)
+
+
+# ------------------------------------------------------------------ capture rate sidecar
+def test_rate_sidecar_keeps_a_100_hz_capture_at_100_hz(tmp_path):
+    skel = totalcapture_skeleton()
+    rots = Rotation.random(5 * 13, random_state=3).as_quat(scalar_first=True).reshape(5, 13, 4)
+    files = io.write(Motion(rots, fps=100.0, skeleton=skel), tmp_path / "a_Xsens.sensors")
+    assert files[-1] == tmp_path / "a_Xsens.sensors.fps"
+    assert files[-1].read_text() == "100\n"
+    back = io.read(files[0])
+    assert back.fps == 100.0
+    again = io.write(back, tmp_path / "b_Xsens.sensors")  # through another write
+    assert io.read(again[0]).fps == 100.0
+    assert io.read(again[0], fps=50).fps == 50.0  # the --fps override wins
+    (tmp_path / "n.npz").unlink(missing_ok=True)
+    io.write(back, tmp_path / "n.npz")
+    assert io.read(tmp_path / "n.npz").fps == 100.0
+    assert io.read(tmp_path / "n.npz", fps=25).fps == 25.0
+
+
+def test_no_sidecar_means_60_hz_and_none_is_left_stale(tmp_path):
+    skel = totalcapture_skeleton()
+    rots = np.tile(skel.rest, (3, 1, 1))
+    files = io.write(Motion(rots, fps=60.0, skeleton=skel), tmp_path / "c_Xsens.sensors")
+    assert not tc.rate_path(files[0]).exists() and len(files) == 3
+    assert io.read(files[0]).fps == 60.0
+    tc.rate_path(files[0]).write_text("120\n")
+    assert io.read(files[0]).fps == 120.0
+    files = io.write(Motion(rots, fps=60.0, skeleton=skel), files[0])
+    assert tc.rate_path(files[0]).read_text() == "60\n"  # rewritten, not left saying 120
+
+
+@pytest.mark.parametrize("text", ["", "fast\n", "0\n", "-5\n", "nan\n", "inf\n"])
+def test_bad_rate_sidecar_names_it(tmp_path, text):
+    src = make_capture(tmp_path, n_frames=2)
+    tc.rate_path(src).write_text(text)
+    with pytest.raises(InputError) as e:
+        io.read(src)
+    assert str(tc.rate_path(src)) in str(e.value) and e.value.line == 1
+
+
+def test_bad_fps_override(tmp_path):
+    src = make_capture(tmp_path, n_frames=2)
+    with pytest.raises(InputError, match="--fps"):
+        io.read(src, fps=0.0)
+
+
+# ------------------------------------------------------------------ fast path = general path
+@pytest.mark.parametrize("kwargs", [{}, {"aux": True}, {"decimals": 4}, {"n_frames": 1}])
+def test_fast_path_gives_the_general_parsers_bits(tmp_path, kwargs):
+    """The dataset's own layout goes through the fast path; the values must be bitwise those of
+    the general tokenizer (which also parses every other layout)."""
+    src = make_capture(tmp_path, seed=4, fixed=True, **kwargs)
+    data = src.read_bytes()
+    fast = tc._parse_sensors_fast(data)
+    assert fast is not None
+    slow, _ = tc._parse_sensors_tokens(src, data)
+    for name in ("quaternions", "acc", "gyro", "mag", "frame_numbers"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        if a is None:
+            assert b is None
+            continue
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(np.signbit(a), np.signbit(b))
+    assert fast.sensors == slow.sensors
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda t: t.replace("\t", " ", 1),                   # spaces: general layout
+        lambda t: t.replace("\n", "\r\n"),                   # CRLF
+        lambda t: t.replace("0.", "0.0", 1),                 # a field with 7 decimals
+        lambda t: t.replace("\t-", "\t- ", 1),               # a stray space
+        lambda t: t.replace("\t0.", "\tnan\t0.", 1),       # nan: a missing sample
+        lambda t: t.replace("\t0.", "\t1e0.", 1),           # an exponent
+        lambda t: t.replace("Head", "Hoad", 1),              # unknown sensor
+        lambda t: t.rsplit("\n", 3)[0] + "\n",               # truncated
+    ],
+)
+def test_fast_path_declines_anything_else(tmp_path, mutate):
+    text = make_capture(tmp_path, n_frames=3, fixed=True).read_text()
+    assert tc._parse_sensors_fast(text.encode("ascii")) is not None
+    assert tc._parse_sensors_fast(mutate(text).encode("ascii")) is None
+
+
+def test_edit_of_an_edited_file_changes_nothing_beyond_the_bound(tmp_path):
+    from motionsphere.edit import edit_motion
+
+    src = make_capture(tmp_path, n_frames=40, seed=5, fixed=True)
+    once = io.write(edit_motion(io.read(src)).motion, tmp_path / "once_Xsens.sensors")
+    read_once = io.read(once[0])
+    twice = io.write(edit_motion(read_once).motion, tmp_path / "twice_Xsens.sensors")
+    read_twice = io.read(twice[0])
+    # Editing the rounded rotations again moves them by no more than a few times what writing
+    # six decimals can explain (docs/formats.md: 1e-5 rad).
+    angles = _rotation_angles(read_twice.orientations, read_once.orientations)
+    assert angles.max() <= 5 * SENSORS_ROUND_TRIP_RAD
+    a = once[0].read_text().splitlines()
+    b = twice[0].read_text().splitlines()
+    assert len(a) == len(b) and a[:2] == b[:2]
+    assert all(x.split("\t")[0] == y.split("\t")[0] and x.split("\t")[5:] == y.split("\t")[5:]
+               for x, y in zip(a[2:], b[2:], strict=True))
+
+
+def test_synth_at_100_hz_stays_100_hz_through_edit(tmp_path):
+    """The rate travels with the files: synth --fps 100 → edit → .sensors and .npz."""
+    from motionsphere.cli import main
+
+    assert main(["synth", "-o", str(tmp_path / "cap"), "--fps", "100", "--seconds", "1"]) == 0
+    src = tmp_path / "cap" / "s1_walk_Xsens.sensors"
+    assert tc.rate_path(src).read_text() == "100\n" and io.read(src).fps == 100.0
+    for out in (tmp_path / "e_Xsens.sensors", tmp_path / "e.npz"):
+        assert main(["edit", str(src), "-o", str(out)]) == 0
+        assert io.read(out).fps == 100.0
+    assert main(["edit", str(src), "-o", str(tmp_path / "f.npz"), "--fps", "50"]) == 0
+    assert io.read(tmp_path / "f.npz").fps == 50.0

@@ -9,6 +9,7 @@ from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
     add_estimate_axes_argument,
+    add_fps_argument,
     add_profile_argument,
     checked_alpha,
     expand_inputs,
@@ -41,6 +42,7 @@ def add_edit_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_estimate_axes_argument(p)
     add_profile_argument(p)
+    add_fps_argument(p)
     from ..keyframes import EASES, MODES
 
     kf = p.add_argument_group(
@@ -220,7 +222,7 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     from .. import io
 
     check_output(input_path, output, args.force)
-    motion, constraints = load_capture(input_path, args.profile)
+    motion, constraints = load_capture(input_path, args.profile, args.fps)
     motion, constraints, hinges = fit_capture(motion, args, constraints, input_path)
     result = edit_capture(motion, args, constraints, progress=progress, hinges=hinges)
     written = io.write(result.motion, output)

@@ -8,6 +8,7 @@ from pathlib import Path
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
     add_estimate_axes_argument,
+    add_fps_argument,
     add_profile_argument,
     expand_inputs,
     fit_hinges_for,
@@ -35,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    'several files: {"files": {path: report}, "failed": {path: error}}')
     add_profile_argument(p)
     add_estimate_axes_argument(p)
+    add_fps_argument(p)
     add_batch_arguments(p)
     p.set_defaults(func=run)
 
@@ -44,7 +46,7 @@ def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     from ..hinge_fit import misfits
     from ..metrics import inspect_report
 
-    motion, constraints = load_capture(path, args.profile)
+    motion, constraints = load_capture(path, args.profile, args.fps)
     motion, constraints, findings, hinges = fit_hinges_for(
         motion, constraints, estimate=args.estimate_axes)
     report = inspect_report(motion, constraints)

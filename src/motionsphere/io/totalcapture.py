@@ -17,14 +17,17 @@ Bone orientation in the Vicon world::
     R_bone = R_ref · R_imu · R_bone_calib⁻¹          (read)
     R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
 
-Parsing is vectorized over the whole file (one tokenization of the bytes with numpy, one
-``np.fromstring`` for every number); Python loops run only over sensors/joints (≤ 21) or, on
-the error path, to find the offending line.
+Parsing is vectorized over the whole file: the layout the dataset writes (tabs, ``\n``, one
+count of decimals) takes a fast path that checks and converts every number at once
+(:func:`~.text.fixed_decimals_to_float`); any other layout, and every bad input, goes to the
+general tokenizer (:class:`~.text.TextTokens`), which names the offending line.  Python loops
+run only over sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
 
 Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
 original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
-the file byte for byte; edited quaternions are written with :func:`repr` (the shortest text that
-round-trips a float64 exactly), every other field keeps its original text.
+the file byte for byte; edited numbers are written as the dataset writes them (six decimals in
+``.sensors``, six significant digits in ground truth), every other field keeps its original
+text.  A capture's rate travels in the sidecar ``X_Xsens.sensors.fps`` (:func:`read_rate`).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from __future__ import annotations
 import copy
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +46,23 @@ from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
+from .text import (
+    _BOM,
+    TextTokens,
+    byte_windows,
+    check_quaternion_norms,
+    digit_runs,
+    find_bytes,
+    fixed_block,
+    fixed_decimals_to_float,
+    format_floats,
+    join_cells,
+    number_cells,
+    read_input_bytes,
+    same_bits,
+    splice_pieces,
+    text_cells,
+)
 
 __all__ = [
     "IMU_NAMES",
@@ -60,6 +80,8 @@ __all__ = [
     "read_calibration",
     "write_calibration",
     "read_capture",
+    "read_rate",
+    "rate_path",
     "write_capture",
     "read_ground_truth",
     "write_ground_truth",
@@ -156,256 +178,6 @@ _MAX_CHANNEL = 1e9
 _GT_ORI = "gt_skel_gbl_ori.txt"
 _GT_POS = "gt_skel_gbl_pos.txt"
 
-# ============================================================ text machinery (shared)
-_BOM = b"\xef\xbb\xbf"
-_WS_TABLE = np.zeros(256, dtype=bool)
-_WS_TABLE[[9, 10, 11, 12, 13, 32]] = True
-_CLASS_TABLE = np.full(256, 4, dtype=np.uint8)
-_CLASS_TABLE[33:127] = 0
-_CLASS_TABLE[[9, 11, 12, 32]] = 1
-_CLASS_TABLE[10] = 2
-_CLASS_TABLE[13] = 3
-_BAD_TABLE = np.ones(256, dtype=bool)
-_BAD_TABLE[32:127] = False
-_BAD_TABLE[[9, 10, 11, 12, 13]] = False
-_NUMBER_RE = re.compile(
-    rb"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE
-)
-
-#: Absolute slack in the quaternion-norm test on top of the rounding bound (float32 sources).
-NORM_SLACK = 1e-6
-
-
-def read_input_bytes(path: str | os.PathLike[str]) -> bytes:
-    """The bytes of ``path``; a missing file, a directory or an empty file is an InputError."""
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(p, "is a directory, expected a file")
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(p, "file not found") from None
-    except OSError as exc:
-        raise InputError(p, f"cannot read file: {exc.strerror or exc}") from None
-    if not data:
-        raise InputError(p, "empty file", line=1)
-    return data
-
-
-class TextTokens:
-    """Whitespace tokens of a text file, found with numpy on the whole buffer.
-
-    A line ends at ``\\n``, at ``\\r\\n`` or at a lone ``\\r`` (so CRLF and mixed line endings
-    count lines correctly).  A leading UTF-8 BOM is skipped.  Bytes outside printable ASCII
-    and the usual whitespace (NUL, control codes, anything ≥ 0x7F) make the file binary
-    garbage: InputError at the first such byte.
-
-    Attributes
-    ----------
-    starts, ends : (N,) byte offsets of every token (``data[starts[i]:ends[i]]``).
-    breaks : byte offsets of the line breaks.
-    n_lines : number of lines.
-    """
-
-    def __init__(self, path: str | os.PathLike[str], data: bytes) -> None:
-        self.path = path
-        self.data = data
-        arr = np.frombuffer(data, dtype=np.uint8)
-        self.arr = arr
-        offset = len(_BOM) if data.startswith(_BOM) else 0
-        cls = _CLASS_TABLE[arr]  # one pass: 0 token byte, 1 blank, 2 LF, 3 CR, 4 bad
-        cls[:offset] = 1
-        candidates = np.flatnonzero(cls >= 2)
-        bad = cls[candidates] == 4
-        if bad.any():
-            pos = int(candidates[np.argmax(bad)])
-            self._line_breaks(candidates[~bad])
-            raise InputError(
-                path,
-                f"binary or non-ASCII data (byte 0x{arr[pos]:02x} at offset {pos}); "
-                "expected a text file",
-                line=self.line_at(pos),
-            )
-        ws = cls != 0
-        edges = np.flatnonzero(ws[1:] != ws[:-1]) + 1
-        if ws.size and not ws[0]:
-            edges = np.concatenate([[0], edges])
-        if ws.size and not ws[-1]:
-            edges = np.concatenate([edges, [ws.size]])
-        self.starts = edges[0::2]
-        self.ends = edges[1::2]
-        self._line_breaks(candidates)
-        self.n_lines = self.breaks.size + 1
-        self._line_of: np.ndarray | None = None
-
-    def _line_breaks(self, candidates: np.ndarray) -> None:
-        """LF, and CR not followed by LF, among the CR/LF offsets ``candidates``."""
-        arr = self.arr
-        is_cr = arr[candidates] == 13
-        nxt = np.minimum(candidates + 1, arr.size - 1)
-        crlf = is_cr & (arr[nxt] == 10) & (candidates + 1 < arr.size)
-        self.breaks = candidates[~crlf]
-
-    @property
-    def line_of(self) -> np.ndarray:
-        """(N,) 0-based line index of every token (computed on first use)."""
-        if self._line_of is None:
-            self._line_of = np.searchsorted(self.breaks, self.starts)
-        return self._line_of
-
-    def __len__(self) -> int:
-        return int(self.starts.size)
-
-    def line_at(self, pos: int) -> int:
-        """1-based line number of byte offset ``pos``."""
-        return int(np.searchsorted(self.breaks, pos)) + 1
-
-    def line(self, token: int) -> int:
-        """1-based line number of token ``token``."""
-        return int(np.searchsorted(self.breaks, self.starts[token])) + 1
-
-    def first_token_of_line(self, line_index: np.ndarray) -> np.ndarray:
-        """Index of the first token on each 0-based line (lines must hold a token)."""
-        line_index = np.asarray(line_index)
-        start_of_line = np.where(line_index > 0, self.breaks[np.maximum(line_index - 1, 0)], 0)
-        return np.searchsorted(self.starts, start_of_line)
-
-    def text(self, token: int) -> str:
-        return self.data[self.starts[token] : self.ends[token]].decode("ascii")
-
-    def raw(self, token: int) -> bytes:
-        return self.data[self.starts[token] : self.ends[token]]
-
-    def tokens_per_line(self) -> np.ndarray:
-        """(n_lines,) number of tokens on every line."""
-        bounds = np.searchsorted(self.starts, self.breaks)
-        return np.diff(np.concatenate([[0], bounds, [self.starts.size]]))
-
-    def numbers(self, skip: np.ndarray | None = None, what: str = "field") -> np.ndarray:
-        """Parse every token except those indexed by ``skip`` as float64, in file order.
-
-        The skipped tokens (names) are blanked in a copy of the buffer and the rest is parsed
-        by one ``np.fromstring`` call.  Only when that fails does a Python loop look for the
-        first token that is not a number, to name its line.
-        """
-        n_expected = len(self) - (0 if skip is None else int(np.asarray(skip).size))
-        if n_expected == 0:
-            return np.zeros(0)
-        buf = self.arr.copy()
-        if self.data.startswith(_BOM):
-            buf[: len(_BOM)] = 32
-        keep = np.ones(len(self), dtype=bool)
-        if skip is not None and np.asarray(skip).size:
-            keep[skip] = False
-            # Blank the skipped tokens (short names) byte by byte.
-            st = self.starts[skip].ravel()
-            ln = self.ends[skip].ravel() - st
-            width = int(ln.max())
-            cols = np.arange(width)
-            idx = st[:, None] + cols
-            buf[idx[cols < ln[:, None]]] = 32
-        # numpy's parser is strict (no hex, no "1_0", no trailing junk), so a failure or a
-        # count mismatch is the only signal needed to go looking for the bad token.
-        try:
-            values = np.fromstring(buf.tobytes(), dtype=np.float64, sep=" ")
-        except ValueError:
-            values = None
-        if values is not None and values.size != n_expected:
-            values = None
-        if values is None:
-            self._raise_first_bad_number(np.flatnonzero(keep), what)
-        return values
-
-    def _raise_first_bad_number(self, indices: np.ndarray, what: str) -> None:
-        for i in indices.tolist():
-            tok = self.raw(i)
-            if _NUMBER_RE.fullmatch(tok) is None:
-                shown = tok.decode("ascii", "replace")
-                raise InputError(
-                    self.path, f"non-numeric {what} {shown[:40]!r}", line=self.line(i)
-                )
-        raise InputError(self.path, f"could not parse the numbers of this file as {what}s")
-
-    def decimals(self, tokens: np.ndarray) -> np.ndarray:
-        """Decimal places printed in each token (``0.4741`` → 4, ``1.5e-05`` → 6, ``3`` → 0).
-
-        NaN/inf tokens get 17 (no rounding to explain).
-        """
-        out = np.empty(tokens.size, dtype=np.int64)
-        for k, i in enumerate(tokens.tolist()):
-            out[k] = printed_decimals(self.raw(i))
-        return out
-
-
-def printed_decimals(token: bytes | str) -> int:
-    """Number of decimal places of a printed number, counting the exponent."""
-    if isinstance(token, str):
-        token = token.encode("ascii", "replace")
-    t = token.lower()
-    if b"n" in t:  # nan, inf, infinity
-        return 17
-    mantissa, _, exponent = t.partition(b"e")
-    frac = len(mantissa.partition(b".")[2])
-    try:
-        exp = int(exponent) if exponent else 0
-    except ValueError:
-        exp = 0
-    return max(frac - exp, 0)
-
-
-def rounding_tolerance(decimals: np.ndarray) -> np.ndarray:
-    """Largest norm error of a quaternion whose components were rounded to ``decimals``.
-
-    Rounding component i to d_i places moves it by at most ``½·10^-d_i``; the norm moves by at
-    most the length of that error vector, ``√Σ(½·10^-d_i)²`` (triangle inequality).  A fixed
-    slack of :data:`NORM_SLACK` covers sources that normalized in float32 before printing.
-    """
-    d = np.asarray(decimals, dtype=np.float64)
-    return np.sqrt(np.sum((0.5 * 10.0**-d) ** 2, axis=-1)) + NORM_SLACK
-
-
-def check_quaternion_norms(
-    quats: np.ndarray,
-    decimals_of,
-    raise_at,
-) -> None:
-    """Reject quaternions whose norm is off by more than their printed precision explains.
-
-    ``quats`` (..., 4); NaN or all-zero samples are missing and skipped.  ``decimals_of(mask)``
-    returns the (K, 4) printed decimals of the flagged quaternions, ``raise_at(k_flat, norm,
-    tol)`` raises the InputError for the first bad one (flat index into ``quats[..., 0]``).
-    """
-    q = quats.reshape(-1, 4)
-    missing = qt.is_missing(q)
-    with np.errstate(invalid="ignore", over="ignore"):
-        norms = np.sqrt(np.sum(q * q, axis=-1))
-        err = np.abs(norms - 1.0)
-    suspicious = ~missing & ~(err <= NORM_SLACK)  # NaN-safe: inf norms are suspicious
-    if not suspicious.any():
-        return
-    idx = np.flatnonzero(suspicious)
-    tol = rounding_tolerance(decimals_of(idx))
-    bad = ~(err[idx] <= tol)
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise_at(int(idx[k]), float(norms[idx[k]]), float(tol[k]))
-
-
-def format_float(x: float) -> str:
-    """The text we write for a float: :func:`repr`, shortest exact round trip (``nan``)."""
-    return repr(float(x))
-
-
-def format_floats(values: np.ndarray) -> list[str]:
-    """:func:`repr` of every value, flattened in C order."""
-    return [repr(v) for v in np.asarray(values, dtype=np.float64).ravel().tolist()]
-
-
-def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Elementwise: equal values, or both NaN (what "unchanged" means for stored numbers)."""
-    with np.errstate(invalid="ignore"):
-        return (a == b) | (np.isnan(a) & np.isnan(b))
-
 
 # ============================================================ .sensors files
 @dataclass
@@ -449,7 +221,175 @@ class SensorsFile:
         return np.concatenate([np.asarray(p, dtype=np.float64) for p in parts], axis=-1)
 
 
-def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFile, TextTokens]:
+def _parse_sensors(
+    path: str | os.PathLike[str], data: bytes
+) -> tuple[SensorsFile, TextTokens | None]:
+    """Parse a ``.sensors`` file: the fast path for the dataset's own layout, else the general
+    tokenizer (which also finds and names every kind of bad input).
+
+    The second item is the file's tokens when the general path parsed it, ``None`` when the fast
+    path did (:func:`_field_spans` then finds the fields from the layout).
+    """
+    fast = _parse_sensors_fast(data)
+    if fast is not None:
+        return fast, None
+    return _parse_sensors_tokens(path, data)
+
+
+class _NotCanonical(Exception):
+    """The fast path does not apply; the general parser decides (and names any error)."""
+
+
+#: Decimals the fast path accepts (TotalCapture and motionsphere write six).
+_FAST_DECIMALS = range(1, 9)
+
+
+def _parse_sensors_fast(data: bytes) -> SensorsFile | None:
+    """Parse the layout TotalCapture and :func:`write_sensors` write, or return ``None``.
+
+    That layout: ``<sensors>\t<frames>``, then per frame the frame number alone on a line and
+    one line per sensor, fields separated by one tab, lines ended by ``\n``, every number with
+    the same count k of decimals (six in the dataset).  The structure is checked with a few
+    whole-buffer numpy passes (line ends, tabs, points, sensor names); every byte of every
+    number is checked and parsed by :func:`~.text.fixed_decimals_to_float` (integers over
+    10**k, exact).  Anything
+    else — spaces, CR, a BOM, ``nan``, exponents, another count of decimals, any malformed
+    field — returns ``None`` and the general tokenizer parses the file, giving the same values
+    or the error naming its line.
+    """
+    try:
+        return _parse_canonical(data)
+    except _NotCanonical:
+        return None
+
+
+def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
+    """(line ends, sensors, frames, fields per sensor line) of a canonical ``.sensors`` file."""
+    if not data or data.startswith(_BOM) or b"\r" in data or b" " in data:
+        raise _NotCanonical
+    head = data[: data.find(b"\n")].split(b"\t")
+    if len(head) != 2 or not all(h.isdigit() and 0 < len(h) <= 9 for h in head):
+        raise _NotCanonical
+    n_sensors, n_frames = int(head[0]), int(head[1])
+    ends = find_bytes(data, b"\n")
+    if not data.endswith(b"\n"):
+        ends = np.append(ends, len(data))
+    if n_sensors < 1 or n_frames < 1 or ends.size != 1 + n_frames * (1 + n_sensors):
+        raise _NotCanonical
+    line2 = data[ends[1] + 1 : ends[2]]
+    width = line2.count(b"\t") + 1
+    if width not in (8, 14):
+        raise _NotCanonical
+    return ends, n_sensors, n_frames, width
+
+
+def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -> np.ndarray:
+    """(T·S, width − 1) offsets of every sensor line's tabs; checks there are no others."""
+    tabs = find_bytes(data, b"\t")
+    n_frames = (ends.size - 1) // (1 + n_sensors)
+    if tabs.size != 1 + n_frames * n_sensors * (width - 1) or tabs[0] > ends[0]:
+        raise _NotCanonical
+    # Sorted tabs, grouped (width − 1) per sensor line: if every group lies inside its line,
+    # every sensor line has exactly its tabs and the frame-number lines have none.
+    rows = tabs[1:].reshape(-1, width - 1)
+    line = np.arange(1, ends.size).reshape(n_frames, 1 + n_sensors)[:, 1:].ravel()
+    if not (np.all(rows[:, 0] > ends[line - 1]) and np.all(rows[:, -1] < ends[line])):
+        raise _NotCanonical
+    return rows
+
+
+def _parse_canonical(data: bytes) -> SensorsFile:
+    ends, n_sensors, n_frames, width = _canonical_lines(data)
+    tabs = _canonical_tabs(data, ends, n_sensors, width)
+    n_fields = width - 1
+    per_frame = 1 + n_sensors
+    line = np.arange(ends.size)
+    sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
+    sensors = _canonical_names(data, ends[sensor_line - 1] + 1, tabs[:, 0], n_sensors)
+    # Every field is [-]digits.dddd with the k decimals of the first, its point k + 1 bytes
+    # before the next tab or the line end (fixed_block checks every other byte is a digit).
+    first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
+    k = len(first) - first.find(b".") - 1 if b"." in first else 0
+    if k not in _FAST_DECIMALS:
+        raise _NotCanonical
+    arr = np.frombuffer(data, np.uint8)
+    rows_total = n_frames * n_sensors
+    quats = np.empty((rows_total, 4))
+    channels = np.empty((rows_total, n_fields - 4))
+    step = max(1, _PARSE_ROWS // n_fields)
+    for a in range(0, rows_total, step):  # sensor lines, a block at a time
+        rows = tabs[a : a + step]
+        stop = np.empty_like(rows)
+        stop[:, :-1] = rows[:, 1:]
+        stop[:, -1] = ends[sensor_line[a : a + step]]
+        points = stop - (k + 1)
+        if not np.all(arr[points] == 46):
+            raise _NotCanonical
+        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k)
+        if block is None:
+            raise _NotCanonical
+        block = block.reshape(-1, n_fields)
+        quats[a : a + step] = block[:, :4]
+        channels[a : a + step] = block[:, 4:]
+    frame_line = line[1::per_frame][:n_frames]
+    frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
+    frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
+                               at_end=True)
+    if frame_numbers is None:
+        raise _NotCanonical
+    del tabs
+    quats = quats.reshape(n_frames, n_sensors, 4)
+    channels = channels.reshape(n_frames, n_sensors, n_fields - 4)
+    if np.abs(channels).max(initial=0.0) > _MAX_CHANNEL:
+        raise _NotCanonical  # the general path names the line
+
+    def decimals_of(idx: np.ndarray) -> np.ndarray:
+        return np.full((idx.size, 4), k)
+
+    def fail(*_args) -> None:
+        raise _NotCanonical
+
+    check_quaternion_norms(quats, decimals_of, fail)
+    aux = width == 14
+    return SensorsFile(
+        sensors=sensors,
+        quaternions=quats,
+        acc=np.ascontiguousarray(channels[..., :3]) if aux else channels,
+        gyro=np.ascontiguousarray(channels[..., 3:6]) if aux else None,
+        mag=np.ascontiguousarray(channels[..., 6:9]) if aux else None,
+        frame_numbers=frame_numbers,
+        source_text=data,
+    )
+
+
+#: Numbers the fast ``.sensors`` path parses per block.
+_PARSE_ROWS = 1 << 16
+
+
+def _canonical_names(
+    data: bytes, start: np.ndarray, end: np.ndarray, n_sensors: int
+) -> tuple[str, ...]:
+    """Sensor names of frame 1 (known, unique), and every frame repeats them in order (names
+    up to 8 bytes are compared as one 64-bit word each)."""
+    first = []
+    for a, b in zip(start[:n_sensors].tolist(), end[:n_sensors].tolist(), strict=True):
+        name = data[a:b].decode("ascii", "replace")
+        if name not in IMU_TO_SEGMENT or name in first:
+            raise _NotCanonical
+        first.append(name)
+    lengths = (end - start).reshape(-1, n_sensors)
+    if not np.all(lengths == lengths[:1]) or lengths.max() > 8:
+        raise _NotCanonical
+    shift = (np.uint64(8) * (np.uint64(8) - lengths[0].astype(np.uint64)))
+    words = (byte_windows(data, start).reshape(-1, n_sensors) << shift) >> shift
+    if not np.all(words == words[:1]):
+        raise _NotCanonical
+    return tuple(first)
+
+
+def _parse_sensors_tokens(
+    path: str | os.PathLike[str], data: bytes
+) -> tuple[SensorsFile, TextTokens]:
     tok = TextTokens(path, data)
     if len(tok) == 0:
         raise InputError(path, "empty file", line=1)
@@ -591,10 +531,10 @@ def _parse_sensors(path: str | os.PathLike[str], data: bytes) -> tuple[SensorsFi
 # The last parses of capture bytes, so writing a capture just read does not parse it again.
 # Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
 # arrays are never handed to callers.
-_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens]] = []
+_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens | None]] = []
 
 
-def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens]:
+def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens | None]:
     for cached_data, sf, tok in _PARSE_CACHE:
         if cached_data is data:
             return sf, tok
@@ -603,7 +543,7 @@ def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens]:
     return sf, tok
 
 
-def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens) -> None:
+def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens | None) -> None:
     _PARSE_CACHE.insert(0, (data, sf, tok))
     del _PARSE_CACHE[2:]
 
@@ -684,16 +624,27 @@ def _sensor_line_width(sf: SensorsFile) -> int:
     return 14 if sf.auxfields else 8
 
 
+#: Decimals of every number motionsphere writes to a ``.sensors`` file (TotalCapture's own).
+SENSORS_DECIMALS = 6
+
+#: Frames formatted per vectorised step (bounds the writer's temporary arrays).
+_WRITE_FRAMES = 4096
+
+
 def sensors_bytes(sf: SensorsFile) -> bytes:
     """The text of ``sf`` as a ``.sensors`` file.
 
     If ``sf.source_text`` holds a file with the same frames and sensors, its text is kept for
     every field whose value is bitwise unchanged (NaN counts as equal to NaN) and the file is
-    reproduced byte for byte when nothing changed.  Changed fields are written with
-    :func:`repr`.  Without a source text the canonical layout is written: tab-separated fields,
-    ``\\n`` line ends, frame numbers from 1.
+    reproduced byte for byte when nothing changed.  Changed fields are written as the dataset
+    writes them, with :data:`SENSORS_DECIMALS` decimals (``nan`` for a missing sample).
+    Without a source text the canonical layout is written: tab-separated fields, ``\n`` line
+    ends, frame numbers from 1, every number with six decimals.
+
+    Round trip: a value written and read back differs from it by at most half a unit of the
+    sixth decimal, 5·10⁻⁷ (plus 2⁻⁵³ relative); a unit quaternion so written comes back, after
+    the reader's normalization, as a rotation within 2·‖δ‖ ≤ 2·10⁻⁶ rad (0.00012°) of it.
     """
-    fields = sf.fields()
     if sf.source_text is not None:
         try:
             old, tok = _parse_sensors("<source>", sf.source_text)
@@ -705,58 +656,124 @@ def sensors_bytes(sf: SensorsFile) -> bytes:
             and old.n_frames == sf.n_frames
             and old.auxfields == sf.auxfields
         ):
-            return _splice(sf, old, tok, fields)
-    return _canonical_sensors(sf, fields)
+            return b"".join(_splice(sf, old, tok))
+    return _canonical_sensors(sf, sf.fields())
 
 
-def _splice(sf: SensorsFile, old: SensorsFile, tok: TextTokens, fields: np.ndarray) -> bytes:
-    old_fields = old.fields()
-    changed = ~same_bits(fields, old_fields)
-    # A quaternion is written whole: if any component changed, rewrite all four.
-    q_changed = np.any(changed[..., :4], axis=-1)
-    changed[..., :4] |= q_changed[..., None]
-    if not changed.any():
-        return sf.source_text
+def _field_spans(
+    sf: SensorsFile, tok: TextTokens | None, changed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Byte spans ``(starts, ends)`` in ``sf.source_text`` of the fields flagged in ``changed``
+    (T, n, F), in file order, from the tokens of the general parser."""
     width = _sensor_line_width(sf)
-    n_frames, n_sensors = fields.shape[:2]
-    tokens_per_frame = 1 + n_sensors * width
-    field_tok = (
-        2
-        + np.arange(n_frames)[:, None, None] * tokens_per_frame
-        + 1
-        + np.arange(n_sensors)[None, :, None] * width
-        + 1
-        + np.arange(width - 1)[None, None, :]
-    )
-    which = field_tok[changed]  # C order = file order
-    new_text = [s.encode("ascii") for s in format_floats(fields[changed])]
-    src = sf.source_text
-    # Text kept between replaced tokens: src[0:s0], src[e0:s1], ..., src[e_last:].
-    gap_starts = [0, *tok.ends[which].tolist()]
-    gap_ends = [*tok.starts[which].tolist(), len(src)]
-    gaps = [src[a:b] for a, b in zip(gap_starts, gap_ends, strict=True)]
-    pieces = [None] * (2 * len(new_text) + 1)
-    pieces[0::2] = gaps
-    pieces[1::2] = new_text
-    return b"".join(pieces)
+    n_sensors = changed.shape[1]
+    frame, rest = np.divmod(np.flatnonzero(changed), n_sensors * (width - 1))
+    sensor, field = np.divmod(rest, width - 1)
+    which = 2 + frame * (1 + n_sensors * width) + 1 + sensor * width + 1 + field
+    return tok.starts[which], tok.ends[which]
+
+
+def _canonical_spans(
+    sf: SensorsFile, changed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Spans and new text of the changed fields of a file in the fast path's layout.
+
+    A changed quaternion is one span, ``w\tx\ty\tz`` from its first tab to its fifth (the
+    layout has one tab between fields, so that is the text the file would have); a changed
+    channel value is a span of its own.  Tabs and line ends are found again (two scans, cheaper
+    than keeping them from the read).
+    """
+    data = sf.source_text
+    width = _sensor_line_width(sf)
+    n_sensors = changed.shape[1]
+    ends, _, _, _ = _canonical_lines(data)
+    tabs = _canonical_tabs(data, ends, n_sensors, width)
+    q_rows = np.flatnonzero(changed[..., 0].ravel())
+    q = sf.quaternions.reshape(-1, 4)[q_rows]
+    blocks = [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c],
+                                           decimals=SENSORS_DECIMALS, prefix=b"\t" if c else b"")
+                              for c in range(4)], axis=1)
+              for a in range(0, q_rows.size, _FORMAT_BLOCK)]
+    q_cells = (blocks[0] if len(blocks) == 1 else np.concatenate(blocks)) if blocks else (
+        np.zeros((0, 8), np.uint8))
+    del blocks
+    starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], [q_cells]
+    del q
+    other = np.flatnonzero(changed[..., 4:].ravel())
+    if other.size:
+        row, field = np.divmod(other, width - 5)
+        field += 4
+        line = 1 + row // n_sensors * (1 + n_sensors) + 1 + row % n_sensors
+        starts.append(tabs[row, field] + 1)
+        stops.append(np.where(field == width - 2, ends[line],
+                              tabs[row, np.minimum(field + 1, width - 2)]))
+        channels = np.concatenate([p.reshape(-1, 3) for p in (sf.acc, sf.gyro, sf.mag)
+                                   if p is not None], axis=1)
+        cells.append(number_cells(channels[row, field - 4], decimals=SENSORS_DECIMALS))
+    if len(cells) == 1:  # only quaternions changed (an edit): already in file order
+        return starts[0], stops[0], cells[0]
+    width_cells = max(c.shape[1] for c in cells)
+    cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
+    starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
+    order = np.argsort(starts, kind="stable")
+    return starts[order], stops[order], cells[order]
+
+
+def _splice(
+    sf: SensorsFile, old: SensorsFile, tok: TextTokens | None
+) -> Iterator[bytes | memoryview]:
+    parts = [(sf.quaternions, old.quaternions, 0), (sf.acc, old.acc, 4)]
+    if sf.auxfields:
+        parts += [(sf.gyro, old.gyro, 7), (sf.mag, old.mag, 10)]
+    n_fields = _sensor_line_width(sf) - 1
+    changed = np.empty((sf.n_frames, len(sf.sensors), n_fields), dtype=bool)
+    for new, was, at in parts:  # compared part by part: no (T, n, F) copy of the fields
+        changed[..., at : at + new.shape[-1]] = ~same_bits(np.asarray(new, dtype=np.float64),
+                                                          was)
+    # A quaternion is written whole: if any component changed, rewrite all four.
+    changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
+    if not changed.any():
+        return iter([sf.source_text])
+    if tok is None:
+        starts, ends, cells = _canonical_spans(sf, changed)
+    else:
+        starts, ends = _field_spans(sf, tok, changed)
+        values = sf.fields()[changed]
+        cells = np.concatenate([
+            number_cells(values[a : a + _FORMAT_BLOCK], decimals=SENSORS_DECIMALS)
+            for a in range(0, values.size, _FORMAT_BLOCK)])
+        del values
+    return splice_pieces(sf.source_text, starts, ends, cells)
+
+
+#: Numbers formatted per call of :func:`~.text.number_cells` (bounds its temporaries).
+_FORMAT_BLOCK = 1 << 16
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
-    n_frames, n_sensors = fields.shape[:2]
-    text = format_floats(fields)
-    per_line = fields.shape[2]
-    names = list(sf.sensors)
+    """Header, then per frame its number and one tab-separated line per sensor (vectorised:
+    one row of cells per sensor line, the frame-number line glued in front of the first)."""
+    n_frames, n_sensors, per_line = fields.shape
     frame_numbers = (
         np.arange(1, n_frames + 1) if sf.frame_numbers is None else np.asarray(sf.frame_numbers)
-    ).tolist()
-    out = [f"{n_sensors}\t{n_frames}\n"]
-    k = 0
-    for t in range(n_frames):
-        out.append(f"{frame_numbers[t]}\n")
-        for s in range(n_sensors):
-            out.append(names[s] + "\t" + "\t".join(text[k : k + per_line]) + "\n")
-            k += per_line
-    return "".join(out).encode("ascii")
+    )
+    names = [s.encode("ascii") for s in sf.sensors]
+    out = [f"{n_sensors}\t{n_frames}\n".encode("ascii")]
+    for a in range(0, n_frames, _WRITE_FRAMES):
+        b = min(a + _WRITE_FRAMES, n_frames)
+        rows = (b - a) * n_sensors
+        first = np.zeros(rows, dtype=bool)
+        first[::n_sensors] = True
+        numbers = np.repeat(frame_numbers[a:b], n_sensors).astype(np.float64)
+        frame_cell = number_cells(numbers, decimals=0, suffix=b"\n")
+        frame_cell[~first] = 0
+        cells = [frame_cell, text_cells(names, np.tile(np.arange(n_sensors), b - a))]
+        values = fields[a:b].reshape(rows, per_line)
+        for f in range(per_line):
+            cells.append(number_cells(values[:, f], decimals=SENSORS_DECIMALS, prefix=b"\t",
+                                      suffix=b"\n" if f == per_line - 1 else b""))
+        out.append(join_cells(cells))
+    return b"".join(out)
 
 
 def write_sensors(path: str | os.PathLike[str], sf: SensorsFile) -> Path:
@@ -899,9 +916,32 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     """
     q = np.asarray(quaternions, dtype=np.float64)
     missing = qt.is_missing(q)
-    out = qt.normalize(qt.multiply(qt.multiply(ref, qt.normalize(q)), qt.conjugate(bone)))
+    # p ↦ ref·p·bone⁻¹ is linear in p: one 4×4 matrix per sensor (16 multiply-adds over the
+    # frames instead of two Hamilton products); the final normalization also normalizes the
+    # printed quaternion (the map preserves norms).
+    m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
+        qt.conjugate(np.asarray(bone, dtype=np.float64)))
+    out = np.empty_like(q)
+    for i in range(4):
+        out[..., i] = (m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
+                       + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3])
+    out = qt.normalize(out)
     out[missing] = np.nan
     return out
+
+
+def _left_matrix(p: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) L(p) with p·q = L(p) q (Hamilton product, scalar first)."""
+    w, x, y, z = np.moveaxis(p, -1, 0)
+    return np.stack([np.stack([w, -x, -y, -z], -1), np.stack([x, w, -z, y], -1),
+                     np.stack([y, z, w, -x], -1), np.stack([z, -y, x, w], -1)], -2)
+
+
+def _right_matrix(r: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) R(r) with q·r = R(r) q (Hamilton product, scalar first)."""
+    w, x, y, z = np.moveaxis(r, -1, 0)
+    return np.stack([np.stack([w, -x, -y, -z], -1), np.stack([x, w, z, -y], -1),
+                     np.stack([y, -z, w, x], -1), np.stack([z, y, -x, w], -1)], -2)
 
 
 def bone_to_imu(orientations: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> np.ndarray:
@@ -917,17 +957,62 @@ def _calibration_dict(quats: Mapping[str, np.ndarray]) -> dict[str, list[float]]
     return {k: [float(x) for x in np.asarray(v, dtype=np.float64)] for k, v in quats.items()}
 
 
+# ============================================================ capture rate sidecar
+#: Suffix of the rate sidecar: ``X_Xsens.sensors`` → ``X_Xsens.sensors.fps``.
+RATE_SUFFIX = ".fps"
+
+
+def rate_path(sensors_path: str | os.PathLike[str]) -> Path:
+    """The rate sidecar beside a ``.sensors`` file: its name plus :data:`RATE_SUFFIX`."""
+    p = Path(sensors_path)
+    return p.with_name(p.name + RATE_SUFFIX)
+
+
+def read_rate(sensors_path: str | os.PathLike[str]) -> float:
+    """Frames per second of a ``.sensors`` capture: its sidecar, else TotalCapture's 60.
+
+    The ``.sensors`` format has no rate field (its header is ``<sensors> <frames>``), so a
+    capture at another rate carries it in a one-line text file beside it,
+    ``X_Xsens.sensors.fps``, holding one positive number (``100``).  No sidecar means 60 Hz.
+    """
+    path = rate_path(sensors_path)
+    if not path.exists():
+        return TOTALCAPTURE_FPS
+    text = read_input_bytes(path).decode("ascii", "replace").strip()
+    return checked_fps(text, path, line=1)
+
+
+def checked_fps(value: str | float, where: str | os.PathLike[str] | None, line=None) -> float:
+    """``value`` as a rate in frames per second; not a positive finite number is bad input."""
+    try:
+        fps = float(value)
+    except ValueError:
+        fps = float("nan")
+    if not (np.isfinite(fps) and fps > 0):
+        shown = value if isinstance(value, str) else f"{value:g}"
+        raise InputError(where, f"frames per second must be a positive number, got {shown!r}",
+                         line=line)
+    return fps
+
+
+def rate_bytes(fps: float) -> bytes:
+    """The text of a rate sidecar: the shortest decimal that reads back as ``fps``."""
+    return f"{float(fps)!r}\n".encode("ascii").replace(b".0\n", b"\n")
+
+
 def read_capture(
-    path: str | os.PathLike[str], skeleton: Skeleton | None = None
+    path: str | os.PathLike[str], skeleton: Skeleton | None = None, fps: float | None = None
 ) -> Motion:
     """Read a TotalCapture capture: the ``.sensors`` file and the two calibration files beside it.
+
+    The rate is ``fps`` when given, else that of the rate sidecar (:func:`read_rate`), else 60.
 
     Returns
     -------
     Motion
         ``orientations`` (T, S, 4): R_bone = R_ref · R_imu · R_bone_calib⁻¹ per IMU, in the
         skeleton's segment order (NaN for missing samples and for segments without an IMU);
-        ``fps`` 60; ``channels["acc"]`` (and ``"gyro"``, ``"mag"`` for AuxFields) (T, S, 3)
+        ``fps`` as above; ``channels["acc"]`` (and ``"gyro"``, ``"mag"`` for AuxFields) (T, S, 3)
         per segment, untouched; ``meta["calibration"] = {"ref": {imu: wxyz}, "bone": {...}}``;
         ``meta["totalcapture"]`` holds what :func:`write_capture` needs to write the files back
         byte for byte (the original bytes, sensor order, the calibration as read).
@@ -936,6 +1021,7 @@ def read_capture(
     path = Path(path)
     data = read_input_bytes(path)
     sf, tok = _parse_sensors(path, data)
+    fps = read_rate(path) if fps is None else checked_fps(fps, "--fps")
     ref_path, bone_path = calibration_paths(path)
     calib_text: dict[str, bytes] = {}
     calib: dict[str, dict[str, np.ndarray]] = {}
@@ -986,8 +1072,7 @@ def read_capture(
         meta["notes"] = [f"sensors without a segment in the skeleton kept only for writing: "
                          f"{', '.join(unmapped)}"]
     _remember_parse(data, sf, tok)  # read_capture copies out of sf; the cache stays pristine
-    return Motion(orientations, fps=TOTALCAPTURE_FPS, skeleton=skeleton, channels=channels,
-                  meta=meta)
+    return Motion(orientations, fps=fps, skeleton=skeleton, channels=channels, meta=meta)
 
 
 def _channel(motion: Motion, name: str) -> np.ndarray | None:
@@ -1003,8 +1088,12 @@ def _channel(motion: Motion, name: str) -> np.ndarray | None:
     return ch
 
 
-def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, bytes]:
-    """The three files of :func:`write_capture` as ``{path: bytes}``, nothing written yet."""
+def capture_bytes(
+    motion: Motion, path: str | os.PathLike[str]
+) -> dict[Path, bytes | Iterator[bytes | memoryview]]:
+    """The files of :func:`write_capture` as ``{path: bytes}``, nothing written yet — except
+    an edited ``.sensors`` file: its changed numbers are formatted, but the file is given as
+    pieces made while it is written (:func:`~.text.splice_pieces`), so it is never held whole."""
     path = Path(path)
     tc = motion.meta.get("totalcapture") or {}
     skeleton = motion.skeleton
@@ -1036,7 +1125,7 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
     n_frames, n = motion.n_frames, len(sensors)
 
     quats = np.full((n_frames, n, 4), np.nan)
-    acc = np.zeros((n_frames, n, 3))
+    acc = np.zeros((n_frames, n, 3)) if old is None else old.acc.copy()
     aux = path.name.endswith("_AuxFields.sensors") or (
         "gyro" in motion.channels and "mag" in motion.channels
     )
@@ -1046,13 +1135,11 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
     mag = np.zeros((n_frames, n, 3)) if aux else None
     if old is not None:
         quats[:] = old.quaternions
-        acc[:] = old.acc
         if aux and old.auxfields:
             gyro[:] = old.gyro
             mag[:] = old.mag
         read_cal = tc.get("calibration_read") or {}
         old_ref, old_bone = _calibration_arrays(read_cal, sensors)
-        old_orient = imu_to_bone(old.quaternions, old_ref, old_bone)
     chans = {name: _channel(motion, name) for name in ("acc", "gyro", "mag")}
     for k, imu in enumerate(sensors):
         if imu not in seg_of:
@@ -1064,7 +1151,9 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
             same_cal = bool(
                 np.all(same_bits(ref[k], old_ref[k])) and np.all(same_bits(bone[k], old_bone[k]))
             )
-            keep = np.all(same_bits(new_q, old_orient[:, k]), axis=-1) if same_cal else None
+            # One sensor at a time: no second (T, n, 4) array of the whole capture.
+            keep = np.all(same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k],
+                                                       old_bone[k])), axis=-1) if same_cal else None
             if keep is not None:
                 quats[:, k] = np.where(keep[:, None], old.quaternions[:, k], computed)
             else:
@@ -1085,7 +1174,7 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
         source_text=source_text if old is not None else None,
     )
     if old is not None and old.auxfields == sf.auxfields:
-        out = {path: _splice(sf, old, old_tok, sf.fields())}  # source already parsed
+        out = {path: _splice(sf, old, old_tok)}  # source already parsed
     else:
         sf.source_text = None
         out = {path: sensors_bytes(sf)}
@@ -1106,6 +1195,9 @@ def capture_bytes(motion: Motion, path: str | os.PathLike[str]) -> dict[Path, by
             out[cpath] = bytes(text)
         else:
             out[cpath] = calibration_bytes(quat_map, order=sensors)
+    rate = rate_path(path)
+    if motion.fps != TOTALCAPTURE_FPS or rate.exists():  # no stale rate left beside it
+        out[rate] = rate_bytes(motion.fps)
     return out
 
 
@@ -1124,23 +1216,105 @@ def write_capture(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     R_imu = R_ref⁻¹ · R_bone · R_bone_calib with the calibration of ``meta["calibration"]``
     (identity for IMUs it lacks).  Samples whose orientation, calibration and channels are
     bitwise those read are written with their original text (an unedited capture is reproduced
-    byte for byte); changed numbers are written with :func:`repr`; missing samples as ``nan``.
+    byte for byte); changed numbers are written with six decimals (:func:`sensors_bytes`);
+    missing samples as ``nan``.
     Channels ``acc`` / ``gyro`` / ``mag`` (T, S, 3) are written per IMU (zeros when absent);
     the AuxFields variant is written when the file name ends in ``_AuxFields.sensors`` or the
     motion has both ``gyro`` and ``mag``.  All three files are formatted before any is
     written, then each is written atomically.
 
+    The rate goes to the sidecar ``<path>.fps`` (:func:`read_rate`) when it is not
+    TotalCapture's 60 Hz, or when a sidecar is already there (so none is left stale).
+
     Returns
     -------
-    The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``.
+    The paths written: ``[sensors, calib_imu_ref, calib_imu_bone]``, then the sidecar if any.
     """
     return [atomic_write_bytes(p, data) for p, data in capture_bytes(motion, path).items()]
 
 
 # ============================================================ ground truth
+class _LazyTokens:
+    """The tokens of a file, made only if an error message needs a line number."""
+
+    def __init__(self, path: Path, data: bytes) -> None:
+        self._args = (path, data)
+        self._tok: TextTokens | None = None
+
+    def _get(self) -> TextTokens:
+        if self._tok is None:
+            self._tok = TextTokens(*self._args)
+        return self._tok
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __getattr__(self, name: str):
+        return getattr(self._get(), name)
+
+
+def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | None:
+    """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
+
+    That layout: the joint names on the first line, then one line per frame, numbers
+    separated by one space or tab, each with a point and 1–8 decimals (their own count each),
+    ``\n`` line ends.  Values and decimals come from :func:`~.text.fixed_decimals_to_float`;
+    orientation files are checked against the printed precision here.  Anything else, or any
+    check failing, returns ``None``: the general tokenizer parses and names the error.
+    """
+    if not data or data.startswith(_BOM) or b"\r" in data:
+        return None
+    head_end = data.find(b"\n")
+    if head_end < 0:
+        return None
+    names = [n.decode("ascii", "replace") for n in data[:head_end].split(b"\t")]
+    if sorted(names) != sorted(VICON_JOINTS):
+        return None
+    arr = np.frombuffer(data, np.uint8)
+    seps = find_bytes(data, b"\t\n ")
+    seps = seps[np.searchsorted(seps, head_end, side="right"):]
+    if not data.endswith(b"\n"):
+        seps = np.append(seps, len(data))
+    per_line = len(names) * group
+    if seps.size == 0 or seps.size % per_line:
+        return None
+    n_frames = seps.size // per_line
+    line_ends = seps[per_line - 1 :: per_line]
+    if not np.all(arr[line_ends[:-1]] == 10) or np.count_nonzero(arr == 10) != n_frames + (
+            1 if data.endswith(b"\n") else 0):
+        return None  # the line ends are exactly every per_line-th separator
+    before = np.concatenate([np.array([head_end], dtype=seps.dtype), seps[:-1]])
+    if not np.all(seps - before > 1):
+        return None  # an empty field: two separators in a row
+    points = find_bytes(data, b".")
+    if points.size != seps.size or (points.size and points[0] < head_end):
+        return None
+    decimals = seps - points - 1
+    del seps
+    values = fixed_decimals_to_float(data, before, points, decimals)
+    if values is None:
+        return None
+    values = values.reshape(n_frames, len(names), group)
+    if group == 4:
+        q = qt.from_xyzw(values)
+        dec = qt.from_xyzw(decimals.reshape(n_frames, len(names), 4))
+
+        def fail(*_args) -> None:
+            raise _NotCanonical
+
+        try:
+            check_quaternion_norms(q, lambda idx: dec.reshape(-1, 4)[idx], fail)
+        except _NotCanonical:
+            return None
+    return names, values
+
+
 def _parse_gt(path: Path, group: int) -> tuple[list[str], np.ndarray, TextTokens]:
     """Header names and (T, 21, group) values of a ``gt_skel_gbl_*.txt`` file."""
     data = read_input_bytes(path)
+    fast = _parse_gt_fast(data, group)
+    if fast is not None:
+        return fast[0], fast[1], _LazyTokens(path, data)
     tok = TextTokens(path, data)
     if len(tok) == 0:
         raise InputError(path, "empty file", line=1)
@@ -1308,19 +1482,26 @@ def _truth_arrays(truth: GroundTruth) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+#: Significant digits of every number motionsphere writes to a ground-truth file.
+TRUTH_SIGNIFICANT = 6
+
+
 def _gt_text(values: np.ndarray) -> bytes:
-    """Header of joint names, then per frame tab-separated groups of space-separated numbers."""
+    """Header of joint names, then per frame tab-separated groups of space-separated numbers,
+    each with :data:`TRUTH_SIGNIFICANT` significant digits (the dataset's precision; no
+    exponent), vectorised a block of frames at a time."""
     n_frames, n_joints, group = values.shape
-    text = format_floats(values)
-    out = ["\t".join(VICON_JOINTS) + "\n"]
-    k = 0
-    for _ in range(n_frames):
-        groups = []
-        for _ in range(n_joints):
-            groups.append(" ".join(text[k : k + group]))
-            k += group
-        out.append("\t".join(groups) + "\n")
-    return "".join(out).encode("ascii")
+    out = ["\t".join(VICON_JOINTS).encode("ascii") + b"\n"]
+    for a in range(0, n_frames, _WRITE_FRAMES):
+        block = values[a : a + _WRITE_FRAMES].reshape(-1, n_joints * group)
+        cells = []
+        for c in range(n_joints * group):
+            prefix = b"" if c == 0 else (b"\t" if c % group == 0 else b" ")
+            suffix = b"\n" if c == n_joints * group - 1 else b""
+            cells.append(number_cells(block[:, c], significant=TRUTH_SIGNIFICANT,
+                                      prefix=prefix, suffix=suffix))
+        out.append(join_cells(cells))
+    return b"".join(out)
 
 
 def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
@@ -1334,6 +1515,11 @@ def ground_truth_bytes(truth: GroundTruth) -> dict[str, bytes]:
 
 def write_ground_truth(truth: GroundTruth, directory: str | os.PathLike[str]) -> list[Path]:
     """Write ``gt_skel_gbl_ori.txt`` and ``gt_skel_gbl_pos.txt`` (inches) into ``directory``.
+
+    Numbers have six significant digits, as the dataset's, and at most eight decimals: read
+    back, each value is within 5·10⁻⁶ of itself relative or 5·10⁻⁹ absolute, so an
+    orientation within 2·10⁻⁵ rad and a position within 5·10⁻⁶ of its distance from the
+    origin (or 1.3·10⁻¹⁰ m).
 
     Mapped joints take the segments' orientations and proximal-joint positions (Hips: the root
     positions when present).  The other joints take ``extra_joints`` when present, otherwise
