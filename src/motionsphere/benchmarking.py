@@ -429,7 +429,8 @@ def run_all(quick: bool = False, progress: Callable[[str], None] | None = None) 
     """Every figure of ``motionsphere bench`` (``--quick``: 10⁵ instead of 10⁶ edit frames and
     the whole commands on a 1-minute instead of the 10-minute capture: not the headline).
 
-    Keys (every one is listed in docs/reports.md): ``edit_frames_per_s``, ``baseline_frames_per_s``, ``speedup_vs_baseline``,
+    Keys (every one is listed in docs/reports.md): ``edit_frames_per_s``,
+    ``baseline_frames_per_s``, ``speedup_vs_baseline``,
     ``parse_mb_per_s``, ``read_mb_per_s``, ``write_mb_per_s``, ``npz_read_mb_per_s``,
     ``peak_memory_ratio``, ``eval_10min_s``, ``commands`` (:func:`bench_commands`),
     ``read_vs_tokenizer`` (:func:`bench_tokenizer`) and the details.

@@ -49,8 +49,9 @@ Near full extension a lateral bend can only become flexion by a large parent twi
 φ_s → 0), so part of it must either move the distal joint or stay.  It stays, up to the joint's
 *laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 7° by default (a straight knee has a
 few degrees of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the
-default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the lateral swing beyond κ is removed, by parent twist where
-the weight allows and by projection otherwise; a frame whose lateral swing is within κ is left
+default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the
+lateral swing beyond κ is removed, by parent twist where the weight allows and by projection
+otherwise; a frame whose lateral swing is within κ is left
 as it is (parent bits untouched: a twist below 1e-12 rad counts as none), so the distal joint
 moves only by ``L sin(|β| − κ)`` at most, where |β| > κ and the weight is below 1.  κ is a
 function of θ, which neither the parent twist nor the kept swing changes (and projection only
