@@ -219,6 +219,19 @@ class Skeleton:
         new = {s.name: s for s in updates}
         return Skeleton([new.get(s.name, s) for s in self.segments], name=self.name)
 
+    def subset(self, names: Iterable[str]) -> Skeleton:
+        """A copy holding only the segments ``names`` (in this skeleton's order).
+
+        For captures with fewer sensors (e.g. a lower-body set: pelvis, chest, thighs, shanks,
+        feet).  Every kept segment's parent must be kept too: a segment cannot hang in the air,
+        and its orientation relative to a parent nobody measured would be invented.
+        """
+        keep = {self.resolve(n) for n in names}
+        for s in self.segments:
+            if s.name in keep and s.parent is not None and s.parent not in keep:
+                raise ValueError(f"segment {s.name!r} needs its parent {s.parent!r}")
+        return Skeleton([s for s in self.segments if s.name in keep], name=self.name)
+
     def scaled(self, factor: float) -> Skeleton:
         """Uniformly scaled lengths, offsets and contact points (e.g. to a body height)."""
         segs = []
