@@ -8,7 +8,15 @@ suffix         format                                                 module
 ``.npz``       motionsphere native, lossless                          :mod:`.npz`
 ``.csv``       one row per frame                                      :mod:`.csv`
 ``.bvh``       Biovision hierarchy (Blender, MotionBuilder)           :mod:`.bvh`
+``.sto``       OpenSim quaternion table of IMU (sensor) orientations  :mod:`.sto`
+               (written for OpenSense; read with :func:`read_raw`)
 =============  =====================================================  =========================
+
+Raw IMU recordings hold *sensor* orientations, not segment ones, and need a calibration
+(:mod:`motionsphere.calibration`, ``motionsphere calibrate``) before anything else reads them:
+:func:`read_raw` reads an Xsens MT Manager trial (:mod:`.xsens_mt`: a directory of
+``<prefix>_<sensor>.txt`` files or one of them, with a sensor → segment mapping,
+:mod:`.imu_mapping`) or an ``.sto`` table.
 
 Every reader raises :class:`~motionsphere.errors.InputError` (file + line or field) on bad
 input and nothing else; every writer goes through :func:`.atomic.atomic_write`, never modifies
@@ -22,12 +30,13 @@ its input and returns the list of files it wrote.  See ``docs/formats.md``.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton
-from . import bvh, npz, totalcapture
+from . import bvh, imu_mapping, npz, sto, totalcapture, xsens_mt
 from . import csv as csv_format
 from .atomic import atomic_write
 
@@ -35,17 +44,21 @@ __all__ = [
     "SUFFIXES",
     "atomic_write",
     "read",
+    "read_raw",
     "write",
     "read_truth",
     "write_truth",
     "bvh",
     "csv_format",
+    "imu_mapping",
     "npz",
+    "sto",
     "totalcapture",
+    "xsens_mt",
 ]
 
 #: Suffixes :func:`read` and :func:`write` understand.
-SUFFIXES = (".sensors", ".npz", ".csv", ".bvh")
+SUFFIXES = (".sensors", ".npz", ".csv", ".bvh", ".sto")
 
 TRUTH_NPZ = "truth.npz"
 
@@ -84,14 +97,52 @@ def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> M
         return npz.read_motion(path, skeleton=skeleton)
     if suffix == ".csv":
         return csv_format.read_csv(path, skeleton=skeleton)
+    if suffix == ".sto":
+        raise InputError(path, "holds raw IMU (sensor) orientations; calibrate it first: "
+                         f"motionsphere calibrate {path} -o CAPTURE.npz")
     return bvh.read_bvh(path, skeleton=skeleton)
+
+
+def read_raw(
+    path: str | os.PathLike[str],
+    *,
+    mapping: str | os.PathLike[str] | imu_mapping.SensorMapping | None = None,
+    prefix: str | None = None,
+    fps: float | None = None,
+    world: str = "z-up",
+    skeleton: Skeleton | None = None,
+) -> Motion:
+    """Read a raw IMU recording: sensor orientations (world Y up) on the mapped segments.
+
+    ``path`` is an ``.sto`` table (labels are OpenSense frame names or segments; ``mapping``
+    optional, ``world`` its IMU world), or an Xsens MT Manager trial: a directory of
+    ``<prefix>_<sensor>.txt`` files or one of them (``mapping`` required: OpenSense XML, TOML
+    or JSON).  ``fps`` overrides the rate the files state.  The result has
+    ``meta["orientation_frames"] == "sensor"``; calibrate it before use.
+    """
+    path = Path(path)
+    if isinstance(mapping, (str, os.PathLike)):
+        mapping = imu_mapping.read_mapping(mapping, skeleton)
+    if path.suffix.lower() == ".sto" and not path.is_dir():
+        motion = sto.read_sto(path, mapping=mapping, skeleton=skeleton, world=world)
+        return motion if fps is None else replace(motion, fps=float(fps))
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if path.is_dir() or path.suffix.lower() == ".txt":
+        if mapping is None:
+            raise InputError(path, "an Xsens MT trial needs a sensor → segment mapping "
+                             "(OpenSense myIMUMappings.xml, or a TOML/JSON mapping)")
+        return xsens_mt.read_trial(path, mapping, prefix=prefix, skeleton=skeleton, fps=fps)
+    raise InputError(path, "not a raw IMU recording (expected an .sto table, an Xsens MT "
+                     ".txt export or a directory of them)")
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     """Write ``motion`` in the format of ``path``'s suffix; returns every file written.
 
-    ``.sensors`` writes the capture and its two calibration files beside it.  Each file is
-    written atomically (temporary file, fsync, rename).
+    ``.sensors`` writes the capture and its two calibration files beside it; ``.sto`` writes
+    the sensors (the capture's calibration applied back) in OpenSense's Z-up IMU world.  Each
+    file is written atomically (temporary file, fsync, rename).
     """
     path = Path(path)
     suffix = _suffix(path, "write")
@@ -103,6 +154,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
         return npz.write_motion(motion, path)
     if suffix == ".csv":
         return csv_format.write_csv(motion, path)
+    if suffix == ".sto":
+        return sto.write_sto(motion, path)
     return bvh.write_bvh(motion, path)
 
 

@@ -210,7 +210,9 @@ class Viewer:
         skel = self.skeleton
         candidates = [n for n, p in zip(skel.names, skel.parents, strict=True) if p >= 0]
         self._candidates = candidates
-        self._shown = [n for n in candidates if n in {self.skeleton.resolve(s) for s in segments}]
+        # A capture without some segments (a lower-body set) shows those it has.
+        wanted = {self.skeleton.resolve(s, strict=False) for s in segments}
+        self._shown = [n for n in candidates if n in wanted]
         self._focus = self._shown[0] if self._shown else candidates[0]
         self._kua_cache: dict[tuple[str, str], np.ndarray] = {}
         self._sphere_nodes: dict[tuple[str, str], dict[str, Any]] = {}
