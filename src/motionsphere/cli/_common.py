@@ -114,3 +114,14 @@ def checked_alpha(alpha: float | None) -> float:
 
 def fmt(x: float | None, digits: int = 1) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
+
+
+def absent_line(report: dict) -> str | None:
+    """The line saying what a partial capture lacks (``report["absent"]``), or None."""
+    absent = report.get("absent")
+    if not absent:
+        return None
+    line = f"not in this capture (skipped, nothing invented): {', '.join(absent['segments'])}"
+    if absent["pairs_not_edited"]:
+        line += f"; not edited: {', '.join(absent['pairs_not_edited'])}"
+    return line

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
+    absent_line,
     add_profile_argument,
     checked_alpha,
     expand_inputs,
@@ -18,7 +19,7 @@ from ._common import (
 )
 
 #: Formats ``io.write`` produces, by suffix.
-OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh"})
+OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh", ".sto"})
 
 #: Frames per chunk when a progress bar is shown (the edit is per frame, so chunking is exact).
 CHUNK = 200_000
@@ -66,7 +67,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Negate the lateral swing of the lower arms/legs and compensate it by twist "
         "of the upper segment, so the pose is kept (paper §IV). No frame is clipped, dropped or "
         "added; other segments and channels are kept bit-for-bit. OUTPUT format by extension: "
-        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh. "
+        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh, .sto "
+        "(IMU orientations for OpenSense, the capture's calibration applied back). "
         "Several INPUTs or globs (quoted: \"captures/**/*.sensors\") edit a whole dataset: "
         "OUTPUT is then a directory (created) and each edited file keeps its input's name (and "
         "format, unless --format); --jobs N in parallel, a progress bar, a summary table; a file "
@@ -212,8 +214,12 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     motion, constraints = load_capture(input_path, args.profile)
     result = edit_capture(motion, args, constraints, progress=progress)
     written = io.write(result.motion, output)
+    from ..metrics import absent_segments
+
+    absent = absent_segments(motion)
     return {"input": str(input_path), "written": [str(p) for p in written],
-            "frames": motion.n_frames, **result.report.summary()}
+            "frames": motion.n_frames, **result.report.summary(),
+            **({"absent": absent} if absent else {})}
 
 
 def _edit_into_directory(input_path: Path, args: argparse.Namespace) -> dict:
@@ -283,6 +289,8 @@ def _print_single(report: dict, as_json: bool) -> None:
             f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
             f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
         )
+    if absent_line(report):
+        console.print(absent_line(report))
     for child, info in report["hinge_axes"].items():
         console.print(
             f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "

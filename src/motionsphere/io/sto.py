@@ -245,8 +245,9 @@ def sto_bytes(motion: Motion, *, world: str = "z-up") -> bytes:
         c = np.array([cal.get(n, qt.IDENTITY) for n in names], dtype=np.float64)
         q = qt.multiply(q, c[None])  # R_sensor = R_segment · C_s
     q = qt.multiply(qt.conjugate(WORLDS[world]), q)
-    labels = [(motion.meta.get("sensors") or {}).get(n) or SEGMENT_TO_OPENSENSE.get(n, n)
-              for n in names]
+    # A table read from an .sto keeps its labels; anything else gets OpenSense's frame names.
+    own = (motion.meta.get("sensors") or {}) if motion.meta.get("format") == "sto" else {}
+    labels = [own.get(n) or SEGMENT_TO_OPENSENSE.get(n, n) for n in names]
     time = np.asarray(motion.meta.get("time", []), dtype=np.float64)
     if time.shape != (motion.n_frames,):
         time = np.arange(motion.n_frames) / motion.fps
