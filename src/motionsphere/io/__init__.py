@@ -8,6 +8,8 @@ suffix         format                                                 module
 ``.npz``       motionsphere native, lossless                          :mod:`.npz`
 ``.csv``       one row per frame                                      :mod:`.csv`
 ``.bvh``       Biovision hierarchy (Blender, MotionBuilder)           :mod:`.bvh`
+``.mvnx``      Xsens MVN Analyze XML (read only; its tpose frame gives   :mod:`.mvnx`
+               the segment frames)
 ``.sto``       OpenSim quaternion table of IMU (sensor) orientations  :mod:`.sto`
                (written for OpenSense; read with :func:`read_raw`)
 =============  =====================================================  =========================
@@ -36,7 +38,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton
-from . import bvh, imu_mapping, npz, sto, totalcapture, xsens_mt
+from . import bvh, imu_mapping, mvnx, npz, sto, totalcapture, xsens_mt
 from . import csv as csv_format
 from .atomic import atomic_write
 
@@ -51,6 +53,7 @@ __all__ = [
     "bvh",
     "csv_format",
     "imu_mapping",
+    "mvnx",
     "npz",
     "sto",
     "totalcapture",
@@ -58,7 +61,7 @@ __all__ = [
 ]
 
 #: Suffixes :func:`read` and :func:`write` understand.
-SUFFIXES = (".sensors", ".npz", ".csv", ".bvh", ".sto")
+SUFFIXES = (".sensors", ".npz", ".csv", ".bvh", ".mvnx", ".sto")
 
 TRUTH_NPZ = "truth.npz"
 
@@ -75,7 +78,8 @@ def _suffix(path: Path, action: str) -> str:
 
 
 def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> Motion:
-    """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``).
+    """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``,
+    ``.mvnx``; an ``.sto`` holds raw sensor orientations: see :func:`read_raw`).
 
     A ``.sensors`` file needs its calibration files beside it
     (``X_Xsens[_AuxFields].sensors`` → ``X_calib_imu_ref.txt``, ``X_calib_imu_bone.txt``).
@@ -97,6 +101,8 @@ def read(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> M
         return npz.read_motion(path, skeleton=skeleton)
     if suffix == ".csv":
         return csv_format.read_csv(path, skeleton=skeleton)
+    if suffix == ".mvnx":
+        return mvnx.read_mvnx(path, skeleton=skeleton)
     if suffix == ".sto":
         raise InputError(path, "holds raw IMU (sensor) orientations; calibrate it first: "
                          f"motionsphere calibrate {path} -o CAPTURE.npz")
@@ -156,6 +162,9 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
         return csv_format.write_csv(motion, path)
     if suffix == ".sto":
         return sto.write_sto(motion, path)
+    if suffix == ".mvnx":
+        raise InputError(path, "MVNX is read, not written; write .npz, .bvh, .csv, .sensors "
+                         "or .sto")
     return bvh.write_bvh(motion, path)
 
 

@@ -321,18 +321,17 @@ def read_trial(
     order = [s for s in skeleton.names if s in mapping.sensors.values()]
     sensor_of = {seg: sid for sid, seg in mapping.sensors.items()}
     where = mapping.source or directory
-    files = []
-    for seg in order:
+    for seg in order:  # every file must be there before any is parsed
         sid = sensor_of[seg]
         if sensor_key(sid) not in found:
             raise InputError(where, f"no file for sensor {sid} ({seg}) in {directory}",
                              field=sid)
-        files.append(read_mt_file(found[sensor_key(sid)]))
     try:
         sub = skeleton.subset(order)
     except ValueError as exc:
         raise InputError(where, f"cannot build a skeleton from the mapped segments: {exc}"
                          ) from None
+    files = [read_mt_file(found[sensor_key(sensor_of[seg])]) for seg in order]
     rates = {f.fps for f in files}
     if fps is None:
         if None in rates:
