@@ -29,12 +29,14 @@ convention): the right hip (``RightUpperLeg`` origin) lies to the subject's righ
 Missing samples (NaN) pass through.
 
 Memory: :func:`xml.etree.ElementTree.iterparse` reads the file one frame at a time; each frame
-element is cleared and dropped once its numbers are in the output arrays, so memory follows
-the arrays returned, not the XML tree.
+element is cleared and dropped once its numbers are kept, so memory follows the arrays
+returned, not the XML tree.  Only the numbers used are converted (the 13 mapped segments'
+orientations and the pelvis position); the others are checked for count, not parsed.
 """
 
 from __future__ import annotations
 
+import operator
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -68,7 +70,10 @@ MVN_TO_SEGMENT: dict[str, str] = {
     "RightFoot": "right_foot", "LeftFoot": "left_foot",
 }  # fmt: skip
 
-_ARMS = (("right_upper_arm", -1.0), ("left_upper_arm", 1.0))
+_ARMS = ("right_upper_arm", "left_upper_arm")
+
+#: Normal frames gathered as Python floats before they become one array.
+CHUNK_FRAMES = 4096
 
 
 def t_pose(skeleton: Skeleton) -> np.ndarray:
@@ -80,7 +85,7 @@ def t_pose(skeleton: Skeleton) -> np.ndarray:
     rotated 90° down.  Segments outside the arms keep ``skeleton.rest``.
     """
     out = skeleton.rest.copy()
-    for arm, _ in _ARMS:
+    for arm in _ARMS:
         if arm not in skeleton:
             continue
         i = skeleton.index(arm)
@@ -97,10 +102,6 @@ def t_pose(skeleton: Skeleton) -> np.ndarray:
             if s.name in subtree:
                 out[k] = qt.multiply(g, skeleton.rest[k])
     return out
-
-
-def _local(tag: str) -> str:
-    return tag.rsplit("}", 1)[-1]
 
 
 def _numbers(path: Path, el: ET.Element, what: str, count: int, frame: int) -> np.ndarray:
@@ -123,25 +124,6 @@ def _is_number(token: str) -> bool:
     except ValueError:
         return False
     return True
-
-
-class _Growing:
-    """An array grown by doubling along axis 0 (frames arrive without a count)."""
-
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        self.data = np.empty((1024, *shape))
-        self.n = 0
-
-    def append(self, row: np.ndarray) -> None:
-        if self.n == self.data.shape[0]:
-            bigger = np.empty((2 * self.n, *self.data.shape[1:]))
-            bigger[: self.n] = self.data
-            self.data = bigger
-        self.data[self.n] = row
-        self.n += 1
-
-    def array(self) -> np.ndarray:
-        return self.data[: self.n].copy()
 
 
 def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None) -> Motion:
@@ -173,15 +155,33 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
     names: list[str] = []
     pelvis_col = -1
     tpose: tuple[np.ndarray, np.ndarray | None] | None = None
-    orient: _Growing | None = None
-    root: _Growing | None = None
     frames_el: ET.Element | None = None
+    tags: dict[str, str] = {}
+    pick = None  # the orientation tokens of the mapped segments, in skeleton order
+    chunks: list[np.ndarray] = []
+    roots: list[np.ndarray] = []
+    values: list[float] = []
+    root_values: list[float] = []
     normal = 0
+
+    def flush() -> None:
+        # Python floats are gathered per chunk and turned into one array: the per-frame work
+        # is str.split and float(), both C, on the 52 numbers kept.
+        if values:
+            chunks.append(np.array(values, dtype=np.float64))
+            roots.append(np.array(root_values, dtype=np.float64))
+            values.clear()
+            root_values.clear()
+
     try:
         for event, el in ET.iterparse(path, events=("start", "end")):
-            tag = _local(el.tag)
+            if not tags:  # the root element: its namespace, if any, prefixes every tag
+                ns = el.tag[: el.tag.index("}") + 1] if el.tag.startswith("{") else ""
+                tags = {k: ns + k for k in ("subject", "frames", "frame", "segment",
+                                            "segments", "orientation", "position")}
+            tag = el.tag
             if event == "start":
-                if tag == "subject":
+                if tag == tags["subject"]:
                     rate = el.get("frameRate")
                     try:
                         fps = float(rate) if rate is not None else None
@@ -190,7 +190,7 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
                     if fps is None or not (np.isfinite(fps) and fps > 0):
                         raise InputError(path, f"frameRate {rate!r} is not a positive number",
                                          field="subject.frameRate")
-                elif tag == "frames":
+                elif tag == tags["frames"]:
                     frames_el = el
                     if not labels:
                         raise InputError(path, "no <segments> before <frames>",
@@ -205,48 +205,63 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
                         raise InputError(path, "none of its segments maps onto ours "
                                          f"({', '.join(MVN_TO_SEGMENT)})", field="segments")
                     pelvis_col = labels.index("Pelvis") if "Pelvis" in labels else -1
-                    orient = _Growing((len(names), 4))
-                    root = _Growing((3,))
+                    pick = operator.itemgetter(*(4 * k + j for k in columns for j in range(4)))
                 continue
-            if tag == "segment" and frames_el is None:
-                labels.append(el.get("label") or "")
-                el.clear()
-            elif tag == "frame":
+            if tag == tags["frame"]:
                 kind = el.get("type", "normal")
                 if kind in ("normal", "tpose"):
                     index = normal if kind == "normal" else -1
-                    o_el = p_el = None
-                    for child in el:
-                        t = _local(child.tag)
-                        if t == "orientation":
-                            o_el = child
-                        elif t == "position":
-                            p_el = child
+                    o_el = el.find(tags["orientation"])
+                    p_el = el.find(tags["position"])
                     if o_el is None:
                         raise InputError(path, f"frame {el.get('index', index)} ({kind}) has "
                                          "no <orientation>", field="orientation")
-                    q = _numbers(path, o_el, "orientation", 4 * len(labels),
-                                 index).reshape(-1, 4)
-                    pos = None if p_el is None else _numbers(
-                        path, p_el, "position", 3 * len(labels), index).reshape(-1, 3)
                     if kind == "tpose":
+                        q = _numbers(path, o_el, "orientation", 4 * len(labels),
+                                     index).reshape(-1, 4)
+                        pos = None if p_el is None else _numbers(
+                            path, p_el, "position", 3 * len(labels), index).reshape(-1, 3)
                         tpose = (q, pos)
                     else:
-                        orient.append(q[columns])
-                        root.append(pos[pelvis_col] if pos is not None and pelvis_col >= 0
-                                    else np.full(3, np.nan))
+                        tokens = (o_el.text or "").split()
+                        try:
+                            if len(tokens) != 4 * len(labels):
+                                raise ValueError
+                            values.extend(map(float, pick(tokens)))
+                            if pelvis_col >= 0 and p_el is not None:
+                                k = 3 * pelvis_col
+                                p = (p_el.text or "").split(maxsplit=k + 3)[k:k + 3]
+                                root_values.extend(map(float, p))
+                                if len(p) != 3:
+                                    raise IndexError
+                            else:
+                                root_values.extend((np.nan, np.nan, np.nan))
+                        except ValueError:
+                            _numbers(path, o_el, "orientation", 4 * len(labels), index)
+                            raise InputError(path, f"frame {index}: bad orientation values",
+                                             field="orientation") from None
+                        except IndexError:
+                            _numbers(path, p_el, "position", 3 * len(labels), index)
+                            raise InputError(path, f"frame {index}: bad position values",
+                                             field="position") from None
                         normal += 1
+                        if normal % CHUNK_FRAMES == 0:
+                            flush()
                 el.clear()
                 if frames_el is not None:
                     frames_el.clear()  # drop the finished frame from the tree
-            elif tag == "segments" and frames_el is None:
+            elif tag == tags["segment"] and frames_el is None:
+                labels.append(el.get("label") or "")
+                el.clear()
+            elif tag == tags["segments"] and frames_el is None:
                 el.clear()
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
         raise InputError(path, f"not well-formed XML ({exc})", line=line) from None
+    flush()
     if fps is None:
         raise InputError(path, "no <subject frameRate=...>", field="subject.frameRate")
-    if orient is None or normal == 0:
+    if normal == 0:
         raise InputError(path, "no normal frames", field="frames")
     if tpose is None:
         raise InputError(path, "no frame of type 'tpose': the file's segment frames are "
@@ -257,7 +272,7 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
     h = qt.from_axis_angle(WORLD_UP, heading)
     target = qt.multiply(h[None], t_pose(sub))
     c = qt.multiply(qt.conjugate(target), qt.multiply(ZUP_TO_YUP[None], q_t[columns]))
-    raw = orient.array()
+    raw = np.concatenate(chunks).reshape(normal, len(names), 4)
     norms = np.linalg.norm(raw, axis=-1)
     bad = np.isfinite(norms) & (np.abs(norms - 1.0) > 1e-3)
     if bad.any():
@@ -270,7 +285,7 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
         ok = ~qt.is_missing(seg[:, j])
         if ok.any():
             seg[ok, j] = qt.make_continuous(seg[ok, j])
-    positions = root.array()
+    positions = np.concatenate(roots).reshape(normal, 3)
     positions = qt.rotate(ZUP_TO_YUP, positions) if pelvis_col >= 0 else None
     if positions is not None and not np.isfinite(positions).any():
         positions = None
