@@ -114,6 +114,36 @@ def _diagnose(path: Path, rows: list[str], first_line: int, names: list[str],
     return out
 
 
+def _matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions of rotation matrices (N, 3, 3), Shepperd's method, vectorized.
+
+    Each row takes the largest of ``4w², 4x², 4y², 4z²`` (from the trace and the diagonal) as
+    its pivot, so no division is by a small number; the result is normalized, which absorbs
+    the six-decimal rounding of exported matrices.  (scipy's orthogonalizing SVD costs ten
+    times more and changes nothing for matrices this close to orthonormal.)
+    """
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                     1 - m00 - m11 + m22], axis=1)
+    k = np.argmax(cand, axis=1)
+    r = np.sqrt(np.maximum(cand[np.arange(len(k)), k], 1e-300))  # 2|q_k|
+    q = np.empty((m.shape[0], 4))
+    a21, a12 = m[:, 2, 1], m[:, 1, 2]
+    a02, a20 = m[:, 0, 2], m[:, 2, 0]
+    a10, a01 = m[:, 1, 0], m[:, 0, 1]
+    rows = [
+        (r, (a21 - a12) / r, (a02 - a20) / r, (a10 - a01) / r),
+        ((a21 - a12) / r, r, (a01 + a10) / r, (a02 + a20) / r),
+        ((a02 - a20) / r, (a01 + a10) / r, r, (a12 + a21) / r),
+        ((a10 - a01) / r, (a02 + a20) / r, (a12 + a21) / r, r),
+    ]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for pivot, comps in enumerate(rows):
+            sel = k == pivot
+            q[sel] = np.stack([c[sel] for c in comps], axis=1)
+    return qt.canonical(qt.normalize(q))
+
+
 def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
     """Read one MT Manager export (see the module docstring for the format).
 
@@ -203,7 +233,7 @@ def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
                 i = int(np.flatnonzero(ok)[np.argmax(~orth)])
                 raise InputError(path, f"Mat[r][c] is not a rotation (determinant "
                                  f"{np.linalg.det(m[i]):.4f})", line=int(line_numbers[i]))
-            quats[ok] = qt.from_matrix(m[ok])
+            quats[ok] = _matrix_to_quaternion(m[ok])
     norms = np.linalg.norm(quats, axis=1)
     finite = np.isfinite(norms)
     off = finite & (np.abs(norms - 1.0) > 1e-2)
