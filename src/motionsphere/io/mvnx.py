@@ -272,19 +272,30 @@ def read_mvnx(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None)
     h = qt.from_axis_angle(WORLD_UP, heading)
     target = qt.multiply(h[None], t_pose(sub))
     c = qt.multiply(qt.conjugate(target), qt.multiply(ZUP_TO_YUP[None], q_t[columns]))
-    raw = np.concatenate(chunks).reshape(normal, len(names), 4)
-    norms = np.linalg.norm(raw, axis=-1)
-    bad = np.isfinite(norms) & (np.abs(norms - 1.0) > 1e-3)
-    if bad.any():
-        t, s = np.argwhere(bad)[0]
-        raise InputError(path, f"frame {t}: quaternion of {labels[columns[s]]} has norm "
-                         f"{norms[t, s]:.4f}, expected 1", field="orientation")
-    raw = raw / norms[..., None]
-    seg = qt.multiply(qt.multiply(ZUP_TO_YUP[None, None], raw), qt.conjugate(c)[None])
-    for j in range(seg.shape[1]):
-        ok = ~qt.is_missing(seg[:, j])
+    # Memory: the chunks are moved into the output one by one (each freed once copied) and
+    # every step after that works in place, one segment column at a time, so the peak stays
+    # near one copy of the orientations.
+    seg = np.empty((normal, len(names), 4))
+    start = 0
+    while chunks:
+        part = chunks.pop(0).reshape(-1, len(names), 4)
+        seg[start:start + part.shape[0]] = part
+        start += part.shape[0]
+        del part
+    cinv = qt.conjugate(c)
+    for j in range(len(names)):
+        col = seg[:, j]
+        norms = np.linalg.norm(col, axis=-1)
+        bad = np.isfinite(norms) & (np.abs(norms - 1.0) > 1e-3)
+        if bad.any():
+            t = int(np.argmax(bad))
+            raise InputError(path, f"frame {t}: quaternion of {labels[columns[j]]} has norm "
+                             f"{norms[t]:.4f}, expected 1", field="orientation")
+        col /= norms[:, None]
+        col[:] = qt.multiply(qt.multiply(ZUP_TO_YUP, col), cinv[j])  # W · R_mvn · C_s⁻¹
+        ok = ~qt.is_missing(col)
         if ok.any():
-            seg[ok, j] = qt.make_continuous(seg[ok, j])
+            col[ok] = qt.make_continuous(col[ok])
     positions = np.concatenate(roots).reshape(normal, 3)
     positions = qt.rotate(ZUP_TO_YUP, positions) if pelvis_col >= 0 else None
     if positions is not None and not np.isfinite(positions).any():
