@@ -133,3 +133,44 @@ def test_missing_cells_pass_through(tmp_path):
     assert m.missing.sum() == 1 and m.missing[1, m.skeleton.index("pelvis")]
     again = sto.read_sto(io.write(m, tmp_path / "again.sto")[0])
     assert again.missing[1, again.skeleton.index("pelvis")]
+
+
+def test_written_sto_goes_through_opensense(tmp_path, monkeypatch):
+    """OpenSense's shipped set-up (IMUPlacer on the first frame, IMU inverse kinematics) runs
+    on an edited capture written as .sto, and its knee follows ours."""
+    osim = pytest.importorskip("opensim")
+    import shutil
+
+    from motionsphere.edit import edit_motion
+
+    raw = io.read_raw(DATA, mapping=DATA / "myIMUMappings.xml")
+    motion, _ = calibration.calibrate(raw, frames=(0, 1))  # OpenSense's calibration frame
+    edited = edit_motion(motion).motion
+    for name in ("myIMUPlacer_Setup.xml", "myIMUIK_Setup.xml", "Rajagopal_2015.osim"):
+        shutil.copy(DATA / name, tmp_path / name)
+    io.write(edited, tmp_path / "MT_012005D6_009-001_orientations.sto")  # the set-up's name
+    monkeypatch.chdir(tmp_path)
+    osim.Logger.setLevelString("error")
+    placer = osim.IMUPlacer("myIMUPlacer_Setup.xml")
+    placer.run(False)
+    placer.getCalibratedModel().printToXML("Rajagopal_2015_calibrated.osim")
+    ik = osim.IMUInverseKinematicsTool("myIMUIK_Setup.xml")
+    ik.set_time_range(0, 7.25)
+    ik.set_time_range(1, 7.5)
+    ik.set_report_errors(True)
+    ik.run(False)
+    mot = (tmp_path / "IKResults" / "ik_MT_012005D6_009-001_orientations.mot").read_text()
+    lines = mot.splitlines()
+    k = lines.index("endheader")
+    labels = lines[k + 1].split("\t")
+    rows = np.array([[float(x) for x in ln.split("\t")] for ln in lines[k + 2:] if ln.strip()])
+    assert rows.shape[0] == 26 and np.all(np.isfinite(rows))
+    frames = np.round(rows[:, 0] * 100).astype(int)
+    sk = edited.skeleton
+    for child, coord in (("right_lower_leg", "knee_angle_r"), ("left_lower_leg", "knee_angle_l")):
+        q = qt.multiply(qt.conjugate(edited.segment(sk[child].parent)), edited.segment(child))
+        d0, _h, n = sk.hinge_frame(child)
+        w = qt.rotate(q, sk.bone_axes[sk.index(child)])
+        ours = np.rad2deg(np.arctan2(w @ n, w @ d0))[frames]
+        theirs = rows[:, labels.index(coord)]  # degrees, flexion positive
+        assert np.sqrt(np.mean((ours - theirs) ** 2)) < 6.0, coord
