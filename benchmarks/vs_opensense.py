@@ -3,7 +3,8 @@
 Run ``python benchmarks/vs_opensense.py [--data DIR] [--json]`` with the ``opensense`` extra
 installed (``pip install motionsphere[opensense]``: OpenSim 4.6's Python package).
 
-``DIR`` holds an OpenSense example: ``MT_<trial>_<sensor>.txt`` files, ``myIMUMappings.xml``,
+``DIR`` holds an OpenSense example: ``MT_<trial>_<sensor>.txt`` files (in ``DIR`` or
+``DIR/IMUData/``), ``myIMUMappings.xml``,
 ``myIMUPlacer_Setup.xml``, ``myIMUIK_Setup.xml`` and ``Rajagopal_2015.osim`` (default: the
 10-second excerpt in ``tests/data/opensense/``; the whole 24-second recording is opensim-core's
 ``Bindings/Java/Matlab/OpenSenseExample/``).
@@ -107,10 +108,15 @@ def run_opensense(work: Path, sto_name: str, t0: float, t1: float) -> dict:
             "error_labels": elabels, "errors": err}
 
 
+def txt_dir(data: Path) -> Path:
+    """Where the ``.txt`` files are: ``DIR/IMUData/`` (OpenSense's layout) or ``DIR``."""
+    return data / "IMUData" if (data / "IMUData").is_dir() else data
+
+
 def compare(data: Path, t0: float, t1: float, label: str) -> dict:
     mapping = data / "myIMUMappings.xml"
     # ---- ours: .txt → calibrated on the first frame → edited
-    raw = io.read_raw(data, mapping=mapping)
+    raw = io.read_raw(txt_dir(data), mapping=mapping)
     motion, _ = calibration.calibrate(raw, frames=(0, 1), base="pelvis", heading_axis="z")
     a, b = int(round(t0 * raw.fps)), min(raw.n_frames, int(round(t1 * raw.fps)) + 1)
     part = motion.frames(slice(a, b))
@@ -120,7 +126,7 @@ def compare(data: Path, t0: float, t1: float, label: str) -> dict:
     # the whole pipeline again, timed as one: read the .txt files, calibrate, edit, write
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        m2, _ = calibration.calibrate(io.read_raw(data, mapping=mapping), frames=(0, 1))
+        m2, _ = calibration.calibrate(io.read_raw(txt_dir(data), mapping=mapping), frames=(0, 1))
         io.write(edit_motion(m2.frames(slice(a, b))).motion, Path(tmp) / "ehmd.npz")
         ours_pipeline_s = time.perf_counter() - start
     # ---- OpenSense on the same recording, written by our reader (aligned) as its .sto
@@ -130,7 +136,7 @@ def compare(data: Path, t0: float, t1: float, label: str) -> dict:
             shutil.copy(data / name, work / name)
         sto_name = "orientations.sto"
         start = time.perf_counter()
-        io.write(io.read_raw(data, mapping=mapping), work / sto_name)
+        io.write(io.read_raw(txt_dir(data), mapping=mapping), work / sto_name)
         to_sto_s = time.perf_counter() - start
         osr = run_opensense(work, sto_name, t0, t1)
     n = b - a
@@ -178,7 +184,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    raw = io.read_raw(args.data, mapping=args.data / "myIMUMappings.xml")
+    raw = io.read_raw(txt_dir(args.data), mapping=args.data / "myIMUMappings.xml")
     end = (raw.n_frames - 1) / raw.fps
     ranges = [(SETUP_RANGE[0], min(SETUP_RANGE[1], end), "set-up 7.25–15 s"),
               (STANDING_S, end, "whole walk")]
