@@ -122,3 +122,131 @@ def test_whole_recording():
     for knee in KNEES:
         lateral, _ = hinge_angles(motion, knee)
         assert 4.0 <= np.percentile(np.abs(lateral), 95) <= 20.0
+
+
+# ------------------------------------------------ a lower-body capture through every command
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "motionsphere", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def capture_file(calibrated, tmp_path_factory):
+    path = tmp_path_factory.mktemp("lower") / "walk.npz"
+    io.write(calibrated[1], path)
+    return path
+
+
+def test_inspect_says_what_is_absent(capture_file):
+    import json
+
+    r = run_cli("inspect", capture_file, "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert set(report["segments"]) == {"chest", "right_upper_leg", "right_lower_leg",
+                                       "left_upper_leg", "left_lower_leg", "right_foot",
+                                       "left_foot"}
+    assert report["absent"] == {
+        "segments": ["right_upper_arm", "right_lower_arm", "left_upper_arm", "left_lower_arm",
+                     "head"],
+        "pairs_not_edited": ["right_lower_arm", "left_lower_arm"]}
+    r = run_cli("inspect", capture_file)
+    assert "not in this capture (skipped, nothing invented)" in " ".join(r.stdout.split())
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv", ".bvh", ".sto"])
+def test_edit_to_every_format_keeps_segments_and_rate(capture_file, tmp_path, suffix):
+    out = tmp_path / f"ehmd{suffix}"
+    r = run_cli("edit", capture_file, "-o", out)
+    assert r.returncode == 0, r.stderr
+    back = io.read_raw(out) if suffix == ".sto" else io.read(out)
+    assert back.fps == 100.0 and back.n_frames == 1000
+    assert len(back.skeleton) == 8 or suffix in (".csv", ".bvh")
+    present = ~back.missing.all(axis=0)
+    assert present.sum() == 8  # the lower body, nothing invented for the rest
+
+
+def test_eval_plot_and_keyframes(capture_file, tmp_path):
+    import json
+
+    r = run_cli("eval", capture_file, "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["segments"]["right_lower_leg"]["lateral_swing_deg"]["ehmd"]["p95"] < 0.5
+    assert report["absent"]["pairs_not_edited"] == ["right_lower_arm", "left_lower_arm"]
+    for args in (("--segment", "left_lower_leg", "--edited"), ("--avatar",)):
+        out = tmp_path / f"{args[0].strip('-')}.png"
+        r = run_cli("plot", capture_file, *args, "-o", out)
+        assert r.returncode == 0, r.stderr
+        assert out.stat().st_size > 10_000
+    r = run_cli("plot", capture_file, "--segment", "right_lower_arm", "-o", tmp_path / "x.png")
+    assert r.returncode == 2 and "unknown segment 'right_lower_arm'" in r.stderr
+    r = run_cli("edit", capture_file, "-o", tmp_path / "kf.npz", "--keyframes", "auto",
+                "--count", "40")
+    assert r.returncode == 0, r.stderr
+    assert io.read(tmp_path / "kf.npz").n_frames == 1000
+
+
+def test_positions_and_stream(calibrated):
+    from motionsphere.kinematics import estimate_positions
+    from motionsphere.stream import StreamEditor
+
+    _, motion, _ = calibrated
+    est = estimate_positions(motion.orientations, motion.skeleton, motion.fps)
+    assert np.all(np.isfinite(est.root)) and est.n_steps >= 3  # steps of the 5 s walk
+    path = np.sum(np.linalg.norm(np.diff(est.root[:, [0, 2]], axis=0), axis=1))
+    assert path > 1.0  # metres walked, from the feet alone
+    editor = StreamEditor(motion.skeleton, fps=motion.fps)
+    batch = edit_motion(motion).motion
+    for t in range(0, 1000, 7):
+        frame = editor.push(t, t / motion.fps, motion.orientations[t])
+        assert set(frame.edited) <= {"right_lower_leg", "left_lower_leg"}
+        dot = np.abs(np.sum(np.array(frame.quats) * batch.orientations[t], axis=-1))
+        assert np.allclose(dot, 1.0, atol=1e-9)
+
+
+def test_viewer_shows_the_segments_present(calibrated, tmp_path):
+    pytest.importorskip("viser")
+    import socket
+
+    from motionsphere.viz.viewer import launch_viewer
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    viewer = launch_viewer(calibrated[1].frames(slice(400, 600)), port=port, export_dir=tmp_path)
+    try:
+        assert viewer.shown_segments == ("right_lower_leg", "left_lower_leg")
+        edited = viewer.apply_edit(alpha=1.0)
+        assert edited.n_frames == 200 and edited.skeleton.names == calibrated[1].skeleton.names
+        lateral, _ = hinge_angles(edited, "right_lower_leg")
+        assert np.abs(lateral).max() < 1e-6
+    finally:
+        viewer.stop()
+
+
+def test_eval_with_truth_on_a_lower_body_subset(tmp_path):
+    """Orientation and position errors against ground truth with only the lower body."""
+    import json
+    from dataclasses import replace
+
+    from motionsphere.synth import synthesize, write_capture
+
+    cap = synthesize("walk", 12.0, 100.0, 3)
+    write_capture(cap, tmp_path, "walk")
+    keep = ["pelvis", "chest", "right_upper_leg", "right_lower_leg", "left_upper_leg",
+            "left_lower_leg", "right_foot", "left_foot"]
+    m = cap.sensors
+    cols = [m.skeleton.index(n) for n in keep]
+    low = replace(m, orientations=m.orientations[:, cols], skeleton=m.skeleton.subset(keep),
+                  channels={k: v[:, cols] for k, v in m.channels.items()})
+    io.write(low, tmp_path / "low.npz")
+    r = run_cli("eval", tmp_path / "low.npz", "--truth", tmp_path, "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert set(report["segments"]) == set(keep) - {"pelvis"}
+    for side in ("shmd", "ehmd"):
+        assert np.isfinite(report["joint_position_error_cm"][side]["median"])
+        assert np.isfinite(report["pelvis_drift_cm"][side]["rmse"])
+    knee = report["segments"]["right_lower_leg"]["orientation_error_deg"]
+    assert np.isfinite(knee["shmd"]["median"]) and np.isfinite(knee["ehmd"]["median"])
