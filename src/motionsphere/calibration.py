@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 
 from . import quaternion as qt
+from .io.totalcapture import SEGMENT_TO_IMU
+from .io.xsens_mt import ZUP_TO_YUP
 from .motion import Motion
 from .skeleton import WORLD_FORWARD, WORLD_UP
 
@@ -47,6 +49,7 @@ __all__ = [
     "calibrate",
     "apply_calibration",
     "check_mounting",
+    "report",
 ]
 
 #: Base-sensor heading axes, as OpenSense's IMUPlacer names them.
@@ -260,9 +263,6 @@ def calibrate(
         "frames": [period.start, period.stop],
         "channels": "in the sensor frames",
     }
-    from .io.totalcapture import SEGMENT_TO_IMU
-    from .io.xsens_mt import ZUP_TO_YUP
-
     # As TotalCapture calibrations: R_bone = R_ref · R_imu · R_bone_calib⁻¹ with R_imu the
     # sensor in the Xsens (Z-up) world, R_ref that world's rotation to ours and R_bone_calib
     # = C_s, so a .sensors written from this capture holds the sensors' own orientations.

@@ -85,10 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if output.suffix.lower() not in OUTPUT_SUFFIXES:
         raise InputError(output, f"unknown output format {output.suffix!r}; use one of "
                          + ", ".join(sorted(OUTPUT_SUFFIXES)))
-    if output.suffix.lower() != ".sto":
-        check_output(source, output, args.force)
-    elif output.exists() and not args.force:
-        raise InputError(output, "OUTPUT exists; pass --force to overwrite it")
+    check_output(source, output, args.force)
     raw = io.read_raw(source, mapping=args.mapping, prefix=args.trial, fps=args.fps,
                       world=args.world)
     base = None if args.base.lower() == "none" else args.base
