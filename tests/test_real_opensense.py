@@ -146,12 +146,10 @@ def test_inspect_says_what_is_absent(capture_file):
     assert set(report["segments"]) == {"chest", "right_upper_leg", "right_lower_leg",
                                        "left_upper_leg", "left_lower_leg", "right_foot",
                                        "left_foot"}
-    assert report["absent"] == {
-        "segments": ["right_upper_arm", "right_lower_arm", "left_upper_arm", "left_lower_arm",
-                     "head"],
-        "pairs_not_edited": ["right_lower_arm", "left_lower_arm"]}
-    r = run_cli("inspect", capture_file)
-    assert "not in this capture (skipped, nothing invented)" in " ".join(r.stdout.split())
+    # said once, on stderr, so the JSON on stdout stays the report
+    assert r.stderr == (f"{capture_file}: not in this capture (skipped, nothing invented): "
+                        "right_upper_arm, right_lower_arm, left_upper_arm, left_lower_arm, "
+                        "head; not edited: right_lower_arm, left_lower_arm\n")
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".csv", ".bvh", ".sto"])
@@ -174,7 +172,7 @@ def test_eval_plot_and_keyframes(capture_file, tmp_path):
     report = json.loads(r.stdout)
     swing = report["segments"]["right_lower_leg"]["lateral_swing_deg"]
     assert swing["ehmd"]["p95"] < swing["shmd"]["p95"] / 2
-    assert report["absent"]["pairs_not_edited"] == ["right_lower_arm", "left_lower_arm"]
+    assert "not edited: right_lower_arm, left_lower_arm" in r.stderr
     for args in (("--segment", "left_lower_leg", "--edited"), ("--avatar",)):
         out = tmp_path / f"{args[0].strip('-')}.png"
         r = run_cli("plot", capture_file, *args, "-o", out)

@@ -92,37 +92,14 @@ def segment_statistics(
     return out
 
 
-def absent_segments(motion: Motion) -> dict[str, list[str]] | None:
-    """What a capture with fewer segments than the built-in skeleton lacks, or None.
-
-    ``segments``: the built-in segments not in the capture (nothing is invented for them);
-    ``pairs_not_edited``: the hinge children (knees, elbows) whose pair is incomplete, so the
-    edit skips them.  None when the capture has every segment or a skeleton of its own.
-    """
-    from .skeleton import LIMB_PAIRS, totalcapture_skeleton
-
-    full = totalcapture_skeleton().names
-    names = motion.skeleton.names
-    if not set(names) < set(full):
-        return None
-    present = set(motion.skeleton.limb_pairs)
-    return {"segments": [n for n in full if n not in names],
-            "pairs_not_edited": [c for p, c in LIMB_PAIRS if (p, c) not in present]}
-
-
 def inspect_report(motion: Motion, constraints: ConstraintSet | None = None) -> dict[str, Any]:
-    """The ``inspect --json`` object: the capture as it is (DESIGN §7); ``absent`` lists the
-    segments a partial capture (e.g. lower body) does not have."""
-    report = {
+    """The ``inspect --json`` object: the capture as it is (DESIGN §7)."""
+    return {
         "frames": motion.n_frames,
         "fps": motion.fps,
         "duration_s": motion.duration,
         "segments": segment_statistics(motion, constraints),
     }
-    absent = absent_segments(motion)
-    if absent is not None:
-        report["absent"] = absent
-    return report
 
 
 def orientation_errors(motion: Motion, truth: Motion) -> np.ndarray:
@@ -157,9 +134,6 @@ def compare_report(
         entry["missing_frames"] = before[name]["missing_frames"]
         segments[name] = entry
     report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments}
-    absent = absent_segments(shmd)
-    if absent is not None:
-        report["absent"] = absent
     if truth is not None:
         positions = positions if positions is not None else position_report(shmd, ehmd, truth)
         report.update(positions.summary)

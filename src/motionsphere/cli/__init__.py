@@ -17,8 +17,8 @@ from ..errors import InputError
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = (
-    "demo", "synth", "calibrate", "inspect", "edit", "eval", "plot", "view", "stream", "replay",
-    "bench",
+    "demo", "synth", "inspect", "edit", "eval", "plot", "view", "stream", "replay", "bench",
+    "calibrate",
 )
 
 

@@ -52,6 +52,9 @@ def load_capture(path: str | os.PathLike[str], profile: str | None = None):
     from .. import io
 
     motion = io.read(path)
+    note = absent_note(motion)
+    if note is not None:  # said once per file, on stderr: stdout stays the report/JSON
+        print(f"{path}: {note}", file=sys.stderr)
     if profile is None:
         return motion, None
     skeleton, constraints = apply_profile(motion.skeleton, profile)
@@ -116,12 +119,24 @@ def fmt(x: float | None, digits: int = 1) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
-def absent_line(report: dict) -> str | None:
-    """The line saying what a partial capture lacks (``report["absent"]``), or None."""
-    absent = report.get("absent")
-    if not absent:
+
+def absent_note(motion) -> str | None:
+    """What a capture with fewer segments than the built-in skeleton lacks, or None.
+
+    Such a capture (a lower-body set) works in every command with the segments it has; the
+    built-in segments it does not have are skipped, and so are the knee/elbow edits whose pair
+    is incomplete.  None when the capture has every segment or a skeleton of its own.
+    """
+    from ..skeleton import LIMB_PAIRS, totalcapture_skeleton
+
+    full = totalcapture_skeleton().names
+    names = motion.skeleton.names
+    if not set(names) < set(full):
         return None
-    line = f"not in this capture (skipped, nothing invented): {', '.join(absent['segments'])}"
-    if absent["pairs_not_edited"]:
-        line += f"; not edited: {', '.join(absent['pairs_not_edited'])}"
-    return line
+    note = ("not in this capture (skipped, nothing invented): "
+            + ", ".join(n for n in full if n not in names))
+    present = set(motion.skeleton.limb_pairs)
+    skipped = [c for p, c in LIMB_PAIRS if (p, c) not in present]
+    if skipped:
+        note += "; not edited: " + ", ".join(skipped)
+    return note

@@ -8,7 +8,6 @@ from pathlib import Path
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
 from ._common import (
-    absent_line,
     add_profile_argument,
     checked_alpha,
     expand_inputs,
@@ -214,12 +213,8 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     motion, constraints = load_capture(input_path, args.profile)
     result = edit_capture(motion, args, constraints, progress=progress)
     written = io.write(result.motion, output)
-    from ..metrics import absent_segments
-
-    absent = absent_segments(motion)
     return {"input": str(input_path), "written": [str(p) for p in written],
-            "frames": motion.n_frames, **result.report.summary(),
-            **({"absent": absent} if absent else {})}
+            "frames": motion.n_frames, **result.report.summary()}
 
 
 def _edit_into_directory(input_path: Path, args: argparse.Namespace) -> dict:
@@ -289,8 +284,6 @@ def _print_single(report: dict, as_json: bool) -> None:
             f"flexion clamped {s['flexion_clamped_frames']}, twist limited "
             f"{s['twist_limited_frames']}, missing {s['missing_frames']} frames"
         )
-    if absent_line(report):
-        console.print(absent_line(report))
     for child, info in report["hinge_axes"].items():
         console.print(
             f"{child}: estimated hinge axis {info['angle_to_defined_deg']:.1f}° from the "

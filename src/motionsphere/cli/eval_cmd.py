@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
-from ._common import absent_line, expand_inputs, fmt, load_capture, stdout_console
+from ._common import expand_inputs, fmt, load_capture, stdout_console
 from .edit_cmd import add_edit_arguments, edit_capture
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
@@ -160,5 +160,3 @@ def print_table(path: str, report: dict) -> None:
             row += [arrow(err, "median"), arrow(err, "p95")] if err else ["", ""]
         table.add_row(*row)
     stdout_console().print(table)
-    if absent_line(report):
-        stdout_console().print(absent_line(report))

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ._batch import add_batch_arguments, is_batch
-from ._common import absent_line, add_profile_argument, expand_inputs, fmt, load_capture
+from ._common import add_profile_argument, expand_inputs, fmt, load_capture
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -86,5 +86,3 @@ def _print_table(path: str, report: dict) -> None:
             name, *cells, "–" if kua is None else f"{100 * kua:.1f}%", str(s["missing_frames"])
         )
     stdout_console().print(table)
-    if absent_line(report):
-        stdout_console().print(absent_line(report))
