@@ -24,6 +24,7 @@ EXIT_BROKEN_PIPE = 141
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = (
     "demo", "synth", "inspect", "edit", "eval", "plot", "view", "stream", "replay", "bench",
+    "calibrate",
 )
 
 

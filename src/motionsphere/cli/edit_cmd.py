@@ -23,7 +23,7 @@ from ._common import (
 )
 
 #: Formats ``io.write`` produces, by suffix.
-OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh"})
+OUTPUT_SUFFIXES = frozenset({".sensors", ".npz", ".csv", ".bvh", ".sto"})
 
 #: Frames per chunk when a progress bar is shown (the edit is per frame, so chunking is exact).
 CHUNK = 200_000
@@ -68,7 +68,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Negate the lateral swing of the lower arms/legs and compensate it by twist "
         "of the upper segment, so the pose is kept (paper §IV). No frame is clipped, dropped or "
         "added; other segments and channels are kept bit-for-bit. OUTPUT format by extension: "
-        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh. "
+        ".sensors (TotalCapture, calibration files written beside it), .npz, .csv, .bvh, .sto "
+        "(IMU orientations for OpenSense, the capture's calibration applied back). "
         "Several INPUTs or globs (quoted: \"captures/**/*.sensors\") edit a whole dataset: "
         "OUTPUT is then a directory (created) and each edited file keeps its input's name (and "
         "format, unless --format); --jobs N in parallel, a progress bar, a summary table; a file "

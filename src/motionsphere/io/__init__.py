@@ -8,7 +8,17 @@ suffix         format                                                 module
 ``.npz``       motionsphere native, lossless                          :mod:`.npz`
 ``.csv``       one row per frame                                      :mod:`.csv`
 ``.bvh``       Biovision hierarchy (Blender, MotionBuilder)           :mod:`.bvh`
+``.mvnx``      Xsens MVN Analyze XML (read only; its tpose frame gives   :mod:`.mvnx`
+               the segment frames)
+``.sto``       OpenSim quaternion table of IMU (sensor) orientations  :mod:`.sto`
+               (written for OpenSense; read with :func:`read_raw`)
 =============  =====================================================  =========================
+
+Raw IMU recordings hold *sensor* orientations, not segment ones, and need a calibration
+(:mod:`motionsphere.calibration`, ``motionsphere calibrate``) before anything else reads them:
+:func:`read_raw` reads an Xsens MT Manager trial (:mod:`.xsens_mt`: a directory of
+``<prefix>_<sensor>.txt`` files or one of them, with a sensor → segment mapping,
+:mod:`.imu_mapping`) or an ``.sto`` table.
 
 Every reader raises :class:`~motionsphere.errors.InputError` (file + line or field) on bad
 input and nothing else; every writer goes through :func:`.atomic.atomic_write`, never modifies
@@ -28,7 +38,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton
-from . import bvh, npz, totalcapture
+from . import bvh, imu_mapping, mvnx, npz, sto, totalcapture, xsens_mt
 from . import csv as csv_format
 from .atomic import atomic_write
 
@@ -36,17 +46,22 @@ __all__ = [
     "SUFFIXES",
     "atomic_write",
     "read",
+    "read_raw",
     "write",
     "read_truth",
     "write_truth",
     "bvh",
     "csv_format",
+    "imu_mapping",
+    "mvnx",
     "npz",
+    "sto",
     "totalcapture",
+    "xsens_mt",
 ]
 
 #: Suffixes :func:`read` and :func:`write` understand.
-SUFFIXES = (".sensors", ".npz", ".csv", ".bvh")
+SUFFIXES = (".sensors", ".npz", ".csv", ".bvh", ".mvnx", ".sto")
 
 TRUTH_NPZ = "truth.npz"
 
@@ -65,7 +80,8 @@ def _suffix(path: Path, action: str) -> str:
 def read(
     path: str | os.PathLike[str], *, skeleton: Skeleton | None = None, fps: float | None = None
 ) -> Motion:
-    """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``).
+    """Read a capture, choosing the format by suffix (``.sensors``, ``.npz``, ``.csv``, ``.bvh``,
+    ``.mvnx``; an ``.sto`` holds raw sensor orientations: see :func:`read_raw`).
 
     A ``.sensors`` file needs its calibration files beside it
     (``X_Xsens[_AuxFields].sensors`` → ``X_calib_imu_ref.txt``, ``X_calib_imu_bone.txt``); its
@@ -89,6 +105,11 @@ def read(
         motion = npz.read_motion(path, skeleton=skeleton)
     elif suffix == ".csv":
         motion = csv_format.read_csv(path, skeleton=skeleton)
+    elif suffix == ".mvnx":
+        motion = mvnx.read_mvnx(path, skeleton=skeleton)
+    elif suffix == ".sto":
+        raise InputError(path, "holds raw IMU (sensor) orientations; calibrate it first: "
+                         f"motionsphere calibrate {path} -o CAPTURE.npz")
     else:
         motion = bvh.read_bvh(path, skeleton=skeleton)
     if fps is not None:
@@ -96,11 +117,46 @@ def read(
     return motion
 
 
+def read_raw(
+    path: str | os.PathLike[str],
+    *,
+    mapping: str | os.PathLike[str] | imu_mapping.SensorMapping | None = None,
+    prefix: str | None = None,
+    fps: float | None = None,
+    world: str = "z-up",
+    skeleton: Skeleton | None = None,
+) -> Motion:
+    """Read a raw IMU recording: sensor orientations (world Y up) on the mapped segments.
+
+    ``path`` is an ``.sto`` table (labels are OpenSense frame names or segments; ``mapping``
+    optional, ``world`` its IMU world), or an Xsens MT Manager trial: a directory of
+    ``<prefix>_<sensor>.txt`` files or one of them (``mapping`` required: OpenSense XML, TOML
+    or JSON).  ``fps`` overrides the rate the files state.  The result has
+    ``meta["orientation_frames"] == "sensor"``; calibrate it before use.
+    """
+    path = Path(path)
+    if isinstance(mapping, (str, os.PathLike)):
+        mapping = imu_mapping.read_mapping(mapping, skeleton)
+    if path.suffix.lower() == ".sto" and not path.is_dir():
+        motion = sto.read_sto(path, mapping=mapping, skeleton=skeleton, world=world)
+        return motion if fps is None else replace(motion, fps=float(fps))
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if path.is_dir() or path.suffix.lower() == ".txt":
+        if mapping is None:
+            raise InputError(path, "an Xsens MT trial needs a sensor → segment mapping "
+                             "(OpenSense myIMUMappings.xml, or a TOML/JSON mapping)")
+        return xsens_mt.read_trial(path, mapping, prefix=prefix, skeleton=skeleton, fps=fps)
+    raise InputError(path, "not a raw IMU recording (expected an .sto table, an Xsens MT "
+                     ".txt export or a directory of them)")
+
+
 def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
     """Write ``motion`` in the format of ``path``'s suffix; returns every file written.
 
-    ``.sensors`` writes the capture and its two calibration files beside it.  Each file is
-    written atomically (temporary file, fsync, rename).
+    ``.sensors`` writes the capture and its two calibration files beside it; ``.sto`` writes
+    the sensors (the capture's calibration applied back) in OpenSense's Z-up IMU world.  Each
+    file is written atomically (temporary file, fsync, rename).
     """
     path = Path(path)
     suffix = _suffix(path, "write")
@@ -112,6 +168,11 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> list[Path]:
         return npz.write_motion(motion, path)
     if suffix == ".csv":
         return csv_format.write_csv(motion, path)
+    if suffix == ".sto":
+        return sto.write_sto(motion, path)
+    if suffix == ".mvnx":
+        raise InputError(path, "MVNX is read, not written; write .npz, .bvh, .csv, .sensors "
+                         "or .sto")
     return bvh.write_bvh(motion, path)
 
 
