@@ -170,9 +170,13 @@ def test_calibrated_capture_keeps_rate_through_every_format(truth, tmp_path):
         back = io.read(io.write(motion, tmp_path / name)[0])
         assert back.fps == 100.0, name
     # the TotalCapture layout holds the sensors themselves and the calibration beside them
+    # (and, the rate not being TotalCapture's 60 Hz, the .fps sidecar that carries it)
     written = io.write(motion, tmp_path / "s1_cal_Xsens.sensors")
-    assert len(written) == 3
+    assert sorted(p.name for p in written) == sorted([
+        "s1_cal_Xsens.sensors", "s1_cal_calib_imu_ref.txt", "s1_cal_calib_imu_bone.txt",
+        "s1_cal_Xsens.sensors.fps"])
     back = io.totalcapture.read_capture(written[0])
+    assert back.fps == 100.0
     cols = [back.skeleton.index(n) for n in motion.skeleton.names]
     assert same_rotation(back.orientations[:, cols], motion.orientations, tol=1e-6)
 

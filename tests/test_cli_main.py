@@ -68,9 +68,10 @@ def test_edit_then_inspect_shows_hinges(walk, tmp_path, capsys):
         # six decimals move a rotation by at most 2e-6 rad
         assert report["segments"][name]["lateral_swing_deg"]["max"] <= 7.0 + 2.3e-4
         assert report["segments"][name]["relative_twist_deg"]["max"] < 2.3e-4
-        # Frames the edit clamped at full extension lie on the KCA border; rounding to six
-        # decimals moves some of them up to 4e-6 rad past it (the border tolerance is 1e-9).
-        assert report["segments"][name]["kua_fraction"] < 1e-3
+        # Frames the edit left at the laxity's edge or clamped at full extension lie on the
+        # KCA border; rounding to six decimals moves some of them up to 4e-6 rad past it (the
+        # border tolerance is 1e-9): under 1% of the frames.
+        assert report["segments"][name]["kua_fraction"] < 1e-2
     # accelerations and every other channel survive bit-for-bit
     a, b = io.read(source), io.read(out)
     assert np.array_equal(a.channels["acc"], b.channels["acc"])

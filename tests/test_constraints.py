@@ -9,6 +9,7 @@ import pytest
 
 from motionsphere import quaternion as qt
 from motionsphere.constraints import (
+    DEFAULT_LATERAL_TOLERANCE_DEG,
     CapRegion,
     HingeBand,
     PolygonRegion,
@@ -333,7 +334,8 @@ def test_violations_report_per_frame_and_missing():
     v = found["right_lower_leg"]
     assert v.in_kua[50:60].all() and not v.in_kua[:50].any() and not v.in_kua[76:].any()
     np.testing.assert_allclose(v.lateral_deg[50:60], 20.0, atol=1e-6)
-    np.testing.assert_allclose(v.distance_deg[50:60], 15.0, atol=1e-6)
+    np.testing.assert_allclose(v.distance_deg[50:60], 20.0 - DEFAULT_LATERAL_TOLERANCE_DEG,
+                               atol=1e-6)
     assert v.missing[70:75].all() and v.missing_frames == 5
     assert not v.in_kua[70:75].any() and np.isnan(v.distance_deg[70:75]).all()
     assert v.kua_fraction == pytest.approx(10 / 195)

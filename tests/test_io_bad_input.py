@@ -440,7 +440,7 @@ GT_CASES = [
      + "\n", 3),
     ("inf", "gt_skel_gbl_pos.txt", lambda t: _first_value(t, "inf"), 2),
     ("1e308", "gt_skel_gbl_pos.txt", lambda t: _first_value(t, "1e308"), 2),
-    ("non-unit", "gt_skel_gbl_ori.txt", lambda t: t.replace("0.707107", "0.907107", 1), 2),
+    ("non-unit", "gt_skel_gbl_ori.txt", lambda t: t.replace("1.00000", "1.50000", 1), 2),
     ("frames-differ", "gt_skel_gbl_ori.txt", lambda t: t.rsplit("\n", 2)[0] + "\n", None),
 ]
 

@@ -118,8 +118,8 @@ def test_compare_report_has_the_joint_keys_only_for_hinges(walk):
 
 def test_distal_displacement_is_the_chord_of_an_injected_rotation(walk):
     """The edit-free capture moves nothing; a shank rotated by δ about the hinge moves the
-    ankle relative to the hip by the chord 2 L sin(δ/2), L the shank length (on the truth,
-    whose shank lies in the flexion plane, perpendicular to ĥ)."""
+    ankle relative to the hip by the chord 2 L⊥ sin(δ/2), L⊥ = L √(1 − (ŵ·ĥ)²) the shank's
+    length across ĥ (the realistic walk's straight knee sits a few degrees off the plane)."""
     m = walk.truth.motion
     sk = m.skeleton
     assert all(np.nanmax(d) < 1e-12 for d in distal_displacement(m, m).values())
@@ -127,8 +127,10 @@ def test_distal_displacement_is_the_chord_of_an_injected_rotation(walk):
     _d0, h, _n = sk.hinge_frame(child)
     moved = _with_local_rotation(m, child, h, 12 * DEG)
     shift = distal_displacement(m, moved)
-    length = sk.lengths[sk.index(child)]
-    np.testing.assert_allclose(shift[child], 2 * length * np.sin(6 * DEG), atol=1e-9)
+    i = sk.index(child)
+    w = qt.rotate(m.local()[:, i], sk.bone_axes[i])
+    across = sk.lengths[i] * np.sqrt(1.0 - (w @ h) ** 2)
+    np.testing.assert_allclose(shift[child], 2 * across * np.sin(6 * DEG), atol=1e-9)
     assert np.nanmax(shift["right_lower_leg"]) < 1e-12
 
 

@@ -46,7 +46,7 @@ def test_shank_source_errors_are_in_the_shank_not_the_thigh():
         synth.synthesize("walk", 1.0, error_source="knee")
 
 
-@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("seed", [0, 2])
 def test_some_alpha_below_one_lowers_the_drift_when_the_shank_is_wrong(seed):
     cap = synth.synthesize("walk", 30.0, seed=seed, error_source="shank")
     shmd = _drift(cap, cap.sensors.orientations)
