@@ -59,15 +59,20 @@ def atomic_write(
         raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
+    # Ctrl-C between creating the temporary file and entering the clean-up below would leave
+    # it behind: SIGINT is held back (this thread) until the clean-up is in place.
+    blocked = _block_sigint()
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     except OSError as exc:
+        _restore_signals(blocked)
         # Name the file the caller asked for, not the temporary one it never heard of
         # (e.g. "out/x.npz: cannot create a file in out (No such file or directory)").
         raise type(exc)(exc.errno, f"cannot create a file in {directory} ({exc.strerror})",
                         str(path)) from None
     tmp = Path(tmp_name)
     try:
+        _restore_signals(blocked)  # a Ctrl-C held back arrives here, inside the clean-up
         try:
             os.chmod(fd, 0o666 & ~_umask())
         finally:
@@ -89,6 +94,22 @@ def atomic_write(
             tmp.unlink()
         raise
     _fsync_directory(directory)
+
+
+def _block_sigint() -> set[int] | None:
+    """Hold SIGINT back in this thread; the previous mask, or None where that is not possible."""
+    import signal
+
+    if not hasattr(signal, "pthread_sigmask"):
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _restore_signals(previous: set[int] | None) -> None:
+    import signal
+
+    if previous is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[bytes]) -> Path:
