@@ -21,6 +21,7 @@ from scipy.spatial.transform import Rotation
 from motionsphere import io
 from motionsphere.errors import InputError
 from motionsphere.io import totalcapture as tc
+from motionsphere.io import totalcapture_truth
 from motionsphere.motion import Motion
 from motionsphere.skeleton import totalcapture_skeleton
 
@@ -560,7 +561,7 @@ def _gt_bytes() -> dict[str, bytes]:
     from motionsphere.motion import GroundTruth
 
     truth = GroundTruth(_REST, np.zeros((2, 13, 3)), np.zeros((2, 13, 3)))
-    return tc.ground_truth_bytes(truth)
+    return totalcapture_truth.ground_truth_bytes(truth)
 
 
 @fuzz

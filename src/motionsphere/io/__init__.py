@@ -28,7 +28,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton
-from . import bvh, npz, totalcapture
+from . import bvh, npz, totalcapture, totalcapture_truth
 from . import csv as csv_format
 from .atomic import atomic_write
 
@@ -43,6 +43,7 @@ __all__ = [
     "csv_format",
     "npz",
     "totalcapture",
+    "totalcapture_truth",
 ]
 
 #: Suffixes :func:`read` and :func:`write` understand.
@@ -125,7 +126,7 @@ def read_truth(path: str | os.PathLike[str], *, skeleton: Skeleton | None = None
     path = Path(path)
     if path.is_dir():
         if (path / "gt_skel_gbl_ori.txt").exists() or (path / "gt_skel_gbl_pos.txt").exists():
-            return totalcapture.read_ground_truth(path, skeleton=skeleton)
+            return totalcapture_truth.read_ground_truth(path, skeleton=skeleton)
         if (path / TRUTH_NPZ).exists():
             return npz.read_truth(path / TRUTH_NPZ, skeleton=skeleton)
         raise InputError(
@@ -144,6 +145,6 @@ def write_truth(truth: GroundTruth, path: str | os.PathLike[str]) -> list[Path]:
     path = Path(path)
     if path.suffix.lower() == ".npz" and not path.is_dir():
         return npz.write_truth(truth, path)
-    written = totalcapture.write_ground_truth(truth, path)
+    written = totalcapture_truth.write_ground_truth(truth, path)
     written += npz.write_truth(truth, path / TRUTH_NPZ)
     return written
