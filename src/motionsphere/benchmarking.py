@@ -19,8 +19,8 @@ Everything here runs from an installed package (no files of the source tree are 
   capture as ``synth`` writes it, each with its wall time, peak resident memory (``wait4``'s
   ``ru_maxrss`` of that child), frames per second and the load average when it started;
 * :func:`bench_tokenizer`: ``io.read`` of that ``.sensors`` file beside pandas' C tokenizer
-  on the same file in the same run (pandas from the optional ``bench`` extra; without it the
-  ratio is skipped and said).
+  on the same file in the same process (pandas from the optional ``bench`` extra; without it
+  the ratio is skipped and said).
 
 Timings are wall clock (``time.perf_counter``).  The machine may be shared: the report
 records the load average before and after so that a figure can be judged.
@@ -366,46 +366,63 @@ def bench_commands(
                 "memory_bound_mib": MEMORY_BASE_MIB + MEMORY_PER_INPUT * size / mib,
                 "command": "motionsphere " + " ".join(args),
             }
-        tokenizer = bench_tokenizer(sensors)
+        tokenizer = bench_tokenizer(sensors, python=python, env=env)
         sensors_mib = sensors.stat().st_size / mib
     return {"commands_frames": frames, "commands_seconds": seconds,
             "sensors_mib": sensors_mib, "commands": results, **tokenizer}
 
 
-def bench_tokenizer(sensors: str | os.PathLike[str], repeats: int = 3) -> dict[str, Any]:
+#: Times ``io.read`` of a ``.sensors`` file and pandas' C tokenizer on it, interleaved, in
+#: the process that runs it (so with the ``motionsphere`` that process imports); prints JSON.
+_TOKENIZER_SCRIPT = """
+import json, sys, time
+from motionsphere import io
+path, repeats = sys.argv[1], int(sys.argv[2])
+try:
+    import pandas as pd
+except ImportError:
+    pd = None
+read_s, tok_s = [], []
+for _ in range(repeats):
+    t0 = time.perf_counter()
+    io.read(path)
+    read_s.append(time.perf_counter() - t0)
+    if pd is not None:
+        t0 = time.perf_counter()
+        pd.read_csv(path, sep="\\t", header=None, skiprows=1, names=list(range(8)), engine="c")
+        tok_s.append(time.perf_counter() - t0)
+print(json.dumps({"read_s": min(read_s), "tokenizer_s": min(tok_s) if tok_s else None,
+                  "pandas": pd.__version__ if pd is not None else None}))
+"""
+
+
+def bench_tokenizer(
+    sensors: str | os.PathLike[str],
+    repeats: int = 3,
+    python: str | None = None,
+    env: dict[str, str] | None = None,
+) -> dict[str, Any]:
     """``io.read`` of a ``.sensors`` capture beside pandas' C tokenizer on the same file.
 
     The tokenizer: ``pandas.read_csv(path, sep="\\t", header=None, skiprows=1, names=8 columns,
     engine="c")`` (frame-number lines read as short rows) — parsing only, no checks, no
-    calibration, which ``read`` also does.  Best of ``repeats``, interleaved.  Without pandas
+    calibration, which ``read`` also does.  Best of ``repeats``, interleaved, in a fresh process
+    (``python`` / ``env``: another checkout's ``io.read``).  Without pandas
     (``pip install motionsphere[bench]``) the ratio is ``None`` and ``tokenizer_note`` says so.
     """
-    from . import io
-
     path = Path(sensors)
-    try:
-        import pandas as pd
-    except ImportError:
-        pd = None
-    read_s, tok_s = [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        io.read(path)
-        read_s.append(time.perf_counter() - t0)
-        if pd is not None:
-            t0 = time.perf_counter()
-            pd.read_csv(path, sep="\t", header=None, skiprows=1, names=list(range(8)),
-                        engine="c")
-            tok_s.append(time.perf_counter() - t0)
-    out: dict[str, Any] = {"read_s": min(read_s),
-                           "read_sensors_mb_per_s": path.stat().st_size / 1e6 / min(read_s)}
-    if pd is None:
+    done = subprocess.run([python or sys.executable, "-c", _TOKENIZER_SCRIPT, str(path),
+                           str(repeats)], env=env, check=True, capture_output=True, text=True)
+    r = json.loads(done.stdout)
+    out: dict[str, Any] = {"read_s": r["read_s"],
+                           "read_sensors_mb_per_s": path.stat().st_size / 1e6 / r["read_s"]}
+    if r["tokenizer_s"] is None:
         out.update(tokenizer_s=None, read_vs_tokenizer=None,
                    tokenizer_note="pandas is not installed (pip install motionsphere[bench]): "
                    "no C-tokenizer ratio")
     else:
-        out.update(tokenizer_s=min(tok_s), read_vs_tokenizer=min(read_s) / min(tok_s),
-                   tokenizer_note=f"pandas {pd.__version__} read_csv, C engine")
+        out.update(tokenizer_s=r["tokenizer_s"], read_vs_tokenizer=r["read_s"] / r["tokenizer_s"],
+                   tokenizer_note=f"pandas {r['pandas']} read_csv, C engine")
     return out
 
 
