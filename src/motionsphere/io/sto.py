@@ -41,6 +41,7 @@ from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
 from .imu_mapping import SEGMENT_TO_OPENSENSE, SensorMapping, segment_of
+from .text import read_text_lines
 from .xsens_mt import SENSOR_FRAMES, ZUP_TO_YUP
 
 __all__ = ["WORLDS", "read_sto", "write_sto", "sto_bytes"]
@@ -100,18 +101,7 @@ def read_sto(
     skeleton = skeleton or totalcapture_skeleton()
     if world not in WORLDS:
         raise InputError(None, f"world must be one of {', '.join(WORLDS)}, got {world!r}")
-    if path.is_dir():
-        raise InputError(path, "is a directory, expected an .sto file")
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(path, "file not found") from None
-    if not data.strip():
-        raise InputError(path, "empty file", line=1)
-    if b"\x00" in data:
-        raise InputError(path, "binary data; expected an OpenSim .sto text file")
-    text = data.decode("utf-8-sig", errors="replace")
-    lines = text.splitlines(keepends=True)
+    lines = read_text_lines(path, "an OpenSim .sto text file")
     end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
     if end is None:
         raise InputError(path, "no 'endheader' line (expected an OpenSim storage file)")

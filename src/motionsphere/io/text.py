@@ -45,6 +45,26 @@ _NUMBER_RE = re.compile(
 NORM_SLACK = 1e-6
 
 
+def read_text_lines(path: str | os.PathLike[str], what: str) -> list[str]:
+    """The lines of a text input (ends kept, UTF-8 with or without BOM); a directory, a missing,
+    empty or binary file is an InputError saying ``what`` was expected (e.g. "an OpenSim .sto
+    text file")."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(p, f"is a directory, expected {what}")
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(p, "file not found") from None
+    except OSError as exc:
+        raise InputError(p, f"cannot read file: {exc.strerror or exc}") from None
+    if not data.strip():
+        raise InputError(p, "empty file", line=1)
+    if b"\x00" in data:
+        raise InputError(p, f"binary data; expected {what}")
+    return data.decode("utf-8-sig", errors="replace").splitlines(keepends=True)
+
+
 def read_input_bytes(path: str | os.PathLike[str]) -> bytes:
     """The bytes of ``path``; a missing file, a directory or an empty file is an InputError."""
     p = Path(path)

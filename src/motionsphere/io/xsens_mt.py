@@ -41,6 +41,7 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .imu_mapping import SensorMapping, sensor_key
+from .text import read_text_lines
 
 __all__ = ["ZUP_TO_YUP", "COUNTER_MODULUS", "MTFile", "read_mt_file", "trial_files",
            "read_trial", "SENSOR_FRAMES"]
@@ -154,18 +155,7 @@ def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
         named), a counter outside 0–65535 or repeated.
     """
     path = Path(path)
-    if path.is_dir():
-        raise InputError(path, "is a directory, expected an MT Manager .txt export")
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(path, "file not found") from None
-    if not data.strip():
-        raise InputError(path, "empty file", line=1)
-    if b"\x00" in data:
-        raise InputError(path, "binary data; expected an MT Manager text export")
-    text = data.decode("utf-8-sig", errors="replace")
-    lines = text.splitlines(keepends=True)
+    lines = read_text_lines(path, "an MT Manager .txt export")
     fps = None
     k = 0
     while k < len(lines) and (lines[k].lstrip().startswith("//") or not lines[k].strip()):
