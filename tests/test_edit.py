@@ -253,3 +253,24 @@ def test_laxity_equals_the_kca_band_half_width():
     from motionsphere.edit import DEFAULT_LAXITY
 
     assert DEFAULT_LAXITY == pytest.approx(np.deg2rad(DEFAULT_LATERAL_TOLERANCE_DEG))
+
+
+def test_near_extension_bound_on_the_realistic_walk():
+    """α = 1 on the synthetic walk (stance knee near extension, sensor lag, the person's own
+    straight knee off the hinge zero): the ankles move relative to the hips by ≤ 2 cm at p95,
+    not at all (≤ 0.1 cm) wherever the knee flexes 30° or more, and the knee keeps ≤ 1° of
+    lateral swing there."""
+    from motionsphere.metrics import distal_displacement
+    from motionsphere.synth import synthesize
+
+    sensors = synthesize("walk", seconds=30.0, seed=0).sensors
+    edited = edit_motion(sensors).motion
+    moved = {c: 100.0 * d for c, d in distal_displacement(sensors, edited).items()}  # cm
+    sk = sensors.skeleton
+    for child in KNEES:
+        flexed = np.rad2deg(segment_angles(sensors.local(), sk, child).flexion) >= 30.0
+        assert flexed.sum() > 300
+        assert np.percentile(moved[child], 95) <= 2.0, child
+        assert np.max(moved[child][flexed]) <= 0.1, child
+        lateral = np.rad2deg(np.abs(segment_angles(edited.local(), sk, child).lateral))
+        assert np.max(lateral[flexed]) <= 1.0, child
