@@ -58,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
         fit_hinges_for,
         refuse_misfit,
         stderr_console,
-        stdout_console,
     )
     from .eval_cmd import plot_trajectories, print_table
     from .synth_cmd import refuse_overwrite
@@ -69,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     files_out = demo_files(out, args.motion)
     refuse_overwrite(files_out, args.force)
-    progress, report_out = stderr_console(), stdout_console()
+    progress = stderr_console()
     capture_dir = out / "capture"
     progress.print(f"synthesizing a {args.seconds:g} s {args.motion} (seed {args.seed}) …")
     capture = synthesize(args.motion, seconds=args.seconds, seed=args.seed)
@@ -90,18 +89,7 @@ def run(args: argparse.Namespace) -> int:
     positions = position_report(shmd, result.motion, truth)
     report = compare_report(shmd, result.motion, truth, positions=positions)
     report["alpha"] = alpha
-    print_table(str(sensors_path), report)
-    drift = report.get("pelvis_drift_cm", {})
-    if drift:
-        report_out.print(
-            "pelvis drift (horizontal, mean / max cm): "
-            + ", ".join(f"{k} {v['mean']:.1f} / {v['max']:.1f}" for k, v in drift.items())
-        )
-    joint = report["joint_position_error_cm"]
-    report_out.print(
-        f"joint position error median: SHMD {joint['shmd']['median']:.2f} cm, "
-        f"EHMD {joint['ehmd']['median']:.2f} cm"
-    )
+    print_table(str(sensors_path), report)  # drift and joint position errors included
 
     progress.print("drawing the figures …")
     trajectory_png, sphere_png = out / TRAJECTORY_PNG, out / SPHERE_PNG
