@@ -1,4 +1,4 @@
-"""Benchmark of the real-time stream (issue 7): in-process and loopback end-to-end latency.
+"""Benchmark of the real-time stream: in-process and loopback end-to-end latency.
 
 * In-process: :meth:`StreamEditor.push` per 13-sensor frame (dict of TotalCapture IMU names;
   bone orientations, and raw IMU orientations with a calibration), median / p99 / max in µs.

@@ -1,4 +1,4 @@
-"""Viewer responsiveness on a long capture (issue 5: "a 36,000-frame capture must stay responsive").
+"""Viewer responsiveness on a long capture (a 36,000-frame capture must stay responsive).
 
 Measures, for a constructed capture of N frames (default 36,000 = 10 min at 60 Hz):
 
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         viewer.apply_edit(alpha=1.0)
         out["edit_apply_s"] = time.perf_counter() - t0
         out["frame_updates_per_s_with_ehmd"] = _updates_per_second(viewer, args.updates)
-        if hasattr(viewer, "auto_keyframes"):  # absent in viewers before issue 6 (A/B runs)
+        if hasattr(viewer, "auto_keyframes"):  # absent in older viewers (A/B runs)
             t0 = time.perf_counter()
             viewer.auto_keyframes(count=args.keys)
             out["auto_keyframes_s"] = time.perf_counter() - t0

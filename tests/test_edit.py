@@ -1,4 +1,4 @@
-"""Properties of the kinematic edit (paper §IV, DESIGN §4), each a test."""
+"""Properties of the kinematic edit (paper §IV; docs/mathematics.md), each a test."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Coverage-guided fuzzing of every reader with atheris (libFuzzer), bounded in time (issue 9).
+"""Coverage-guided fuzzing of every reader with atheris (libFuzzer), bounded in time.
 
 ``test_io_bad_input.py`` fuzzes the parsers with hypothesis (random byte edits of a good file);
 atheris adds coverage guidance: it keeps inputs that reach new branches of the (instrumented)

@@ -1,4 +1,4 @@
-"""Bad-input corpus for the io readers (first part of issue 9's corpus) and bounded fuzzing.
+"""Bad-input corpus for the io readers (the first part of the bad-input corpus) and bounded fuzzing.
 
 Every malformed file is generated here from a good one.  Each must raise InputError — and
 nothing else — whose message names the file and a line or a field.  Odd but valid inputs

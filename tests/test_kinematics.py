@@ -1,4 +1,4 @@
-"""Forward kinematics, avatar, vector-based position estimation and the Fig. 9 plot (issue 4).
+"""Forward kinematics, avatar, vector-based position estimation and the Fig. 9 plot.
 
 Ground truths are built here from admissible local orientations and forward kinematics (a
 random pose sequence; a constructed walk with heel–flat–toe roll and planted feet; a

@@ -1,4 +1,4 @@
-"""Numerical edge cases of the edit and of swing–twist (issue 9), beyond ``test_edit.py``.
+"""Numerical edge cases of the edit and of swing–twist, beyond ``test_edit.py``.
 
 Each case is checked twice: on :func:`motionsphere.edit.edit_motion` (outputs unit, finite,
 continuous — no frame-to-frame jump the input does not have — and the expected angles) and on
@@ -36,7 +36,7 @@ DEG = np.deg2rad(1.0)
 def limb_motion(child: str, flexion, lateral=0.0, twist=0.0, skeleton=SKEL) -> Motion:
     """Attention pose except ``child``: q_rel = rot(n̂, −β) · rot(ĥ, φ) · Q_rest · rot(v̂, τ).
 
-    φ flexes about the hinge axis ĥ (DESIGN §4), β swings towards ĥ (the sensor-like error
+    φ flexes about the hinge axis ĥ (docs/mathematics.md), β swings towards ĥ (the sensor-like error
     the edit removes), τ twists about the child's own bone axis v̂.  Arrays broadcast over
     frames.
     """

@@ -1,4 +1,4 @@
-"""Synthetic captures: admissible truth, feet that do not slide, DESIGN §6 error statistics."""
+"""Synthetic captures: admissible truth, feet that do not slide, the error statistics of real IMU data."""
 
 from __future__ import annotations
 

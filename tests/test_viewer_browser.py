@@ -280,7 +280,7 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
             assert out.exists()
             full = msio.read(out)
 
-            # Key frames (issue 6): auto-select 4, add the current frame, rings on the spheres.
+            # Key frames: auto-select 4, add the current frame, rings on the spheres.
             _set_value(page, "Key frame count", "4")
             _click(page, "Auto-select key frames")
             page.get_by_text("4 key frames", exact=True).first.wait_for(timeout=60_000)

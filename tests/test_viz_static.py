@@ -1,4 +1,4 @@
-"""Static figures (issue 5): Motion-sphere PNG/SVG/PDF, SHMD vs EHMD, avatar, ``motionsphere plot``.
+"""Static figures: Motion-sphere PNG/SVG/PDF, SHMD vs EHMD, avatar, ``motionsphere plot``.
 
 Every figure is rendered for real from a constructed capture — a right knee flexing 0→90° with a
 lateral swing towards the subject's left and a twist (the kind of error the edit removes) — and
