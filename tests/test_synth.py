@@ -1,4 +1,4 @@
-"""Synthetic captures: admissible truth, feet that do not slide, the error statistics of real IMU data."""
+"""Synthetic captures: admissible truth, feet that do not slide, real IMU error statistics."""
 
 from __future__ import annotations
 
