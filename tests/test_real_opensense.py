@@ -106,9 +106,11 @@ def test_swapping_two_files_in_the_mapping_is_caught(tmp_path):
     r = subprocess.run([sys.executable, "-m", "motionsphere", "calibrate", str(DATA),
                         "--mapping", str(swapped), "-o", str(tmp_path / "x.npz")],
                        capture_output=True, text=True)
-    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.returncode == 2, r.stdout + r.stderr
     out = " ".join(r.stdout.split())
     assert "FAIL left_right" in out and "upper_leg sensors are swapped" in out
+    assert r.stderr.count("\n") == 1 and "mounting check failed" in r.stderr
+    assert not (tmp_path / "x.npz").exists()  # nothing written
 
 
 @pytest.mark.skipif(not (FULL / "IMUData").is_dir(),

@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "OpenSense's IMUPlacer does), and write the capture in segment frames at the "
         "recording's own rate. Prints per sensor how still the pose was and checks the motion "
         "after it: knees must flex the right way about their hinge and left and right sensors "
-        "must pair with their own side; a problem is named (exit code 1), never edited away.",
+        "must pair with their own side; a problem is named (exit code 2, nothing written), never"
+        " edited away.",
     )
     p.add_argument("input", metavar="INPUT",
                    help="directory of MT .txt files, one MT .txt file, or an .sto table")
@@ -95,15 +96,21 @@ def run(args: argparse.Namespace) -> int:
                                 threshold_deg_s=args.threshold)
     except ValueError as exc:
         raise InputError(source, str(exc)) from None
-    written = io.write(motion, output)
     out = report(cal, motion)
     out["input"] = str(source)
+    # a mounting problem (swapped sides, a sensor on the wrong segment) is named and nothing is
+    # written: a capture calibrated on a wrong mapping would be edited as if it were right
+    written = io.write(motion, output) if cal.ok else []
     out["written"] = [str(p) for p in written]
     if args.json:
         print_json(out)
     else:
         _print(out)
-    return 0 if cal.ok else 1
+    if not cal.ok:
+        bad = next(f for f in cal.findings if not f.ok)
+        raise InputError(source, f"mounting check failed ({bad.check}: {bad.message}); nothing "
+                         "written: correct the sensor → segment mapping")
+    return 0
 
 
 def _print(out: dict) -> None:
