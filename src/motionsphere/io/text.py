@@ -47,29 +47,22 @@ NORM_SLACK = 1e-6
 
 def read_text_lines(path: str | os.PathLike[str], what: str) -> list[str]:
     """The lines of a text input (ends kept, UTF-8 with or without BOM); a directory, a missing,
-    empty or binary file is an InputError saying ``what`` was expected (e.g. "an OpenSim .sto
-    text file")."""
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(p, f"is a directory, expected {what}")
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(p, "file not found") from None
-    except OSError as exc:
-        raise InputError(p, f"cannot read file: {exc.strerror or exc}") from None
+    empty (or blank) or binary file is an InputError saying ``what`` was expected (e.g. "an
+    OpenSim .sto text file")."""
+    data = read_input_bytes(path, what)
     if not data.strip():
-        raise InputError(p, "empty file", line=1)
+        raise InputError(Path(path), "empty file", line=1)
     if b"\x00" in data:
-        raise InputError(p, f"binary data; expected {what}")
+        raise InputError(Path(path), f"binary data; expected {what}")
     return data.decode("utf-8-sig", errors="replace").splitlines(keepends=True)
 
 
-def read_input_bytes(path: str | os.PathLike[str]) -> bytes:
-    """The bytes of ``path``; a missing file, a directory or an empty file is an InputError."""
+def read_input_bytes(path: str | os.PathLike[str], what: str = "a file") -> bytes:
+    """The bytes of ``path``; a missing file, a directory or an empty file is an InputError
+    (a directory's says ``what`` was expected)."""
     p = Path(path)
     if p.is_dir():
-        raise InputError(p, "is a directory, expected a file")
+        raise InputError(p, f"is a directory, expected {what}")
     try:
         data = p.read_bytes()
     except FileNotFoundError:
