@@ -51,11 +51,11 @@ Near full extension a lateral bend can only become flexion by a large parent twi
 few degrees of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the
 default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the
 lateral swing beyond κ is removed, by parent twist where the weight allows and by projection
-otherwise; a frame whose lateral swing is within κ is left
-as it is (parent bits untouched: a twist below 1e-12 rad counts as none), so the distal joint
-moves only by ``L sin(|β| − κ)`` at most, where |β| > κ and the weight is below 1.  κ is a
-function of θ, which neither the parent twist nor the kept swing changes (and projection only
-lowers), so a second edit finds nothing left to do.  ``laxity=0`` removes every lateral swing
+otherwise; a frame whose lateral swing is within κ is left as it is (parent bits untouched: a
+twist below 1e-12 rad counts as none), so the distal joint moves only by ``L sin(|β| − κ)`` at
+most, where |β| > κ and the weight is below 1.  κ is a function of θ, which neither the parent
+twist nor the kept swing changes (and projection only lowers), so a second edit finds nothing
+left to do.  ``laxity=0`` removes every lateral swing
 (the paper's strict hinge).  Bounds of the parent twist: |γ| ≤ |ψ − ψ*| < 90° (ŵ on the flexion
 side wherever the weight is non-zero); it is zero below φ₀ and grows smoothly (C¹) with φ_s
 through the band, so its rate is bounded by that of ψ there, ≈ |β̇| / sin φ₀.
@@ -473,6 +473,7 @@ class _Hinge:
     lo: float
     hi: float
     c_lo: float
+    c_hi: float
     c_scale: float
     laxity: float
     alpha: float
@@ -497,7 +498,8 @@ class _Hinge:
             v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h), minus_n=_consts(-n),
             q_rest=_consts(skeleton.rest_relative(child)), w_terms=w_terms,
             lo=float(seg_c.flexion_range[0]), hi=float(seg_c.flexion_range[1]),
-            c_lo=float(lo_c), c_scale=1.0 / (hi_c - lo_c), laxity=float(laxity),
+            c_lo=float(lo_c), c_hi=float(hi_c), c_scale=1.0 / (hi_c - lo_c),
+            laxity=float(laxity),
             alpha=float(alpha),
             twist=seg_c.kind == JointKind.HINGE_TWIST, t_lo=float(t_lo), t_hi=float(t_hi),
         )
@@ -560,12 +562,12 @@ def _edit_block(
     gamma = rep["parent_twist"]
     kept = rep["lateral_kept"]
     if g.laxity > 0.0:
-        kappa = g.laxity * (1.0 - _smoothstep((np.arctan2(rperp, wd) - g.c_lo) * g.c_scale))
+        kappa = laxity_at(np.arctan2(rperp, wd), g.laxity, (g.c_lo, g.c_hi))
         inv_k2 = 1.0 / k2
         np.multiply(weight, _twist_needed(psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
                                                                 kappa)), out=gamma)
-    else:
-        np.multiply(weight, psi, out=gamma)
+    else:  # ψ* = 0: the whole swing goes (a twist below TWIST_EPSILON still counts as none)
+        np.multiply(weight, _twist_needed(psi, 0.0), out=gamma)
     cg, sg = _half_angle(np.tan(0.25 * gamma))
     # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range; the lateral
     # swing λ = clip(asin(sin θ sin(ψ − γ)), ±κ) is kept
