@@ -40,14 +40,6 @@ ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 SIDES = ("right", "left")
 
 
-def ideal_anchor_root(truth_root: np.ndarray, ankles: np.ndarray) -> np.ndarray:
-    """The true pelvis path minus the accumulated slip of the lower true ankle (T, 2, 3)."""
-    mid = 0.5 * (ankles[1:, :, 1] + ankles[:-1, :, 1])
-    support = np.where(mid[:, 1] < mid[:, 0], 1, 0)
-    step = np.diff(ankles, axis=0)[np.arange(len(truth_root) - 1), support]
-    return truth_root - np.concatenate([np.zeros((1, 3)), np.cumsum(step, axis=0)])
-
-
 def ankle_from_hip(orientations: np.ndarray, skeleton, side: str) -> np.ndarray:
     """(T, 3) ankle relative to the hip joint: ``R_thigh L_t v̂_t + R_shank L_s v̂_s``."""
     th, sh = skeleton.index(f"{side}_upper_leg"), skeleton.index(f"{side}_lower_leg")
@@ -96,7 +88,7 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
         roots = {label: k.estimate_positions(ori, fitted, fps, initial_root=root[0]).root
                  for label, ori in variants.items()}
         ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")] for s in SIDES], axis=1)
-        roots["ideal anchor"] = ideal_anchor_root(root, ankles)
+        roots["ideal anchor"] = k.ideal_anchor_root(root, ankles)
         for label, est in roots.items():
             drift = k.pelvis_drift(est, root, fps)["horizontal"]
             drift["per_metre_pct"] = drift["mean"] / path if path > 0 else float("nan")

@@ -15,15 +15,6 @@ from motionsphere import kinematics as k
 from motionsphere import synth
 
 
-def _ideal_anchor_root(truth_root: np.ndarray, ankles: np.ndarray) -> np.ndarray:
-    """Pelvis path when the lower true ankle (T, 2, 3) never moves: the true path minus the
-    supporting ankle's accumulated slip, ``r(t) = p(t) − Σ Δa_k``."""
-    mid = 0.5 * (ankles[1:, :, 1] + ankles[:-1, :, 1])
-    support = np.where(mid[:, 1] < mid[:, 0], 1, 0)
-    step = np.diff(ankles, axis=0)[np.arange(len(truth_root) - 1), support]
-    return truth_root - np.concatenate([np.zeros((1, 3)), np.cumsum(step, axis=0)])
-
-
 def _estimate(seed: int):
     cap = synth.synthesize("acting", 45.0, seed=seed)
     truth = cap.truth
@@ -40,11 +31,11 @@ def test_ideal_anchor_helper_is_exact_without_slip():
     t = np.linspace(0, 1, 50)
     root = np.stack([t, 0.9 + 0.01 * np.sin(6 * t), 0 * t], axis=1)
     ankles = np.broadcast_to(np.array([[0.1, 0.08, 0.0], [-0.1, 0.1, 0.0]]), (50, 2, 3))
-    np.testing.assert_allclose(_ideal_anchor_root(root, ankles), root)
+    np.testing.assert_allclose(k.ideal_anchor_root(root, ankles), root)
     # the right ankle (lower) slides by 5 cm: the ideal anchor's error is that slip
     slid = ankles.copy()
     slid[:, 0, 0] += 0.05 * t
-    err = _ideal_anchor_root(root, slid) - root
+    err = k.ideal_anchor_root(root, slid) - root
     np.testing.assert_allclose(err[-1], [-0.05, 0, 0], atol=1e-12)
 
 
@@ -56,7 +47,7 @@ def test_acting_drift_with_true_orientations_near_the_ideal_anchor(seed):
     root = truth.motion.root_positions
     fps = truth.motion.fps
     ankles = np.stack([truth.joints[:, sk.index(f"{s}_foot")] for s in ("right", "left")], 1)
-    ideal = k.pelvis_drift(_ideal_anchor_root(root, ankles), root, fps)["horizontal"]
+    ideal = k.pelvis_drift(k.ideal_anchor_root(root, ankles), root, fps)["horizontal"]
     drift = k.pelvis_drift(est.root, root, fps)["horizontal"]
     assert ideal["mean"] > 2.0  # the take really slips (heel and toe rolls, pivots, steps)
     assert drift["mean"] <= 1.5 * ideal["mean"] + 2.0, (drift, ideal)
@@ -96,7 +87,7 @@ def test_live_estimator_holds_the_pivots_and_the_drift_bound_too():
     res = [live.step([tuple(r) for r in q[i].tolist()], i) for i in range(len(q))]
     est_root = np.array([r[0] for r in res])
     ankles = np.stack([truth.joints[:, sk.index(f"{s}_foot")] for s in ("right", "left")], 1)
-    ideal = k.pelvis_drift(_ideal_anchor_root(root, ankles), root, fps)["horizontal"]
+    ideal = k.pelvis_drift(k.ideal_anchor_root(root, ankles), root, fps)["horizontal"]
     drift = k.pelvis_drift(est_root, root, fps)["horizontal"]
     assert drift["mean"] <= 1.5 * ideal["mean"] + 2.0, (drift, ideal)
     for first, last, side, point in cap.info["pivots"]:
