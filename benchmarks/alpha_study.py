@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 from motionsphere import kinematics as k
-from motionsphere import quaternion as qt
 from motionsphere.edit import edit_motion
+from motionsphere.metrics import distal_displacement
 from motionsphere.sphere import segment_angles
 from motionsphere.synth import ERROR_SOURCES, MOTIONS, synthesize
 
@@ -40,16 +40,10 @@ ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 SIDES = ("right", "left")
 
 
-def ankle_from_hip(orientations: np.ndarray, skeleton, side: str) -> np.ndarray:
-    """(T, 3) ankle relative to the hip joint: ``R_thigh L_t v̂_t + R_shank L_s v̂_s``."""
-    th, sh = skeleton.index(f"{side}_upper_leg"), skeleton.index(f"{side}_lower_leg")
-    return (qt.rotate(orientations[:, th], skeleton.lengths[th] * skeleton.bone_axes[th])
-            + qt.rotate(orientations[:, sh], skeleton.lengths[sh] * skeleton.bone_axes[sh]))
-
-
 def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
     sk = cap.sensors.skeleton
     local, true_local = cap.sensors.local(), cap.truth.motion.local()
+    shifted = distal_displacement(cap.sensors, edited)  # metres
     out = {}
     for side in SIDES:
         knee = f"{side}_lower_leg"
@@ -57,8 +51,7 @@ def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
         phi = np.rad2deg(a.flexion)
         lat = np.abs(np.rad2deg(a.lateral))
         tlat = np.abs(np.rad2deg(segment_angles(true_local, sk, knee).lateral))
-        moved = 100 * np.linalg.norm(ankle_from_hip(edited.orientations, sk, side)
-                                     - ankle_from_hip(cap.sensors.orientations, sk, side), axis=1)
+        moved = 100 * shifted[knee]  # ankle relative to the hip, cm
         out[side] = {
             "below_10": np.mean(phi < 10), "10_to_30": np.mean((phi >= 10) & (phi <= 30)),
             "above_30": np.mean(phi > 30),
