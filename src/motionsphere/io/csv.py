@@ -32,9 +32,11 @@ from .text import (
     _BOM,
     _NUMBER_RE,
     check_quaternion_norms,
+    decimals_to_float,
     format_floats,
     printed_decimals,
     read_input_bytes,
+    separators_below,
 )
 
 __all__ = ["columns", "read_csv", "write_csv"]
@@ -97,35 +99,11 @@ def _recover_fps(frames: np.ndarray, times: np.ndarray) -> float | None:
     return float(estimate)
 
 
-def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> Motion:
-    """Read a CSV written by :func:`write_csv` (or by hand with the same columns).
-
-    Segment columns are matched by name to ``skeleton`` (default: the TotalCapture skeleton);
-    segments without columns are missing (NaN).  Unknown columns, wrong cell counts,
-    non-numeric or infinite cells, non-integer frames and quaternions whose norm is off by more
-    than their printed precision explains raise InputError naming the line and column.
-    """
-    skeleton = skeleton or totalcapture_skeleton()
-    path = Path(path)
-    data = read_input_bytes(path)
-    arr = np.frombuffer(data, dtype=np.uint8)
-    bad = _BAD_TABLE[arr]
-    offset = len(_BOM) if data.startswith(_BOM) else 0
-    bad[:offset] = False
-    if bad.any():
-        pos = int(np.argmax(bad))
-        raise InputError(path, f"binary or non-ASCII data (byte 0x{arr[pos]:02x})",
-                         line=data.count(b"\n", 0, pos) + 1)
-    text = data[offset:].decode("ascii")
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    while lines and not lines[-1].strip():
-        lines.pop()
-    if not lines:
-        raise InputError(path, "empty file", line=1)
-    header = [c.strip() for c in lines[0].split(",")]
+def _segment_columns(path: Path, header: list[str], skeleton: Skeleton) -> dict[int, int]:
+    """Column → segment index * 4 + component of the columns after the fixed ones."""
     if tuple(header[: len(_FIXED)]) != _FIXED:
         raise InputError(path, f"header must start with {','.join(_FIXED)}", line=1)
-    seg_cols: dict[int, int] = {}  # column → segment index * 4 + component
+    seg_cols: dict[int, int] = {}
     for c, name in enumerate(header[len(_FIXED):], start=len(_FIXED)):
         base, _, comp = name.rpartition("_")
         seg = skeleton.resolve(base, strict=False) if base and comp in ("w", "x", "y", "z") \
@@ -137,6 +115,21 @@ def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
         if key in seg_cols.values():
             raise InputError(path, f"duplicated column {name!r}", line=1, field=name)
         seg_cols[c] = key
+    return seg_cols
+
+
+def _line_cells(path: Path, text: str, skeleton: Skeleton
+                ) -> tuple[list[str], dict[int, int], np.ndarray, np.ndarray, np.ndarray]:
+    """Any layout, line by line: header, segment columns, (T, width) values (NaN where a
+    cell is empty), the empty mask and the cell strings; InputError at the first bad header,
+    row or cell."""
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise InputError(path, "empty file", line=1)
+    header = [c.strip() for c in lines[0].split(",")]
+    seg_cols = _segment_columns(path, header, skeleton)
     width = len(header)
     rows = lines[1:]
     for r, line in enumerate(rows, start=2):
@@ -161,6 +154,82 @@ def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
                 raise InputError(path, f"non-numeric cell {cells[t, c][:40]!r}", line=t + 2,
                                  field=header[c]) from None
         raise InputError(path, "could not parse the cells as numbers") from None
+    return header, seg_cols, values, empty, cells
+
+
+def _fast_cells(data: bytes, body: int, width: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The rows after the header (from byte ``body``) as (T, width) values (NaN where a cell
+    is empty), the empty mask and every cell's byte span, parsed on the whole buffer; or
+    ``None`` when the layout is not the plain one we write (no blanks, no CR, ``width``
+    cells a row) or a cell is not a number: the line-by-line path then decides and names
+    the line and field of any error."""
+    if b"\r" in data or b" " in data or b"\t" in data:
+        return None
+    end = len(data.rstrip(b"\n"))
+    if end <= body:
+        return None
+    arr = np.frombuffer(data, np.uint8)
+    seps = separators_below(data, 45, body, end)  # ',' and '\n' (numbers are >= '-')
+    seps = np.append(seps, np.array([end], dtype=seps.dtype))
+    if seps.size % width:
+        return None
+    n_rows = seps.size // width
+    kind = arr[seps[:-1]]
+    newline = kind == 10
+    if not (np.all(newline | (kind == 44)) and np.count_nonzero(newline) == n_rows - 1
+            and np.all(newline[width - 1 :: width])):
+        return None  # a separator other than ',' / '\n', or a row of another width
+    starts = np.concatenate([np.array([body], dtype=seps.dtype), seps[:-1] + 1])
+    empty = seps == starts
+    values = np.full(seps.size, np.nan)
+    parsed = decimals_to_float(data, starts[~empty], seps[~empty], commas_separate=True)
+    if parsed is None:
+        return None
+    values[~empty] = parsed
+    return values.reshape(n_rows, width), empty.reshape(n_rows, width), starts, seps
+
+
+def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> Motion:
+    """Read a CSV written by :func:`write_csv` (or by hand with the same columns).
+
+    Segment columns are matched by name to ``skeleton`` (default: the TotalCapture skeleton);
+    segments without columns are missing (NaN).  Unknown columns, wrong cell counts,
+    non-numeric or infinite cells, non-integer frames and quaternions whose norm is off by more
+    than their printed precision explains raise InputError naming the line and column.
+    """
+    skeleton = skeleton or totalcapture_skeleton()
+    path = Path(path)
+    data = read_input_bytes(path)
+    arr = np.frombuffer(data, dtype=np.uint8)
+    bad = _BAD_TABLE[arr]
+    offset = len(_BOM) if data.startswith(_BOM) else 0
+    bad[:offset] = False
+    if bad.any():
+        pos = int(np.argmax(bad))
+        raise InputError(path, f"binary or non-ASCII data (byte 0x{arr[pos]:02x})",
+                         line=data.count(b"\n", 0, pos) + 1)
+    head_end = data.find(b"\n", offset)
+    head = data[offset : len(data) if head_end < 0 else head_end].decode("ascii")
+    header = [c.strip() for c in head.split(",")]
+    fast = None
+    if head_end >= 0 and "\r" not in head and tuple(header[: len(_FIXED)]) == _FIXED:
+        seg_cols = _segment_columns(path, header, skeleton)
+        fast = _fast_cells(data, head_end + 1, len(header))
+    if fast is not None:
+        values, empty, cell_starts, cell_ends = fast
+        n_frames, width = values.shape
+
+        def cell_text(t: int, c: int) -> bytes:
+            i = t * width + c
+            return data[cell_starts[i] : cell_ends[i]]
+    else:
+        header, seg_cols, values, empty, cells = _line_cells(
+            path, data[offset:].decode("ascii"), skeleton)
+        n_frames, width = values.shape
+
+        def cell_text(t: int, c: int) -> str:
+            return cells[t, c]
     with np.errstate(invalid="ignore"):
         huge = np.isinf(values) | (np.abs(values) > _MAX_VALUE)
     if huge.any():
@@ -186,7 +255,7 @@ def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
 
     def decimals_of(idx: np.ndarray) -> np.ndarray:
         t, s = np.divmod(idx, len(skeleton))
-        return np.array([[printed_decimals(cells[ti, c]) for c in tok_cols[si]]
+        return np.array([[printed_decimals(cell_text(ti, c)) for c in tok_cols[si]]
                          for ti, si in zip(t.tolist(), s.tolist(), strict=True)])
 
     def raise_norm(k: int, norm: float, tol: float) -> None:

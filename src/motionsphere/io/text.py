@@ -661,3 +661,226 @@ def splice_pieces(
         pos = hi
         a = b
     yield view[pos:]
+
+
+# ============================================================ fast path: any plain decimal
+#: Most significant digits a plain decimal may have on the vectorised path (``M < 2**62``).
+_MAX_PLAIN_DIGITS = 18
+
+#: 10**k as exact doubles, k = 0 … 22 (beyond 22 a power of ten is no longer exact).
+_POW10F = 10.0 ** np.arange(23)
+
+#: 10**k as uint64, k = 0 … 19.
+_POW10U = 10 ** np.arange(20, dtype=np.uint64)
+
+#: Veltkamp's splitter for doubles: ``2**27 + 1``.
+_SPLITTER = 134217729.0
+
+
+def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None = None
+                     ) -> np.ndarray:
+    """(N,) offsets in ``start:stop``, in order, of every byte of ``data`` below ``limit``.
+
+    A number's bytes (digits, ``-``, ``.``, ``e``) are all ``>= 45``, so ``limit=33`` finds
+    the blanks and line ends of a file and ``limit=45`` the commas as well: one comparison
+    per byte, a few MB at a time (int32 offsets for files under 2 GB).
+    """
+    arr = np.frombuffer(data, np.uint8)
+    dtype = np.int32 if len(data) < 2**31 else np.int64
+    parts = [np.zeros(0, dtype=dtype)]
+    stop = arr.size if stop is None else stop
+    for a in range(start, stop, _SCAN_BYTES):
+        block = arr[a : min(a + _SCAN_BYTES, stop)]
+        parts.append(np.flatnonzero(block < limit).astype(dtype) + dtype(a))
+    return np.concatenate(parts)
+
+
+def _digit_values(windows: np.ndarray, count: np.ndarray, *, at_end: bool, check: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray | bool]:
+    """:func:`digit_runs` for runs of 0–8 digits each: (values, ok), ``ok`` False where a byte
+    of the run is not a digit (``True`` unchecked when ``check`` is false: the caller knows);
+    a run of 0 digits is 0 (numpy shifts a 64-bit word by 64 to 0)."""
+    if count.min(initial=8) == 8:  # whole windows (most decimals): nothing to shift
+        x, zeros = windows, np.uint64(0x3030303030303030)
+    else:
+        gap = ((8 - count) * 8).astype(np.uint64)
+        x = (windows >> gap) << gap if at_end else windows << gap
+        zeros = (np.uint64(0x3030303030303030) >> gap) << gap
+    ok: np.ndarray | bool = True
+    if check:
+        ok = ((x & _HIGH_NIBBLES) == zeros) & (
+            (((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES) == 0)
+    x = x - zeros
+    x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
+    x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
+    x = (x * np.uint64(10000) + (x >> np.uint64(32))) & np.uint64(0xFFFFFFFF)
+    return x, ok
+
+
+def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Veltkamp: ``a = hi + lo`` exactly, each with at most 26 significant bits."""
+    c = _SPLITTER * a
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+def _divide_exactly(m: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The doubles nearest ``m / 10**k`` (m int64 below 2**62, k 0 … 22), and where that
+    could not be decided (a near tie: the caller parses those another way).
+
+    ``q = fl(fl(m) / 10**k)`` is within two units in the last place of ``x = m / 10**k``.  The
+    residual ``m − q·10**k`` is computed without rounding — ``q·10**k = p + e`` by Dekker's
+    product, ``fl(m) − p`` exact by Sterbenz's lemma, ``m − fl(m)`` an exact small integer —
+    so ``t = (x − q) / ulp(q)`` is known to ~1e-15, and the nearest double is
+    ``q + round(t)·ulp(q)``, unless t is within 1e-6 of a half (a tie) or the step leaves q's
+    binade (where ulp changes): those are returned as undecided.
+    """
+    mh = m.astype(np.float64)
+    ml = (m - mh.astype(np.int64)).astype(np.float64)
+    scale = _POW10F[k]
+    q = mh / scale
+    p = q * scale
+    qh, ql = _split(q)
+    sh, sl = _split(scale)
+    e = ((qh * sh - p) + qh * sl + ql * sh) + ql * sl
+    ulp = np.spacing(q)
+    t = ((mh - p) + (ml - e)) / (ulp * scale)
+    j = np.rint(t)
+    out = q + j * ulp
+    undecided = (np.abs(np.abs(t - j) - 0.5) < 1e-6) | (np.spacing(out) != ulp)
+    undecided |= (t < 0) & (np.frexp(q)[0] == 0.5)  # below a power of two ulp halves
+    return out, undecided
+
+
+def _find_points(arr: np.ndarray, first: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Offset of the point of each token (its end when it has none; only the first 18 bytes
+    are looked at), one place further at a time among the tokens not yet resolved: most
+    numbers have one integer digit, so two steps resolve nearly all."""
+    point = ends.copy()
+    todo = np.arange(first.size)
+    for k in range(18):
+        at = first[todo] + k
+        inside = at < ends[todo]
+        hit = inside & (arr[np.minimum(at, arr.size - 1)] == 46)
+        point[todo[hit]] = at[hit]
+        todo = todo[inside & ~hit]
+        if todo.size == 0:
+            break
+    return point
+
+
+def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                 check: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """Values of one block of tokens ``[-]digits[.digits]``, the tokens of another form and
+    the number of points found (``check``: test that every byte is a digit; false when the
+    caller has ruled out all else)."""
+    negative = arr[starts] == 45
+    first = starts + negative
+    point = _find_points(arr, first, ends)
+    n_int = point - first
+    n_points = int(np.count_nonzero(point < ends))
+    n_frac = np.maximum(ends - point - 1, 0)
+    other = (n_int + n_frac == 0) | (n_int > 16) | (n_frac > 19)
+    n_int = np.where(other, 1, n_int)  # garbage counts would shift by more than 64 bits
+    n_frac = np.where(other, 0, n_frac)
+    ok = ~other
+    if n_int.max(initial=0) > 8:
+        high, good = _digit_values(byte_windows(data, point - 16),
+                                   np.minimum(np.maximum(n_int - 8, 0), 8), at_end=True,
+                                   check=check)
+        ok &= good
+        whole = high * np.uint64(10**8)
+    else:
+        whole = np.zeros(starts.size, dtype=np.uint64)
+    low, good = _digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True,
+                              check=check)
+    whole += low
+    ok &= good
+    # More than 18 digits fit (below 10**19) only behind a zero integer part.
+    ok &= (n_int + n_frac <= _MAX_PLAIN_DIGITS) | (whole == 0)
+    mantissa = whole * _POW10U.take(n_frac)
+    for g in range(-(-int(n_frac.max(initial=0)) // 8)):
+        count = np.minimum(np.maximum(n_frac - 8 * g, 0), 8)
+        part, good = _digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False,
+                                    check=check)
+        ok &= good
+        mantissa += part * _POW10U.take(np.maximum(n_frac - 8 * g - count, 0))
+    ok &= mantissa < np.uint64(2**62)
+    m = np.where(ok, mantissa, 0).astype(np.int64)
+    values = m / _POW10F[n_frac]  # exact operands: correctly rounded (Clinger's fast path)
+    big = np.flatnonzero(m >= _EXACT_INT)
+    if big.size:
+        values[big], undecided = _divide_exactly(m[big], n_frac[big])
+        ok[big[undecided]] = False
+    np.negative(values, out=values, where=negative)
+    return values, ~ok, n_points
+
+
+def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray, *,
+                      commas_separate: bool = False) -> np.ndarray | None:
+    """Values of the number tokens ``data[starts[i]:ends[i]]``, as ``float()`` gives them.
+
+    Tokens are in file order and hold no byte below 33 (as :func:`separators_below` finds
+    them); ``commas_separate``: the caller split at commas too, so no token holds one.
+
+    Tokens of the form ``[-]digits[.digits]`` with at most :data:`_MAX_PLAIN_DIGITS`
+    significant digits (every number ``repr`` or ``%.17g`` prints without an exponent) are
+    read as an integer mantissa ``M`` (eight digits per SWAR step, :func:`_digit_values`) and
+    divided by ``10**k``: one correctly rounded division while ``M < 2**53`` (Clinger), else
+    :func:`_divide_exactly`.  Every other token (an exponent, ``nan``, ``+1``, a near tie) is
+    given to ``float()`` after the strict pattern numbers must match; ``None`` when any token
+    is not a number (the caller's general path then names it).  Either way the result has
+    the bits of a correctly rounded parse: those of Python's ``float()`` and numpy's parsers.
+    """
+    n = int(starts.size)
+    values = np.empty(n)
+    if n == 0:
+        return values
+    arr = np.frombuffer(data, np.uint8)
+    starts = starts.astype(np.int64)
+    ends = ends.astype(np.int64)
+    # When the span holds only digits, '-', '.' and separators, as many '-' as tokens start
+    # with and as many '.' as tokens have points, every token is plain: the per-digit checks
+    # are skipped (a second pass makes them if the point count says otherwise).
+    span = arr[int(starts[0]) : int(ends[-1])]
+    negative = int(np.count_nonzero(arr[starts] == 45))
+    clean = not bool((span > 57).any() or (span == 47).any()
+                 or ((span > 32) & (span < (44 if commas_separate else 45))).any()
+                 or np.count_nonzero(span == 45) != negative)
+    for check in (False, True) if clean else (True,):
+        others = []
+        n_points = 0
+        for a in range(0, n, _PARSE_BLOCK):
+            b = a + _PARSE_BLOCK
+            values[a:b], other, points = _plain_block(data, arr, starts[a:b], ends[a:b], check)
+            n_points += points
+            if other.any():
+                others.append(np.flatnonzero(other) + a)
+        if check or n_points == np.count_nonzero(span == 46):
+            break
+    for i in np.concatenate(others).tolist() if others else ():
+        token = data[starts[i] : ends[i]]
+        if _NUMBER_RE.fullmatch(token) is None:
+            return None
+        values[i] = float(token)
+    return values
+
+
+def token_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """(N,) :func:`printed_decimals` of the tokens ``data[starts[i]:ends[i]]``: the digits
+    after the point, vectorised for tokens without an exponent or a name."""
+    arr = np.frombuffer(data, np.uint8)
+    starts = np.asarray(starts, dtype=np.int64)
+    ends = np.asarray(ends, dtype=np.int64)
+    point = _find_points(arr, starts, ends)
+    out = np.maximum(ends - point - 1, 0)
+    # A letter (an exponent, nan, inf) in the first 24 bytes: counted the slow way.
+    letters = np.zeros(starts.size, dtype=bool)
+    for g in range(3):
+        w = byte_windows(data, starts + 8 * g)
+        count = np.minimum(np.maximum(ends - starts - 8 * g, 0), 8)
+        w = np.where(count > 0, w << ((8 - count) * 8).astype(np.uint64), 0)
+        letters |= (w & np.uint64(0x4040404040404040)) != 0  # bit 6: letters, '@' … DEL
+    for i in np.flatnonzero(letters | (ends - starts > 24)).tolist():
+        out[i] = printed_decimals(data[starts[i] : ends[i]])
+    return out

@@ -1,0 +1,74 @@
+"""The whole-buffer decimal parser gives the bits of ``float()`` for every token, or None."""
+
+from __future__ import annotations
+
+from decimal import Decimal, getcontext
+
+import numpy as np
+import pytest
+
+from motionsphere.io.text import (
+    decimals_to_float,
+    printed_decimals,
+    separators_below,
+    token_decimals,
+)
+
+
+def _spans(data: bytes, limit: int = 33) -> tuple[np.ndarray, np.ndarray]:
+    seps = separators_below(data, limit)
+    return np.concatenate([[0], seps + 1]), np.concatenate([seps, [len(data)]])
+
+
+def _parse(tokens: list[str], sep: str = " ") -> np.ndarray | None:
+    data = sep.join(tokens).encode("ascii")
+    starts, ends = _spans(data, 45 if sep == "," else 33)
+    return decimals_to_float(data, starts, ends, commas_separate=sep == ",")
+
+
+def test_bits_of_float_on_repr_fixed_and_hard_cases() -> None:
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.normal(size=20000), rng.normal(size=5000) * 1e-3,
+                             rng.normal(size=5000) * 1e7, rng.uniform(0, 1, 5000),
+                             [0.0, -0.0, 1.0, 0.1, 0.5, 2.0**53, 2.0**60, 1e-5, 5e-324]])
+    tokens = ([repr(float(v)) for v in values] + [f"{v:.16g}" for v in values[:5000]]
+              + [f"{v:.6f}" for v in values[:5000]] + [f"{v:.17f}" for v in values[:5000]]
+              + ["007", "1.", ".5", "-.5", "9007199254740993", "9007199254740993.0",
+                 "0.30000000000000001665", "1.50000000000000000001", "123456789012345678",
+                 "0.9999999999999999444888487687159014", "4.35", "-12.5e-3", "nan"])
+    # '+' sorts below '-': split at commas, "1e+18" is two tokens (the CSV reader's structure
+    # check then sends the file to the line-by-line path).
+    for sep, these in ((" ", [*tokens, "+1.5", "inf"]), (",", [t for t in tokens if "+" not in t])):
+        expected = np.array([float(t) for t in these])
+        got = _parse(these, sep)
+        assert got is not None
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
+def test_halfway_cases_between_doubles_round_to_even() -> None:
+    # Exact decimal midpoints between neighbouring doubles (ties) and one digit either side.
+    rng = np.random.default_rng(3)
+    x = rng.uniform(1, 2, 300)
+    tokens = []
+    getcontext().prec = 60
+    for v in x:
+        m = (Decimal(float(v)) + Decimal(float(np.nextafter(v, 3.0)))) / 2
+        tokens += [format(m, "f"), f"{m:.17f}", format(m, "f")[:19]]
+    expected = np.array([float(t) for t in tokens])
+    got = _parse(tokens)
+    assert got is not None
+    assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
+@pytest.mark.parametrize("bad", ["1x", "1.2.3", "-", ".", "1_0", "--1", "1-2", "1e", "0x10",
+                                 "1,5", "in", "1+2"])
+def test_not_a_number_is_none(bad: str) -> None:
+    assert _parse(["1.5", bad, "-2.25"]) is None
+
+
+def test_token_decimals_match_printed_decimals() -> None:
+    tokens = ["1.5", "-0.25", "3", "1e-5", "1.5E+3", "nan", "-inf", "0.1234567890123456789012",
+              "12345678.1234567890123", ".5", "-.25", "7."]
+    data = " ".join(tokens).encode("ascii")
+    starts, ends = _spans(data)
+    assert token_decimals(data, starts, ends).tolist() == [printed_decimals(t) for t in tokens]
