@@ -41,7 +41,13 @@ from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
 from .imu_mapping import SEGMENT_TO_OPENSENSE, SensorMapping, segment_of
-from .text import read_text_lines
+from .text import (
+    decimals_to_float,
+    plain_head,
+    plain_rows,
+    read_input_bytes,
+    read_text_lines,
+)
 from .xsens_mt import SENSOR_FRAMES, ZUP_TO_YUP
 
 __all__ = ["WORLDS", "read_sto", "write_sto", "sto_bytes"]
@@ -76,6 +82,64 @@ def _diagnose(path: Path, lines: list[str], first: int, labels: list[str]) -> No
     raise InputError(path, "could not parse the table's numbers")
 
 
+def _labels_read(lines: list[str]) -> bool:
+    """The head of a table is read once the first non-blank line after ``endheader`` is."""
+    seen_end = False
+    for ln in lines:
+        if seen_end and ln.strip():
+            return True
+        seen_end = seen_end or ln.strip().lower() == "endheader"
+    return False
+
+
+def _plain_values(data: bytes, body: int, n_sensors: int) -> np.ndarray | None:
+    """(rows, 1 + 4·sensors) values of the rows from byte ``body``, when every row is laid
+    out as OpenSense writes it (``time<TAB>w,x,y,z<TAB>…``, ``\n``, no empty cell) and every
+    cell is a number, parsed on the whole buffer; else ``None``."""
+    spans = plain_rows(data, body, b"\t" + b",,,\t" * (n_sensors - 1) + b",,,\n")
+    if spans is None:
+        return None
+    starts, ends = spans
+    if np.any(ends == starts):
+        return None
+    values = decimals_to_float(data, starts.ravel(), ends.ravel(), commas_separate=True)
+    return None if values is None else values.reshape(starts.shape)
+
+
+def _line_values(path: Path, body: list[str], label_line: int, labels: list[str]) -> np.ndarray:
+    """(rows, columns) values of the body lines, any layout; InputError naming the line and
+    column of the first malformed row or cell."""
+    while body and not body[-1].strip():
+        body.pop()
+    if not body:
+        raise InputError(path, "no rows after the column labels", line=label_line)
+    width = len(labels)
+    n_sensors = width - 1
+    raw = "".join(body).encode("utf-8", errors="replace")
+    arr = np.frombuffer(raw, dtype=np.uint8)
+    # Separators per line, counted with numpy: every row needs one tab per column and three
+    # commas per cell; a row with too many cells next to one with too few would otherwise
+    # pass the total count.
+    ends = np.flatnonzero(arr == 10)
+    if ends.size == 0 or ends[-1] != arr.size - 1:
+        ends = np.append(ends, arr.size)
+    tabs = np.concatenate([[0], np.cumsum(arr == 9)])[ends]
+    commas = np.concatenate([[0], np.cumsum(arr == 44)])[ends]
+    tabs, commas = np.diff(tabs, prepend=0), np.diff(commas, prepend=0)
+    bad_row = (tabs != n_sensors) | (commas != 3 * n_sensors)
+    if bad_row.any():
+        i = int(np.argmax(bad_row))
+        _diagnose(path, body[i:], label_line + 1 + i, labels)
+    try:
+        values = np.fromstring(raw.replace(b",", b" "), dtype=np.float64, sep=" ")
+    except ValueError:
+        values = None
+    if values is None or values.size != len(body) * width:
+        _diagnose(path, body, label_line + 1, labels)
+    values = values.reshape(len(body), width)
+    return values
+
+
 def read_sto(
     path: str | os.PathLike[str],
     *,
@@ -101,7 +165,12 @@ def read_sto(
     skeleton = skeleton or totalcapture_skeleton()
     if world not in WORLDS:
         raise InputError(None, f"world must be one of {', '.join(WORLDS)}, got {world!r}")
-    lines = read_text_lines(path, "an OpenSim .sto text file")
+    data = read_input_bytes(path, "an OpenSim .sto text file")
+    head = plain_head(data, _labels_read)
+    if head is None:
+        lines, body_at = read_text_lines(path, "an OpenSim .sto text file"), None
+    else:
+        lines, body_at = head
     end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
     if end is None:
         raise InputError(path, "no 'endheader' line (expected an OpenSim storage file)")
@@ -138,34 +207,12 @@ def read_sto(
         segments.append(seg)
     if not segments:
         raise InputError(path, "no sensor columns", line=label_line)
-    body = lines[k + 1:]
-    while body and not body[-1].strip():
-        body.pop()
-    if not body:
-        raise InputError(path, "no rows after the column labels", line=label_line)
-    width = 1 + 4 * len(segments)
-    raw = "".join(body).encode("utf-8", errors="replace")
-    arr = np.frombuffer(raw, dtype=np.uint8)
-    # Separators per line, counted with numpy: every row needs one tab per column and three
-    # commas per cell; a row with too many cells next to one with too few would otherwise
-    # pass the total count.
-    ends = np.flatnonzero(arr == 10)
-    if ends.size == 0 or ends[-1] != arr.size - 1:
-        ends = np.append(ends, arr.size)
-    tabs = np.concatenate([[0], np.cumsum(arr == 9)])[ends]
-    commas = np.concatenate([[0], np.cumsum(arr == 44)])[ends]
-    tabs, commas = np.diff(tabs, prepend=0), np.diff(commas, prepend=0)
-    bad_row = (tabs != len(segments)) | (commas != 3 * len(segments))
-    if bad_row.any():
-        i = int(np.argmax(bad_row))
-        _diagnose(path, body[i:], label_line + 1 + i, labels)
-    try:
-        values = np.fromstring(raw.replace(b",", b" "), dtype=np.float64, sep=" ")
-    except ValueError:
-        values = None
-    if values is None or values.size != len(body) * width:
-        _diagnose(path, body, label_line + 1, labels)
-    values = values.reshape(len(body), width)
+    values = None if body_at is None else _plain_values(data, body_at, len(segments))
+    if values is None:
+        if body_at is not None:
+            lines = read_text_lines(path, "an OpenSim .sto text file")
+        values = _line_values(path, lines[k + 1:], label_line, labels)
+    n_rows = values.shape[0]
     time = values[:, 0]
     first_row = label_line + 1
     if not np.all(np.isfinite(time)):
@@ -193,7 +240,7 @@ def read_sto(
             fps = float("nan")
         if not (np.isfinite(fps) and fps > 0):
             raise InputError(path, "one row and no DataRate: the rate is unknown")
-    q = values[:, 1:].reshape(len(body), len(segments), 4)
+    q = values[:, 1:].reshape(n_rows, len(segments), 4)
     norms = np.linalg.norm(q, axis=-1)
     finite = np.isfinite(norms)
     off = finite & (np.abs(norms - 1.0) > 1e-3)

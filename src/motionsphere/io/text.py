@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -884,3 +884,56 @@ def token_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndar
     for i in np.flatnonzero(letters | (ends - starts > 24)).tolist():
         out[i] = printed_decimals(data[starts[i] : ends[i]])
     return out
+
+
+#: Bytes other than ``\n`` and ``\r`` at which :meth:`str.splitlines` ends a line.
+_OTHER_LINE_BREAKS = (0x0B, 0x0C, 0x1C, 0x1D, 0x1E)
+
+
+def plain_head(data: bytes, complete: Callable[[list[str]], bool], max_lines: int = 10000
+               ) -> tuple[list[str], int] | None:
+    """The first lines of a plain text file (ASCII, ``\\n`` line ends, no BOM, no NUL), read
+    until ``complete(lines)`` holds, with the byte offset where the rest begins; ``None``
+    when the file is not plain or ``complete`` never holds (the caller then reads all its
+    lines with :func:`read_text_lines`, which names what is wrong)."""
+    if data.startswith(_BOM) or b"\r" in data or b"\x00" in data or not data.strip():
+        return None
+    lines: list[str] = []
+    at = 0
+    while at < len(data) and len(lines) < max_lines:
+        stop = data.find(b"\n", at)
+        stop = len(data) if stop < 0 else stop + 1
+        line = data[at:stop]
+        if not line.isascii() or any(c in line for c in _OTHER_LINE_BREAKS):
+            return None  # str.splitlines would cut it elsewhere
+        lines.append(line.decode("ascii"))
+        at = stop
+        if complete(lines):
+            return lines, at
+    return None
+
+
+def plain_rows(data: bytes, body: int, kinds: bytes, limit: int = 45
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Cell spans of rows laid out exactly as ``kinds`` says, from byte ``body`` on.
+
+    ``kinds`` is the separator after each cell of a row (e.g. ``b"\\t,,,\\n"``; the last is
+    ``\\n``); trailing line ends are not rows.  Returns (starts, ends), each (rows, cells),
+    or ``None`` if any separator (byte below ``limit``) is out of that pattern — another
+    layout, for the caller's general path to parse or reject.
+    """
+    end = len(data.rstrip(b"\n"))
+    if end <= body:
+        return None
+    arr = np.frombuffer(data, np.uint8)
+    seps = separators_below(data, limit, body, end)
+    seps = np.append(seps, np.array([end], dtype=seps.dtype))
+    width = len(kinds)
+    if seps.size % width:
+        return None
+    pattern = np.frombuffer(kinds, np.uint8)
+    found = arr[seps[:-1]]
+    if not np.array_equal(found, np.resize(pattern, found.size)):
+        return None
+    starts = np.concatenate([np.array([body], dtype=seps.dtype), seps[:-1] + 1])
+    return starts.reshape(-1, width), seps.reshape(-1, width)
