@@ -22,8 +22,10 @@ of **sensor** orientations in our world (Y up, ``R = W · R_xsens`` with ``W`` =
 the rotation OpenSense's set-up calls ``sensor_to_opensim_rotations = -pi/2 0 0``); it is not
 yet in segment frames: :mod:`motionsphere.calibration` turns it into a capture.
 
-Parsing: numpy's C tokenizer (:func:`numpy.loadtxt`) reads only the columns used; a Python
-loop runs only on the error path, to name the line and column of the first bad value.
+Parsing: rows laid out as MT Manager writes them (tab-separated, ``\n``) are parsed on the
+whole buffer, only the columns used (:func:`~.text.decimals_to_float`); any other layout
+goes through numpy's tokenizer (:func:`numpy.loadtxt`), and a Python loop runs only on the
+error path, to name the line and column of the first bad value.
 """
 
 from __future__ import annotations
@@ -41,7 +43,13 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .imu_mapping import SensorMapping, sensor_key
-from .text import read_text_lines
+from .text import (
+    decimals_to_float,
+    plain_head,
+    plain_rows,
+    read_input_bytes,
+    read_text_lines,
+)
 
 __all__ = ["ZUP_TO_YUP", "COUNTER_MODULUS", "MTFile", "read_mt_file", "trial_files",
            "read_trial", "SENSOR_FRAMES"]
@@ -145,6 +153,55 @@ def _matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
     return qt.canonical(qt.normalize(q))
 
 
+_WHAT = "an MT Manager .txt export"
+
+
+def _header_read(lines: list[str]) -> bool:
+    """The head of an export is read once a line that is neither a comment nor blank is."""
+    last = lines[-1]
+    return not last.lstrip().startswith("//") and bool(last.strip())
+
+
+def _plain_values(data: bytes, body: int, n_columns: int, cols: list[int]) -> np.ndarray | None:
+    """(N, len(cols)) values of the used columns of the rows from byte ``body``, when every
+    row has ``n_columns`` tab-separated cells without blanks, as MT Manager writes them,
+    and every used cell is a number or, outside the counter, empty (missing: NaN); parsed
+    on the whole buffer.  Else ``None``: the line-by-line path decides and names any error.
+    """
+    spans = plain_rows(data, body, b"\t" * (n_columns - 1) + b"\n", limit=33)
+    if spans is None:
+        return None
+    starts, ends = spans[0][:, cols], spans[1][:, cols]
+    empty = ends == starts
+    if empty[:, 0].any():
+        return None
+    values = np.full(starts.shape, np.nan)
+    parsed = decimals_to_float(data, starts[~empty], ends[~empty])
+    if parsed is None:
+        return None
+    values[~empty] = parsed
+    return values if np.all(np.isfinite(values[:, 0])) else None
+
+
+def _line_values(path: Path, rows: list[str], header_line: int, names: list[str],
+                 cols: list[int]) -> np.ndarray:
+    """(N, len(cols)) values of the used columns of the sample lines, any layout."""
+    rows = list(rows)
+    # Trailing blank lines are not samples; blank lines inside are (a lost line is an error).
+    while rows and not rows[-1].strip():
+        rows.pop()
+    if not rows:
+        raise InputError(path, "no samples after the header", line=header_line)
+    try:
+        values = np.loadtxt(_io.StringIO("".join(rows)), delimiter="\t", usecols=cols,
+                            dtype=np.float64, ndmin=2, comments=None)
+        if values.shape[0] != len(rows) or not np.all(np.isfinite(values[:, 0])):
+            raise ValueError("row count")
+    except ValueError:
+        values = _diagnose(path, rows, header_line + 1, names, cols)
+    return values
+
+
 def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
     """Read one MT Manager export (see the module docstring for the format).
 
@@ -155,7 +212,12 @@ def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
         named), a counter outside 0–65535 or repeated.
     """
     path = Path(path)
-    lines = read_text_lines(path, "an MT Manager .txt export")
+    data = read_input_bytes(path, _WHAT)
+    head = plain_head(data, _header_read)
+    if head is None:
+        lines, body_at = read_text_lines(path, _WHAT), None
+    else:
+        lines, body_at = head
     fps = None
     k = 0
     while k < len(lines) and (lines[k].lstrip().startswith("//") or not lines[k].strip()):
@@ -187,20 +249,13 @@ def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
     groups = [g for g in (_ACC, _GYR, _MAG) if all(n in index for n in g)]
     used = ["PacketCounter", *orient, *(n for g in groups for n in g)]
     cols = [index[n] for n in used]
-    rows = [ln for ln in lines[k + 1:]]
-    # Trailing blank lines are not samples; blank lines inside are (a lost line is an error).
-    while rows and not rows[-1].strip():
-        rows.pop()
-    if not rows:
-        raise InputError(path, "no samples after the header", line=header_line)
-    try:
-        values = np.loadtxt(_io.StringIO("".join(rows)), delimiter="\t", usecols=cols,
-                            dtype=np.float64, ndmin=2, comments=None)
-        if values.shape[0] != len(rows) or not np.all(np.isfinite(values[:, 0])):
-            raise ValueError("row count")
-    except ValueError:
-        values = _diagnose(path, rows, header_line + 1, names, cols)
-    line_numbers = np.arange(len(rows)) + header_line + 1
+    values = None if body_at is None else _plain_values(data, body_at, len(names), cols)
+    if values is None:
+        if body_at is not None:
+            lines = read_text_lines(path, _WHAT)
+        values = _line_values(path, lines[k + 1:], header_line, names, cols)
+    n_rows = values.shape[0]
+    line_numbers = np.arange(n_rows) + header_line + 1
     counter_f = values[:, 0]
     bad = (counter_f != np.round(counter_f)) | (counter_f < 0) | (counter_f >= COUNTER_MODULUS)
     if bad.any():
@@ -215,7 +270,7 @@ def read_mt_file(path: str | os.PathLike[str]) -> MTFile:
         # Mat[r][c] listed column by column: column c is the image of the sensor's axis c.
         m = o.reshape(-1, 3, 3).transpose(0, 2, 1)
         ok = np.all(np.isfinite(m), axis=(1, 2))
-        quats = np.full((len(rows), 4), np.nan)
+        quats = np.full((n_rows, 4), np.nan)
         if ok.any():
             det = np.linalg.det(m[ok])
             orth = np.abs(det - 1.0) < 1e-2
