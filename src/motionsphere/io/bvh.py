@@ -50,7 +50,13 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
-from .text import TextTokens, format_float, format_floats, read_input_bytes
+from .text import (
+    TextTokens,
+    decimals_to_float,
+    format_float,
+    format_floats,
+    read_input_bytes,
+)
 from .totalcapture import (
     IMU_TO_SEGMENT,
     VICON_TO_SEGMENT,
@@ -367,7 +373,11 @@ def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
         where = int(data_lines[-1]) + 1 if data_lines.size else tok.line(i + 1)
         raise InputError(path, f"'Frames: {n_frames}' but {data_lines.size} frame lines follow",
                          line=where)
-    values = tok.numbers(skip=np.arange(data_start), what="channel value")
+    # Frame lines as we and most tools write them parse on the whole buffer; any token that
+    # is not a number sends them to the tokenizer's parser, which names its line.
+    values = decimals_to_float(tok.data, tok.starts[data_start:], tok.ends[data_start:])
+    if values is None:
+        values = tok.numbers(skip=np.arange(data_start), what="channel value")
     values = values.reshape(n_frames, width)
     with np.errstate(invalid="ignore"):
         huge = np.isinf(values) | (np.abs(values) > _MAX_VALUE)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -858,12 +859,43 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray, *,
                 others.append(np.flatnonzero(other) + a)
         if check or n_points == np.count_nonzero(span == 46):
             break
-    for i in np.concatenate(others).tolist() if others else ():
-        token = data[starts[i] : ends[i]]
-        if _NUMBER_RE.fullmatch(token) is None:
+    if others:
+        idx = np.concatenate(others)
+        if not _parse_others(data, arr, starts[idx], ends[idx], values, idx):
             return None
-        values[i] = float(token)
     return values
+
+
+def _parse_others(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
+                  values: np.ndarray, idx: np.ndarray) -> bool:
+    """Put the values of the tokens of other forms (exponents, names, near ties) at ``idx``;
+    False if one is not a number.
+
+    Gathered into one space-separated buffer, with a last ``0`` (so trailing junk on the
+    last token shows too), they are parsed by one ``np.fromstring``, whose parser stops with
+    a warning at the first unmatched byte; only then does ``float()`` take them one by one
+    after the strict pattern numbers must match.
+    """
+    length = ends - starts
+    out_end = np.cumsum(length + 1)
+    gather = np.repeat(starts - (out_end - length - 1), length + 1) + np.arange(int(out_end[-1]))
+    text = arr[np.minimum(gather, arr.size - 1)]
+    text[out_end - 1] = 32
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            parsed = np.fromstring(text.tobytes() + b"0", dtype=np.float64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        parsed = None
+    if parsed is not None and parsed.size == idx.size + 1:
+        values[idx] = parsed[:-1]
+        return True
+    for i, a, b in zip(idx.tolist(), starts.tolist(), ends.tolist(), strict=True):
+        token = data[a:b]
+        if _NUMBER_RE.fullmatch(token) is None:
+            return False
+        values[i] = float(token)
+    return True
 
 
 def token_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
