@@ -23,7 +23,7 @@ def _spans(data: bytes, limit: int = 33) -> tuple[np.ndarray, np.ndarray]:
 def _parse(tokens: list[str], sep: str = " ") -> np.ndarray | None:
     data = sep.join(tokens).encode("ascii")
     starts, ends = _spans(data, 45 if sep == "," else 33)
-    return decimals_to_float(data, starts, ends, commas_separate=sep == ",")
+    return decimals_to_float(data, starts, ends)
 
 
 def test_bits_of_float_on_repr_fixed_and_hard_cases() -> None:

@@ -183,7 +183,7 @@ def _fast_cells(data: bytes, body: int, width: int
     starts = np.concatenate([np.array([body], dtype=seps.dtype), seps[:-1] + 1])
     empty = seps == starts
     values = np.full(seps.size, np.nan)
-    parsed = decimals_to_float(data, starts[~empty], seps[~empty], commas_separate=True)
+    parsed = decimals_to_float(data, starts[~empty], seps[~empty])
     if parsed is None:
         return None
     values[~empty] = parsed

@@ -102,7 +102,7 @@ def _plain_values(data: bytes, body: int, n_sensors: int) -> np.ndarray | None:
     starts, ends = spans
     if np.any(ends == starts):
         return None
-    values = decimals_to_float(data, starts.ravel(), ends.ravel(), commas_separate=True)
+    values = decimals_to_float(data, starts.ravel(), ends.ravel())
     return None if values is None else values.reshape(starts.shape)
 
 

@@ -696,21 +696,19 @@ def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None =
     return np.concatenate(parts)
 
 
-def _digit_values(windows: np.ndarray, count: np.ndarray, *, at_end: bool, check: bool = True
-                  ) -> tuple[np.ndarray, np.ndarray | bool]:
+def _digit_values(windows: np.ndarray, count: np.ndarray, *, at_end: bool
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`digit_runs` for runs of 0–8 digits each: (values, ok), ``ok`` False where a byte
-    of the run is not a digit (``True`` unchecked when ``check`` is false: the caller knows);
-    a run of 0 digits is 0 (numpy shifts a 64-bit word by 64 to 0)."""
+    of the run is not a digit; a run of 0 digits is 0 (numpy shifts a 64-bit word by 64 to
+    0)."""
     if count.min(initial=8) == 8:  # whole windows (most decimals): nothing to shift
         x, zeros = windows, np.uint64(0x3030303030303030)
     else:
         gap = ((8 - count) * 8).astype(np.uint64)
         x = (windows >> gap) << gap if at_end else windows << gap
         zeros = (np.uint64(0x3030303030303030) >> gap) << gap
-    ok: np.ndarray | bool = True
-    if check:
-        ok = ((x & _HIGH_NIBBLES) == zeros) & (
-            (((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES) == 0)
+    ok = ((x & _HIGH_NIBBLES) == zeros) & (
+        (((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES) == 0)
     x = x - zeros
     x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
     x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
@@ -771,66 +769,65 @@ def _find_points(arr: np.ndarray, first: np.ndarray, ends: np.ndarray) -> np.nda
 
 
 def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
-                 check: bool) -> tuple[np.ndarray, np.ndarray, int]:
-    """Values of one block of tokens ``[-]digits[.digits]``, the tokens of another form and
-    the number of points found (``check``: test that every byte is a digit; false when the
-    caller has ruled out all else)."""
+                 point: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Values of one block of tokens ``[-]digits[.digits]`` and the tokens of another form
+    (``point``: each token's point, when the caller knows them).  Steps no token of the
+    block needs (a second integer window, digit counts near the limits) are skipped."""
     negative = arr[starts] == 45
     first = starts + negative
-    point = _find_points(arr, first, ends)
+    if point is None:
+        point = _find_points(arr, first, ends)
     n_int = point - first
-    n_points = int(np.count_nonzero(point < ends))
     n_frac = np.maximum(ends - point - 1, 0)
-    other = (n_int + n_frac == 0) | (n_int > 16) | (n_frac > 19)
-    n_int = np.where(other, 1, n_int)  # garbage counts would shift by more than 64 bits
-    n_frac = np.where(other, 0, n_frac)
-    ok = ~other
+    digits = n_int + n_frac
+    other = (digits == 0) | (n_int > 16) | (n_frac > 19)
+    if other.any():
+        n_int = np.where(other, 1, n_int)  # garbage counts would shift by more than 64 bits
+        n_frac = np.where(other, 0, n_frac)
+    low, ok = _digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True)
+    ok &= ~other
     if n_int.max(initial=0) > 8:
         high, good = _digit_values(byte_windows(data, point - 16),
-                                   np.minimum(np.maximum(n_int - 8, 0), 8), at_end=True,
-                                   check=check)
+                                   np.minimum(np.maximum(n_int - 8, 0), 8), at_end=True)
         ok &= good
-        whole = high * np.uint64(10**8)
-    else:
-        whole = np.zeros(starts.size, dtype=np.uint64)
-    low, good = _digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True,
-                              check=check)
-    whole += low
-    ok &= good
-    # More than 18 digits fit (below 10**19) only behind a zero integer part.
-    ok &= (n_int + n_frac <= _MAX_PLAIN_DIGITS) | (whole == 0)
-    mantissa = whole * _POW10U.take(n_frac)
-    for g in range(-(-int(n_frac.max(initial=0)) // 8)):
-        count = np.minimum(np.maximum(n_frac - 8 * g, 0), 8)
-        part, good = _digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False,
-                                    check=check)
+        low += high * np.uint64(10**8)
+    long = digits.max(initial=0) > _MAX_PLAIN_DIGITS
+    if long:  # more than 18 digits fit (below 10**19) only behind a zero integer part
+        ok &= (digits <= _MAX_PLAIN_DIGITS) | (low == 0)
+    most = int(n_frac.max(initial=0))
+    mantissa = low * _POW10U.take(n_frac) if most else low
+    for g in range(-(-most // 8)):
+        rest = n_frac - 8 * g
+        count = np.minimum(np.maximum(rest, 0), 8) if g or most > 8 else rest
+        part, good = _digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False)
         ok &= good
-        mantissa += part * _POW10U.take(np.maximum(n_frac - 8 * g - count, 0))
-    ok &= mantissa < np.uint64(2**62)
-    m = np.where(ok, mantissa, 0).astype(np.int64)
+        mantissa += part * _POW10U.take(np.maximum(rest - count, 0)) if most > 8 else part
+    if long or n_int.max(initial=0) > 8:
+        ok &= mantissa < np.uint64(2**62)
+    m = mantissa.view(np.int64)
+    m[~ok] = 0
     values = m / _POW10F[n_frac]  # exact operands: correctly rounded (Clinger's fast path)
     big = np.flatnonzero(m >= _EXACT_INT)
     if big.size:
         values[big], undecided = _divide_exactly(m[big], n_frac[big])
         ok[big[undecided]] = False
     np.negative(values, out=values, where=negative)
-    return values, ~ok, n_points
+    return values, ~ok
 
 
-def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray, *,
-                      commas_separate: bool = False) -> np.ndarray | None:
+def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
     """Values of the number tokens ``data[starts[i]:ends[i]]``, as ``float()`` gives them.
 
     Tokens are in file order and hold no byte below 33 (as :func:`separators_below` finds
-    them); ``commas_separate``: the caller split at commas too, so no token holds one.
+    them).
 
     Tokens of the form ``[-]digits[.digits]`` with at most :data:`_MAX_PLAIN_DIGITS`
     significant digits (every number ``repr`` or ``%.17g`` prints without an exponent) are
     read as an integer mantissa ``M`` (eight digits per SWAR step, :func:`_digit_values`) and
     divided by ``10**k``: one correctly rounded division while ``M < 2**53`` (Clinger), else
-    :func:`_divide_exactly`.  Every other token (an exponent, ``nan``, ``+1``, a near tie) is
-    given to ``float()`` after the strict pattern numbers must match; ``None`` when any token
-    is not a number (the caller's general path then names it).  Either way the result has
+    :func:`_divide_exactly`.  The tokens of every other form (an exponent, ``nan``, ``+1``, a
+    near tie) are parsed together by :func:`_parse_others`; ``None`` when any token is not a
+    number (the caller's general path then names it).  Either way the result has
     the bits of a correctly rounded parse: those of Python's ``float()`` and numpy's parsers.
     """
     n = int(starts.size)
@@ -840,25 +837,21 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray, *,
     arr = np.frombuffer(data, np.uint8)
     starts = starts.astype(np.int64)
     ends = ends.astype(np.int64)
-    # When the span holds only digits, '-', '.' and separators, as many '-' as tokens start
-    # with and as many '.' as tokens have points, every token is plain: the per-digit checks
-    # are skipped (a second pass makes them if the point count says otherwise).
-    span = arr[int(starts[0]) : int(ends[-1])]
-    negative = int(np.count_nonzero(arr[starts] == 45))
-    clean = not bool((span > 57).any() or (span == 47).any()
-                 or ((span > 32) & (span < (44 if commas_separate else 45))).any()
-                 or np.count_nonzero(span == 45) != negative)
-    for check in (False, True) if clean else (True,):
-        others = []
-        n_points = 0
-        for a in range(0, n, _PARSE_BLOCK):
-            b = a + _PARSE_BLOCK
-            values[a:b], other, points = _plain_block(data, arr, starts[a:b], ends[a:b], check)
-            n_points += points
-            if other.any():
-                others.append(np.flatnonzero(other) + a)
-        if check or n_points == np.count_nonzero(span == 46):
-            break
+    # Every point of the span, a few MB at a time: when each token holds exactly one (the
+    # usual case) they are the tokens' points, else each token's is looked for in it.
+    lo, hi = int(starts[0]), int(ends[-1])
+    point = np.concatenate([np.zeros(0, dtype=np.int64)] + [
+        np.flatnonzero(arr[a : min(a + _SCAN_BYTES, hi)] == 46) + a
+        for a in range(lo, hi, _SCAN_BYTES)])
+    if not (point.size == n and np.all(point >= starts) and np.all(point < ends)):
+        point = None
+    others = []
+    for a in range(0, n, _PARSE_BLOCK):
+        b = a + _PARSE_BLOCK
+        values[a:b], other = _plain_block(data, arr, starts[a:b], ends[a:b],
+                                          None if point is None else point[a:b])
+        if other.any():
+            others.append(np.flatnonzero(other) + a)
     if others:
         idx = np.concatenate(others)
         if not _parse_others(data, arr, starts[idx], ends[idx], values, idx):

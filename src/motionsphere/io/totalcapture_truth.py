@@ -5,8 +5,8 @@ frame with a tab-separated group per joint: ``x y z w`` (orientation, scalar las
 (position, **inches**, Y up).  Each segment of the skeleton takes the orientation and position
 of its proximal joint (:data:`~.totalcapture.SEGMENT_TO_VICON`) and the position of its distal
 one (:data:`~.totalcapture.SEGMENT_END_VICON`); the other joints are kept too.  Numbers are
-written with six significant digits, as the dataset's; files in that layout are parsed by the
-fast path of :mod:`.text`, any other by its general tokenizer.
+written with six significant digits, as the dataset's; files in that layout are parsed on the
+whole buffer (:func:`.text.decimals_to_float`), any other by the general tokenizer.
 """
 
 from __future__ import annotations
@@ -25,11 +25,12 @@ from .text import (
     _BOM,
     TextTokens,
     check_quaternion_norms,
-    find_bytes,
-    fixed_decimals_to_float,
+    decimals_to_float,
     join_cells,
     number_cells,
     read_input_bytes,
+    separators_below,
+    token_decimals,
 )
 from .totalcapture import (
     EXTRA_VICON_JOINTS,
@@ -86,11 +87,11 @@ class _LazyTokens:
 def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | None:
     """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
 
-    That layout: the joint names on the first line, then one line per frame, numbers
-    separated by one space or tab, each with a point and 1–8 decimals (their own count each),
-    ``\n`` line ends.  Values and decimals come from :func:`~.text.fixed_decimals_to_float`;
-    orientation files are checked against the printed precision here.  Anything else, or any
-    check failing, returns ``None``: the general tokenizer parses and names the error.
+    That layout: the joint names on the first line, then one line per frame of numbers
+    separated by one space or tab, ``\n`` line ends.  Values come from
+    :func:`~.text.decimals_to_float`; orientation files are checked against the printed
+    precision here.  Anything else, or any check failing, returns ``None``: the general
+    tokenizer parses and names the error.
     """
     if not data or data.startswith(_BOM) or b"\r" in data:
         return None
@@ -101,39 +102,39 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     if sorted(names) != sorted(VICON_JOINTS):
         return None
     arr = np.frombuffer(data, np.uint8)
-    seps = find_bytes(data, b"\t\n ")
-    seps = seps[np.searchsorted(seps, head_end, side="right"):]
+    seps = separators_below(data, 33, head_end + 1)  # blanks and line ends
     if not data.endswith(b"\n"):
-        seps = np.append(seps, len(data))
+        seps = np.append(seps, np.array([len(data)], dtype=seps.dtype))
     per_line = len(names) * group
     if seps.size == 0 or seps.size % per_line:
         return None
     n_frames = seps.size // per_line
-    line_ends = seps[per_line - 1 :: per_line]
-    if not np.all(arr[line_ends[:-1]] == 10) or np.count_nonzero(arr == 10) != n_frames + (
-            1 if data.endswith(b"\n") else 0):
+    kind = arr[seps[:-1]]
+    newline = kind == 10
+    if not (np.all(newline | (kind == 9) | (kind == 32))
+            and np.count_nonzero(newline) == n_frames - 1
+            and np.all(newline[per_line - 1 :: per_line])):
         return None  # the line ends are exactly every per_line-th separator
-    before = np.concatenate([np.array([head_end], dtype=seps.dtype), seps[:-1]])
-    if not np.all(seps - before > 1):
+    starts = np.concatenate([np.array([head_end + 1], dtype=seps.dtype), seps[:-1] + 1])
+    if not np.all(seps > starts):
         return None  # an empty field: two separators in a row
-    points = find_bytes(data, b".")
-    if points.size != seps.size or (points.size and points[0] < head_end):
-        return None
-    decimals = seps - points - 1
-    del seps
-    values = fixed_decimals_to_float(data, before, points, decimals)
+    values = decimals_to_float(data, starts, seps)
     if values is None:
         return None
     values = values.reshape(n_frames, len(names), group)
     if group == 4:
         q = qt.from_xyzw(values)
-        dec = qt.from_xyzw(decimals.reshape(n_frames, len(names), 4))
+        xyzw = np.arange(starts.size).reshape(-1, 4)  # the tokens of each quaternion
+
+        def decimals_of(idx: np.ndarray) -> np.ndarray:
+            order = xyzw[idx][:, [3, 0, 1, 2]].ravel()  # as (w, x, y, z)
+            return token_decimals(data, starts[order], seps[order]).reshape(-1, 4)
 
         def fail(*_args) -> None:
             raise _NotFast
 
         try:
-            check_quaternion_norms(q, lambda idx: dec.reshape(-1, 4)[idx], fail)
+            check_quaternion_norms(q, decimals_of, fail)
         except _NotFast:
             return None
     return names, values
