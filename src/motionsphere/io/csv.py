@@ -166,7 +166,9 @@ def _fast_cells(data: bytes, body: int, width: int
     the line and field of any error."""
     if b"\r" in data or b" " in data or b"\t" in data:
         return None
-    end = len(data.rstrip(b"\n"))
+    end = len(data)
+    while end > body and data[end - 1] == 10:  # trailing line ends are not rows
+        end -= 1
     if end <= body:
         return None
     arr = np.frombuffer(data, np.uint8)
@@ -182,11 +184,16 @@ def _fast_cells(data: bytes, body: int, width: int
         return None  # a separator other than ',' / '\n', or a row of another width
     starts = np.concatenate([np.array([body], dtype=seps.dtype), seps[:-1] + 1])
     empty = seps == starts
-    values = np.full(seps.size, np.nan)
-    parsed = decimals_to_float(data, starts[~empty], seps[~empty])
-    if parsed is None:
-        return None
-    values[~empty] = parsed
+    if empty.any():
+        values = np.full(seps.size, np.nan)
+        parsed = decimals_to_float(data, starts[~empty], seps[~empty])
+        if parsed is None:
+            return None
+        values[~empty] = parsed
+    else:
+        values = decimals_to_float(data, starts, seps)
+        if values is None:
+            return None
     return values.reshape(n_rows, width), empty.reshape(n_rows, width), starts, seps
 
 
@@ -201,22 +208,26 @@ def read_csv(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
     skeleton = skeleton or totalcapture_skeleton()
     path = Path(path)
     data = read_input_bytes(path)
-    arr = np.frombuffer(data, dtype=np.uint8)
-    bad = _BAD_TABLE[arr]
     offset = len(_BOM) if data.startswith(_BOM) else 0
-    bad[:offset] = False
-    if bad.any():
-        pos = int(np.argmax(bad))
-        raise InputError(path, f"binary or non-ASCII data (byte 0x{arr[pos]:02x})",
-                         line=data.count(b"\n", 0, pos) + 1)
     head_end = data.find(b"\n", offset)
-    head = data[offset : len(data) if head_end < 0 else head_end].decode("ascii")
-    header = [c.strip() for c in head.split(",")]
+    head = data[offset : len(data) if head_end < 0 else head_end]
     fast = None
-    if head_end >= 0 and "\r" not in head and tuple(header[: len(_FIXED)]) == _FIXED:
-        seg_cols = _segment_columns(path, header, skeleton)
-        fast = _fast_cells(data, head_end + 1, len(header))
+    if head_end >= 0 and not _BAD_TABLE[np.frombuffer(head, np.uint8)].any():
+        header = [c.strip() for c in head.decode("ascii").split(",")]
+        if b"\r" not in head and tuple(header[: len(_FIXED)]) == _FIXED:
+            # A body the fast path reads holds no binary byte (each is a separator it checks
+            # or a digit of a number it parsed), so the scan for one is made only otherwise.
+            fast = _fast_cells(data, head_end + 1, len(header))
+    if fast is None:
+        arr = np.frombuffer(data, dtype=np.uint8)
+        bad = _BAD_TABLE[arr]
+        bad[:offset] = False
+        if bad.any():
+            pos = int(np.argmax(bad))
+            raise InputError(path, f"binary or non-ASCII data (byte 0x{arr[pos]:02x})",
+                             line=data.count(b"\n", 0, pos) + 1)
     if fast is not None:
+        seg_cols = _segment_columns(path, header, skeleton)
         values, empty, cell_starts, cell_ends = fast
         n_frames, width = values.shape
 

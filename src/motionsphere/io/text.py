@@ -947,7 +947,9 @@ def plain_rows(data: bytes, body: int, kinds: bytes, limit: int = 45
     or ``None`` if any separator (byte below ``limit``) is out of that pattern — another
     layout, for the caller's general path to parse or reject.
     """
-    end = len(data.rstrip(b"\n"))
+    end = len(data)
+    while end > body and data[end - 1] == 10:
+        end -= 1
     if end <= body:
         return None
     arr = np.frombuffer(data, np.uint8)
