@@ -769,14 +769,12 @@ def _find_points(arr: np.ndarray, first: np.ndarray, ends: np.ndarray) -> np.nda
 
 
 def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
-                 point: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Values of one block of tokens ``[-]digits[.digits]`` and the tokens of another form
-    (``point``: each token's point, when the caller knows them).  Steps no token of the
-    block needs (a second integer window, digit counts near the limits) are skipped."""
+                 point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Values of one block of tokens ``[-]digits[.digits]`` and the tokens of another form,
+    given each token's first point (its end when it has none).  Steps no token of the block
+    needs (a second integer window, digit counts near the limits) are skipped."""
     negative = arr[starts] == 45
     first = starts + negative
-    if point is None:
-        point = _find_points(arr, first, ends)
     n_int = point - first
     n_frac = np.maximum(ends - point - 1, 0)
     digits = n_int + n_frac
@@ -838,18 +836,20 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
     starts = starts.astype(np.int64)
     ends = ends.astype(np.int64)
     # Every point of the span, a few MB at a time: when each token holds exactly one (the
-    # usual case) they are the tokens' points, else each token's is looked for in it.
+    # usual case) they are the tokens' points.
     lo, hi = int(starts[0]), int(ends[-1])
     point = np.concatenate([np.zeros(0, dtype=np.int64)] + [
         np.flatnonzero(arr[a : min(a + _SCAN_BYTES, hi)] == 46) + a
         for a in range(lo, hi, _SCAN_BYTES)])
     if not (point.size == n and np.all(point >= starts) and np.all(point < ends)):
-        point = None
+        # Not one per token: each token takes the first at or after its start, if inside it.
+        j = np.searchsorted(point, starts)
+        first = point[np.minimum(j, point.size - 1)] if point.size else ends
+        point = np.where((j < point.size) & (first < ends), first, ends)
     others = []
     for a in range(0, n, _PARSE_BLOCK):
         b = a + _PARSE_BLOCK
-        values[a:b], other = _plain_block(data, arr, starts[a:b], ends[a:b],
-                                          None if point is None else point[a:b])
+        values[a:b], other = _plain_block(data, arr, starts[a:b], ends[a:b], point[a:b])
         if other.any():
             others.append(np.flatnonzero(other) + a)
     if others:
@@ -921,7 +921,7 @@ def plain_head(data: bytes, complete: Callable[[list[str]], bool], max_lines: in
     until ``complete(lines)`` holds, with the byte offset where the rest begins; ``None``
     when the file is not plain or ``complete`` never holds (the caller then reads all its
     lines with :func:`read_text_lines`, which names what is wrong)."""
-    if data.startswith(_BOM) or b"\r" in data or b"\x00" in data or not data.strip():
+    if data.startswith(_BOM) or b"\r" in data or b"\x00" in data or not data or data.isspace():
         return None
     lines: list[str] = []
     at = 0
