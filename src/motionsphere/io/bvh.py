@@ -314,15 +314,40 @@ def _fps_from_frame_time(frame_time: float) -> float:
 
 
 def _euler_to_quat(angles: np.ndarray, axes: str) -> np.ndarray:
-    """(T, 4) wxyz of intrinsic Euler ``angles`` (T, k) in degrees about ``axes``; NaN kept."""
+    """(T, 4) wxyz of intrinsic Euler ``angles`` (T, k) in degrees about ``axes``; NaN kept.
+
+    ``q = e(a₁) · e(a₂) · e(a₃)`` with ``e(a)`` the rotation by ``a`` about the axis,
+    ``(cos a/2, sin a/2 · axis)``, composed by the Hamilton product, vectorised over frames.
+    The operations are scipy's ``Rotation.from_euler`` (``deg2rad``, its product written
+    term by term in its order), so the bits are the same wherever numpy's sine and cosine
+    are the C library's, at several times the speed and without importing scipy.
+    """
     out = np.full((angles.shape[0], 4), np.nan)
     if not axes:
         out[:] = qt.IDENTITY
         return out
     ok = ~np.any(np.isnan(angles), axis=-1)
-    if ok.any():
-        from scipy.spatial.transform import Rotation  # lazily: slow to import
-        out[ok] = Rotation.from_euler(axes, angles[ok], degrees=True).as_quat(scalar_first=True)
+    if not ok.any():
+        return out
+    a = np.deg2rad(angles[ok])
+    n = a.shape[0]
+
+    def elementary(k: int) -> np.ndarray:  # (x, y, z, w), as scipy builds it
+        e = np.zeros((n, 4))
+        e[:, 3] = np.cos(a[:, k] / 2)
+        e[:, "XYZ".index(axes[k])] = np.sin(a[:, k] / 2)
+        return e
+
+    p = elementary(0)
+    for k in range(1, len(axes)):
+        q = elementary(k)
+        r = np.empty((n, 4))
+        for i, (j, m) in enumerate(((1, 2), (2, 0), (0, 1))):  # p × q, then the vector part
+            cross = p[:, j] * q[:, m] - p[:, m] * q[:, j]
+            r[:, i] = p[:, 3] * q[:, i] + q[:, 3] * p[:, i] + cross
+        r[:, 3] = p[:, 3] * q[:, 3] - p[:, 0] * q[:, 0] - p[:, 1] * q[:, 1] - p[:, 2] * q[:, 2]
+        p = r
+    out[ok] = p[:, [3, 0, 1, 2]]
     return out
 
 

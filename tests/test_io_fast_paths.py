@@ -1,4 +1,5 @@
-"""The whole-buffer decimal parser gives the bits of ``float()`` for every token, or None."""
+"""The whole-buffer parsers give the bits of the paths they replace: ``float()`` for every
+decimal token (or None for a non-number), scipy's ``from_euler`` for BVH rotations."""
 
 from __future__ import annotations
 
@@ -72,3 +73,21 @@ def test_token_decimals_match_printed_decimals() -> None:
     data = " ".join(tokens).encode("ascii")
     starts, ends = _spans(data)
     assert token_decimals(data, starts, ends).tolist() == [printed_decimals(t) for t in tokens]
+
+
+@pytest.mark.parametrize("axes", ["ZXY", "XYZ", "ZYX", "YZX", "ZX", "Y"])
+def test_bvh_euler_conversion_has_scipys_bits(axes: str) -> None:
+    from scipy.spatial.transform import Rotation
+
+    from motionsphere.io.bvh import _euler_to_quat
+
+    rng = np.random.default_rng(11)
+    angles = np.concatenate([rng.uniform(-180, 180, (20000, len(axes))),
+                             rng.normal(size=(2000, len(axes))) * 1e-3,
+                             np.zeros((3, len(axes)))])
+    angles[5, 0] = np.nan  # a missing sample stays missing
+    got = _euler_to_quat(angles, axes)
+    ok = ~np.isnan(angles).any(axis=1)
+    want = Rotation.from_euler(axes, angles[ok], degrees=True).as_quat(scalar_first=True)
+    assert np.isnan(got[~ok]).all()
+    assert np.array_equal(got[ok].view(np.int64), want.view(np.int64))
