@@ -55,6 +55,7 @@ from .text import (
     decimals_to_float,
     format_float,
     format_floats,
+    plain_rows,
     read_input_bytes,
 )
 from .totalcapture import (
@@ -351,31 +352,15 @@ def _euler_to_quat(angles: np.ndarray, axes: str) -> np.ndarray:
     return out
 
 
-def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> Motion:
-    """Read a BVH file into a Motion on ``skeleton`` (default: the TotalCapture skeleton).
-
-    Raises
-    ------
-    InputError
-        With the line: a broken hierarchy (missing braces, OFFSET or names), CHANNELS whose
-        count disagrees with the channel names, a frame count or frame line whose number of
-        values disagrees with the header / the channels, non-numeric or infinite values.
-    """
-    base = skeleton or totalcapture_skeleton()
-    path = Path(path)
-    tok = TextTokens(path, read_input_bytes(path))
-    if len(tok) == 0:
-        raise InputError(path, "empty file", line=1)
-    parser = _HierarchyParser(tok)
-    motion_tok = parser.parse()
-    joints = parser.joints
+def _frame_header(tok: TextTokens, parser: _HierarchyParser, motion_tok: int
+                  ) -> tuple[int, float]:
+    """``Frames: N`` and ``Frame Time: s`` after ``MOTION``: the frame count and time."""
     i = motion_tok + 1
     if tok.text(min(i, len(tok) - 1)) != "Frames:" or i + 1 >= len(tok):
         raise parser.error("expected 'Frames: N' after MOTION", i)
     n_text = tok.text(i + 1)
     if not n_text.isdigit():
         raise parser.error(f"frame count {n_text!r} is not a whole number", i + 1)
-    n_frames = int(n_text)
     if i + 4 >= len(tok) or tok.text(i + 2) != "Frame" or tok.text(i + 3) != "Time:":
         raise parser.error("expected 'Frame Time: seconds' after the frame count", i + 2)
     try:
@@ -384,6 +369,52 @@ def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
         frame_time = float("nan")
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise parser.error(f"frame time {tok.text(i + 4)!r} must be a positive number", i + 4)
+    return int(n_text), frame_time
+
+
+def _plain_motion(path: Path, data: bytes) -> tuple | None:
+    """Joints, frame count, frame time, (T, channels) values and each frame's 0-based line,
+    when the frame lines are laid out as we (and most tools) write them: one space between
+    values, ``\n`` line ends, as many lines as ``Frames:`` says.  Only the head up to the
+    ``Frame Time`` line is tokenized; the frame values are parsed on the whole buffer.
+    ``None`` for any other file or any error: :func:`_tokenized_motion` then reads it all
+    and names the line of what is wrong.
+    """
+    at = data.find(b"Frame Time:", max(data.rfind(b"MOTION", 0, data.find(b"Frames:")), 0))
+    body = data.find(b"\n", at) + 1
+    if at < 0 or body <= 0 or b"\r" in data[:body]:
+        return None
+    try:
+        tok = TextTokens(path, data[:body])
+        parser = _HierarchyParser(tok)
+        motion_tok = parser.parse()
+        n_frames, frame_time = _frame_header(tok, parser, motion_tok)
+    except InputError:
+        return None
+    width = parser.n_channels
+    if len(tok) != motion_tok + 6 or width == 0:
+        return None  # something after the frame time on its line
+    spans = plain_rows(data, body, b" " * (width - 1) + b"\n", limit=33)
+    if spans is None or spans[0].shape[0] != n_frames or np.any(spans[1] == spans[0]):
+        return None
+    values = decimals_to_float(data, spans[0].ravel(), spans[1].ravel())
+    if values is None:
+        return None
+    data_lines = tok.n_lines - 1 + np.arange(n_frames)
+    return parser.joints, n_frames, frame_time, values.reshape(n_frames, width), data_lines
+
+
+def _tokenized_motion(path: Path, data: bytes) -> tuple:
+    """:func:`_plain_motion` for any layout, from the whole file's tokens; InputError at the
+    first problem, with its line."""
+    tok = TextTokens(path, data)
+    if len(tok) == 0:
+        raise InputError(path, "empty file", line=1)
+    parser = _HierarchyParser(tok)
+    motion_tok = parser.parse()
+    joints = parser.joints
+    n_frames, frame_time = _frame_header(tok, parser, motion_tok)
+    i = motion_tok + 1
     data_start = i + 5
     width = parser.n_channels
     per_line = tok.tokens_per_line()
@@ -398,12 +429,31 @@ def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> 
         where = int(data_lines[-1]) + 1 if data_lines.size else tok.line(i + 1)
         raise InputError(path, f"'Frames: {n_frames}' but {data_lines.size} frame lines follow",
                          line=where)
-    # Frame lines as we and most tools write them parse on the whole buffer; any token that
-    # is not a number sends them to the tokenizer's parser, which names its line.
     values = decimals_to_float(tok.data, tok.starts[data_start:], tok.ends[data_start:])
     if values is None:
         values = tok.numbers(skip=np.arange(data_start), what="channel value")
     values = values.reshape(n_frames, width)
+    return joints, n_frames, frame_time, values, data_lines
+
+
+def read_bvh(path: str | os.PathLike[str], skeleton: Skeleton | None = None) -> Motion:
+    """Read a BVH file into a Motion on ``skeleton`` (default: the TotalCapture skeleton).
+
+    Raises
+    ------
+    InputError
+        With the line: a broken hierarchy (missing braces, OFFSET or names), CHANNELS whose
+        count disagrees with the channel names, a frame count or frame line whose number of
+        values disagrees with the header / the channels, non-numeric or infinite values.
+    """
+    base = skeleton or totalcapture_skeleton()
+    path = Path(path)
+    data = read_input_bytes(path)
+    fast = _plain_motion(path, data)
+    if fast is not None:
+        joints, n_frames, frame_time, values, data_lines = fast
+    else:
+        joints, n_frames, frame_time, values, data_lines = _tokenized_motion(path, data)
     with np.errstate(invalid="ignore"):
         huge = np.isinf(values) | (np.abs(values) > _MAX_VALUE)
     if huge.any():
