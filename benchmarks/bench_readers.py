@@ -80,13 +80,15 @@ def make_files(directory: Path, seconds: float = 600.0) -> dict[str, Path]:
     return files
 
 
-def _best(fn: Callable[[], object], repeats: int) -> float:
-    best = float("inf")
+def _best(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Best wall-clock and best CPU seconds (this process) of ``repeats`` runs."""
+    wall = cpu = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def _header_lines(path: Path, last: bytes) -> int:
@@ -141,7 +143,9 @@ def _readers(files: dict[str, Path]) -> dict[str, tuple[Callable, Callable | Non
 def bench_readers(seconds: float = 600.0, repeats: int = 5, only: list[str] | None = None,
                   keep: Path | None = None) -> dict[str, dict[str, float | None]]:
     """Per format: ``mb``, ``read_s``, ``read_mb_per_s``, ``tokenizer_s``,
-    ``tokenizer_mb_per_s`` and ``ratio`` (ours / tokenizer; None without pandas)."""
+    ``tokenizer_mb_per_s`` and ``ratio`` (ours / tokenizer, wall clock; None without pandas),
+    and ``read_cpu_s``, ``tokenizer_cpu_s``, ``cpu_ratio`` (process CPU time: steadier than
+    wall clock when other work shares the machine)."""
     with tempfile.TemporaryDirectory() as tmp:
         files = make_files(keep or Path(tmp), seconds)
         out: dict[str, dict[str, float | None]] = {}
@@ -149,12 +153,14 @@ def bench_readers(seconds: float = 600.0, repeats: int = 5, only: list[str] | No
             if only and name not in only:
                 continue
             mb = size / 1e6
-            read_s = _best(ours, repeats)
-            tok_s = _best(tokenizer, repeats) if tokenizer is not None else None
+            read_s, read_cpu = _best(ours, repeats)
+            tok_s, tok_cpu = _best(tokenizer, repeats) if tokenizer is not None else (None, None)
             out[name] = {"mb": mb, "read_s": read_s, "read_mb_per_s": mb / read_s,
                          "tokenizer_s": tok_s,
                          "tokenizer_mb_per_s": None if tok_s is None else mb / tok_s,
-                         "ratio": None if tok_s is None else read_s / tok_s}
+                         "ratio": None if tok_s is None else read_s / tok_s,
+                         "read_cpu_s": read_cpu, "tokenizer_cpu_s": tok_cpu,
+                         "cpu_ratio": None if tok_cpu is None else read_cpu / tok_cpu}
     return out
 
 
@@ -172,15 +178,17 @@ def main() -> None:
         return
     print(f"{args.seconds:g} s files, best of {args.repeats}; load average "
           f"{os.getloadavg()[0]:.2f}")
-    print(f"{'format':9} {'MB':>7} {'ours s':>8} {'MB/s':>7} {'C tok s':>8} {'MB/s':>7} "
-          f"{'ratio':>6}")
+    print(f"{'format':9} {'MB':>6} {'ours s':>7} {'MB/s':>6} {'C tok s':>7} {'MB/s':>6} "
+          f"{'ratio':>5} | CPU s: {'ours':>6} {'C tok':>6} {'ratio':>5}")
     for name, f in figures.items():
+        head = f"{name:9} {f['mb']:6.1f} {f['read_s']:7.3f} {f['read_mb_per_s']:6.1f}"
         if f["tokenizer_s"] is None:
-            tail = "   (pandas not installed: no C tokenizer, ratio skipped)"
-        else:
-            tail = (f" {f['tokenizer_s']:8.3f} {f['tokenizer_mb_per_s']:7.1f} "
-                    f"{f['ratio']:6.2f}")
-        print(f"{name:9} {f['mb']:7.1f} {f['read_s']:8.3f} {f['read_mb_per_s']:7.1f}{tail}")
+            print(f"{head}   (pandas not installed: no C tokenizer, ratio skipped) | CPU s: "
+                  f"{f['read_cpu_s']:6.3f}")
+            continue
+        print(f"{head} {f['tokenizer_s']:7.3f} {f['tokenizer_mb_per_s']:6.1f} {f['ratio']:5.2f}"
+              f" |        {f['read_cpu_s']:6.3f} {f['tokenizer_cpu_s']:6.3f} "
+              f"{f['cpu_ratio']:5.2f}")
 
 
 if __name__ == "__main__":
