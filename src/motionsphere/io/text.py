@@ -833,13 +833,13 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
     if n == 0:
         return values
     arr = np.frombuffer(data, np.uint8)
-    starts = starts.astype(np.int64)
-    ends = ends.astype(np.int64)
     # Every point of the span, a few MB at a time: when each token holds exactly one (the
-    # usual case) they are the tokens' points.
+    # usual case) they are the tokens' points.  Offsets stay in the callers' dtype (int32
+    # for files under 2 GB) and are widened a block at a time.
     lo, hi = int(starts[0]), int(ends[-1])
-    point = np.concatenate([np.zeros(0, dtype=np.int64)] + [
-        np.flatnonzero(arr[a : min(a + _SCAN_BYTES, hi)] == 46) + a
+    dtype = np.int32 if len(data) < 2**31 else np.int64
+    point = np.concatenate([np.zeros(0, dtype=dtype)] + [
+        (np.flatnonzero(arr[a : min(a + _SCAN_BYTES, hi)] == 46) + a).astype(dtype)
         for a in range(lo, hi, _SCAN_BYTES)])
     if not (point.size == n and np.all(point >= starts) and np.all(point < ends)):
         # Not one per token: each token takes the first at or after its start, if inside it.
@@ -849,12 +849,15 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
     others = []
     for a in range(0, n, _PARSE_BLOCK):
         b = a + _PARSE_BLOCK
-        values[a:b], other = _plain_block(data, arr, starts[a:b], ends[a:b], point[a:b])
+        values[a:b], other = _plain_block(data, arr, starts[a:b].astype(np.int64),
+                                          ends[a:b].astype(np.int64),
+                                          point[a:b].astype(np.int64))
         if other.any():
             others.append(np.flatnonzero(other) + a)
     if others:
         idx = np.concatenate(others)
-        if not _parse_others(data, arr, starts[idx], ends[idx], values, idx):
+        if not _parse_others(data, arr, starts[idx].astype(np.int64),
+                             ends[idx].astype(np.int64), values, idx):
             return None
     return values
 
