@@ -8,12 +8,12 @@ from decimal import Decimal, getcontext
 import numpy as np
 import pytest
 
-from motionsphere.io.text import (
+from motionsphere.io.numbers import (
     decimals_to_float,
-    printed_decimals,
     separators_below,
     token_decimals,
 )
+from motionsphere.io.text import printed_decimals
 
 
 def _spans(data: bytes, limit: int = 33) -> tuple[np.ndarray, np.ndarray]:

@@ -50,14 +50,8 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
-from .text import (
-    TextTokens,
-    decimals_to_float,
-    format_float,
-    format_floats,
-    plain_rows,
-    read_input_bytes,
-)
+from .numbers import decimals_to_float, plain_rows
+from .text import TextTokens, format_float, format_floats, read_input_bytes
 from .totalcapture import (
     IMU_TO_SEGMENT,
     VICON_TO_SEGMENT,

@@ -27,16 +27,15 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
+from .numbers import decimals_to_float, separators_below
 from .text import (
     _BAD_TABLE,
     _BOM,
     _NUMBER_RE,
     check_quaternion_norms,
-    decimals_to_float,
     format_floats,
     printed_decimals,
     read_input_bytes,
-    separators_below,
 )
 
 __all__ = ["columns", "read_csv", "write_csv"]

@@ -41,13 +41,8 @@ from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
 from .imu_mapping import SEGMENT_TO_OPENSENSE, SensorMapping, segment_of
-from .text import (
-    decimals_to_float,
-    plain_head,
-    plain_rows,
-    read_input_bytes,
-    read_text_lines,
-)
+from .numbers import decimals_to_float, plain_head, plain_rows
+from .text import read_input_bytes, read_text_lines
 from .xsens_mt import SENSOR_FRAMES, ZUP_TO_YUP
 
 __all__ = ["WORLDS", "read_sto", "write_sto", "sto_bytes"]

@@ -6,7 +6,7 @@ frame with a tab-separated group per joint: ``x y z w`` (orientation, scalar las
 of its proximal joint (:data:`~.totalcapture.SEGMENT_TO_VICON`) and the position of its distal
 one (:data:`~.totalcapture.SEGMENT_END_VICON`); the other joints are kept too.  Numbers are
 written with six significant digits, as the dataset's; files in that layout are parsed on the
-whole buffer (:func:`.text.decimals_to_float`), any other by the general tokenizer.
+whole buffer (:func:`.numbers.decimals_to_float`), any other by the general tokenizer.
 """
 
 from __future__ import annotations
@@ -21,16 +21,14 @@ from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .atomic import atomic_write_bytes
+from .numbers import decimals_to_float, separators_below, token_decimals
 from .text import (
     _BOM,
     TextTokens,
     check_quaternion_norms,
-    decimals_to_float,
     join_cells,
     number_cells,
     read_input_bytes,
-    separators_below,
-    token_decimals,
 )
 from .totalcapture import (
     EXTRA_VICON_JOINTS,
@@ -89,7 +87,7 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
 
     That layout: the joint names on the first line, then one line per frame of numbers
     separated by one space or tab, ``\n`` line ends.  Values come from
-    :func:`~.text.decimals_to_float`; orientation files are checked against the printed
+    :func:`~.numbers.decimals_to_float`; orientation files are checked against the printed
     precision here.  Anything else, or any check failing, returns ``None``: the general
     tokenizer parses and names the error.
     """

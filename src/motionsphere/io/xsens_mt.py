@@ -23,7 +23,7 @@ the rotation OpenSense's set-up calls ``sensor_to_opensim_rotations = -pi/2 0 0`
 yet in segment frames: :mod:`motionsphere.calibration` turns it into a capture.
 
 Parsing: rows laid out as MT Manager writes them (tab-separated, ``\n``) are parsed on the
-whole buffer, only the columns used (:func:`~.text.decimals_to_float`); any other layout
+whole buffer, only the columns used (:func:`~.numbers.decimals_to_float`); any other layout
 goes through numpy's tokenizer (:func:`numpy.loadtxt`), and a Python loop runs only on the
 error path, to name the line and column of the first bad value.
 """
@@ -43,13 +43,8 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
 from .imu_mapping import SensorMapping, sensor_key
-from .text import (
-    decimals_to_float,
-    plain_head,
-    plain_rows,
-    read_input_bytes,
-    read_text_lines,
-)
+from .numbers import decimals_to_float, plain_head, plain_rows
+from .text import read_input_bytes, read_text_lines
 
 __all__ = ["ZUP_TO_YUP", "COUNTER_MODULUS", "MTFile", "read_mt_file", "trial_files",
            "read_trial", "SENSOR_FRAMES"]
