@@ -2,6 +2,10 @@
 
 Each sub-command module in this package defines ``register(subparsers)`` (adds its parser and
 sets ``func``) and keeps its heavy imports inside the function it runs, so ``--help`` is quick.
+A command line that names its sub-command first (``motionsphere inspect …``) imports only that
+module (every command pays the start-up, and the others' modules are not needed to parse it),
+``--version`` none; anything else (``--help``, no or an unknown command) builds the whole
+parser, so the overview lists every command.
 Bad input (:class:`~motionsphere.errors.InputError`, unreadable paths) ends with a one-line
 message on stderr and exit code 2, never a traceback.  A reader that goes away (``… | head``)
 is not a mistake of the user: no message, exit status 141 (128 + SIGPIPE), as other tools give.
@@ -28,7 +32,9 @@ COMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
+    """The ``motionsphere`` parser with the sub-commands ``commands`` (default all; a command
+    line of one sub-command parses the same with only that one)."""
     from .. import __version__
 
     parser = argparse.ArgumentParser(
@@ -38,13 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"motionsphere {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
+    for name in commands:
         importlib.import_module(f"{__name__}.{name}_cmd").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_commands_for(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
@@ -73,6 +80,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"motionsphere {args.command}: interrupted", file=sys.stderr)
             return 130
         raise
+
+
+def _commands_for(argv: Sequence[str]) -> Sequence[str]:
+    """The sub-commands whose parsers ``argv`` can need (their modules are imported)."""
+    if argv and argv[0] in COMMANDS:
+        return (argv[0],)
+    if list(argv) == ["--version"]:
+        return ()
+    return COMMANDS
 
 
 def _closed_pipe() -> int:
