@@ -916,7 +916,7 @@ def _segment_violations(
     else:
         _d0, lat_axis, _side_axis = flexion_frame(skeleton, name)
     lateral = np.rad2deg(np.arcsin(np.clip(w @ lat_axis, -1.0, 1.0)))
-    twist = np.rad2deg(twist_about_rest(q, skeleton, name))
+    twist = np.rad2deg(twist_about_rest(q, skeleton, name, w))
     if con.twist_range_deg is None:
         excess = np.zeros_like(twist)
     else:

@@ -91,7 +91,7 @@ def segment_statistics(
             kua: float | None = float(v.kua_fraction)
         else:
             lateral = np.rad2deg(np.arcsin(np.clip(w @ lateral_axis, -1.0, 1.0)))
-            twist = np.rad2deg(twist_about_rest(local[:, i], skeleton, name))
+            twist = np.rad2deg(twist_about_rest(local[:, i], skeleton, name, w))
             kua = None
         out[name] = {
             "lateral_swing_deg": summarize(lateral),

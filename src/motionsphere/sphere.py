@@ -69,18 +69,60 @@ def direction(local: np.ndarray, skeleton: Skeleton, name: str) -> np.ndarray:
     return qt.rotate(local[..., i, :], skeleton.bone_axes[i])
 
 
-def twist_about_rest(local_q: np.ndarray, skeleton: Skeleton, name: str) -> np.ndarray:
-    """τ: twist left after the shortest swing from the rest direction (see module doc)."""
+def twist_about_rest(
+    local_q: np.ndarray, skeleton: Skeleton, name: str, w: np.ndarray | None = None
+) -> np.ndarray:
+    """τ: twist left after the shortest swing from the rest direction (see module doc).
+
+    ``residual = Q_rest⁻¹ · swing(d0 → ŵ)⁻¹ · q_rel`` is a rotation about the bone axis v̂
+    (paper eq. 3 with the swing taken from the rest direction d0); τ is its angle.  ``w``:
+    ŵ = q_rel v̂ q_rel⁻¹ (eq. 1) when the caller has it already.
+
+    Written out per component: the operations, in their order, of
+    :func:`~motionsphere.quaternion.between_vectors`, two
+    :func:`~motionsphere.quaternion.multiply` and
+    :func:`~motionsphere.quaternion.twist_angle` (a conjugate's signs folded into the sums,
+    which is exact), so the angles are theirs bit for bit, without their (N, 4) temporaries.
+    """
     i = skeleton.index(name)
     axis = skeleton.bone_axes[i]
     d0 = skeleton.rest_direction(name)
-    w = qt.rotate(local_q, axis)
-    swing = qt.between_vectors(d0, w)
-    residual = qt.multiply(
-        qt.conjugate(skeleton.rest_relative(name)),
-        qt.multiply(qt.conjugate(swing), local_q),
-    )
-    return qt.twist_angle(residual, axis)
+    q = np.asarray(local_q, dtype=np.float64)
+    if w is None:
+        w = qt.rotate(q, axis)
+    # components as contiguous rows: a segment's column of (T, S, 4) is strided, and every
+    # one of the ~40 elementwise steps below would walk it
+    qw, qx, qy, qz = np.ascontiguousarray(np.moveaxis(q, -1, 0))
+    wx, wy, wz = np.ascontiguousarray(np.moveaxis(w, -1, 0))
+    # swing(d0 → ŵ) ∝ (1 + d0·ŵ, d0 × ŵ), normalized (between_vectors)
+    a0, a1, a2 = (float(c) for c in d0)
+    s0 = 1.0 + ((a0 * wx + a1 * wy) + a2 * wz)
+    s1 = a1 * wz - a2 * wy
+    s2 = a2 * wx - a0 * wz
+    s3 = a0 * wy - a1 * wx
+    n = np.sqrt(((s0 * s0 + s1 * s1) + s2 * s2) + s3 * s3)
+    anti = n < 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s0, s1, s2, s3 = s0 / n, s1 / n, s2 / n, s3 / n
+    if np.any(anti):  # ŵ = −d0: between_vectors picks the 180° axis
+        swing = qt.between_vectors(d0, w[anti])
+        for comp, k in ((s0, 0), (s1, 1), (s2, 2), (s3, 3)):
+            comp[anti] = swing[:, k]
+    # inner = swing⁻¹ · q_rel
+    iw = ((s0 * qw + s1 * qx) + s2 * qy) + s3 * qz
+    ix = ((s0 * qx - s1 * qw) - s2 * qz) + s3 * qy
+    iy = ((s0 * qy + s1 * qz) - s2 * qw) - s3 * qx
+    iz = ((s0 * qz - s1 * qy) + s2 * qx) - s3 * qw
+    # residual = Q_rest⁻¹ · inner
+    rw, rx, ry, rz = (float(c) for c in qt.conjugate(skeleton.rest_relative(name)))
+    ow = ((rw * iw - rx * ix) - ry * iy) - rz * iz
+    ox = ((rw * ix + rx * iw) + ry * iz) - rz * iy
+    oy = ((rw * iy - rx * iz) + ry * iw) + rz * ix
+    oz = ((rw * iz + rx * iy) - ry * ix) + rz * iw
+    # twist_angle(residual, v̂)
+    v = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    proj = (ox * float(v[0]) + oy * float(v[1])) + oz * float(v[2])
+    return np.angle(np.exp(1j * (2.0 * np.arctan2(proj, ow))))
 
 
 def latitude_longitude(w: np.ndarray, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
