@@ -421,17 +421,23 @@ _AFTER_NUMBER[[9, 10, 32]] = True
 
 
 def fixed_block(
-    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int
+    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int,
+    separated: bool = False,
 ) -> np.ndarray | None:
-    """:func:`fixed_decimals_to_float` of one block, given each number's first byte."""
+    """:func:`fixed_decimals_to_float` of one block, given each number's first byte.
+
+    ``separated``: the caller found each number's end, ``points + k + 1``, as a separator (a
+    tab or a line end of the data), so that byte is not looked at again.
+    """
     k = np.asarray(k)
     arr = np.frombuffer(data, np.uint8)
-    ends = points + k + 1
-    if points.size and ends.max() > len(data):
-        return None
-    after = arr[np.minimum(ends, len(data) - 1)]
-    if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
-        return None
+    if not separated:
+        ends = points + k + 1
+        if points.size and ends.max() > len(data):
+            return None
+        after = arr[np.minimum(ends, len(data) - 1)]
+        if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
+            return None
     negative = arr[starts] == 45
     frac = digit_runs(byte_windows(data, points + 1), int(k) if k.ndim == 0 else k,
                       at_end=False)

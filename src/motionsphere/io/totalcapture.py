@@ -302,27 +302,33 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     quats = np.empty((rows_total, 4))
     channels = np.empty((rows_total, n_fields - 4))
     step = max(1, _PARSE_ROWS // n_fields)
-    for a in range(0, rows_total, step):  # sensor lines, a block at a time
+
+    def parse_rows(a: int) -> bool:
+        """Sensor lines a … a + step into quats/channels; False if one is not canonical."""
         rows = tabs[a : a + step]
-        stop = np.empty_like(rows)
+        stop = np.empty_like(rows)  # each field ends at the next tab or at its line's end
         stop[:, :-1] = rows[:, 1:]
         stop[:, -1] = ends[sensor_line[a : a + step]]
         points = stop - (k + 1)
         if not np.all(arr[points] == 46):
-            raise _NotCanonical
-        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k)
+            return False
+        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k, separated=True)
         if block is None:
-            raise _NotCanonical
+            return False
         block = block.reshape(-1, n_fields)
         quats[a : a + step] = block[:, :4]
         channels[a : a + step] = block[:, 4:]
+        return True
+
+    if not all(_map_blocks(parse_rows, range(0, rows_total, step))):
+        raise _NotCanonical
+    tabs = None  # parsed: its offsets (4 bytes a number) need not live on
     frame_line = line[1::per_frame][:n_frames]
     frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
     frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
                                at_end=True)
     if frame_numbers is None:
         raise _NotCanonical
-    del tabs
     quats = quats.reshape(n_frames, n_sensors, 4)
     channels = channels.reshape(n_frames, n_sensors, n_fields - 4)
     if np.abs(channels).max(initial=0.0) > MAX_CHANNEL:
@@ -348,7 +354,35 @@ def _parse_canonical(data: bytes) -> SensorsFile:
 
 
 #: Numbers the fast ``.sensors`` path parses per block.
-_PARSE_ROWS = 1 << 16
+_PARSE_ROWS = 1 << 14
+
+#: Threads the fast path parses blocks on (numpy releases the GIL inside its array
+#: operations, so two blocks are parsed at once on two cores); 1 parses them in order.
+PARSE_THREADS = min(2, os.cpu_count() or 1)
+
+
+def _map_blocks(work, starts: range) -> list:
+    """``[work(a) for a in starts]``, on :data:`PARSE_THREADS` threads when there are
+    several blocks and a core to spare (each block writes only its own rows, so the result
+    is the same either way).
+
+    On a machine whose cores are all busy (load average above cores − 1) a second thread only
+    waits for a core and adds its memory, so the blocks are then parsed in order.
+    """
+    if PARSE_THREADS < 2 or len(starts) < 2 or _busy():
+        return [work(a) for a in starts]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(PARSE_THREADS) as pool:
+        return list(pool.map(work, starts))
+
+
+def _busy() -> bool:
+    """Every core is taken: the 1-minute load average exceeds the cores less one."""
+    try:
+        return os.getloadavg()[0] > (os.cpu_count() or 1) - 1
+    except (AttributeError, OSError):  # no load average (Windows)
+        return False
 
 
 def _canonical_names(
@@ -515,22 +549,31 @@ def _parse_sensors_tokens(
 
 # The last parses of capture bytes, so writing a capture just read does not parse it again.
 # Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
-# arrays are never handed to callers.
+# arrays are never handed to callers.  The write takes its entry (a second write of the same
+# capture parses again), so the parsed arrays are not carried through the rest of a command.
 _PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens | None]] = []
 
 
 def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens | None]:
-    for cached_data, sf, tok in _PARSE_CACHE:
+    for k, (cached_data, sf, tok) in enumerate(_PARSE_CACHE):
         if cached_data is data:
+            del _PARSE_CACHE[k]
             return sf, tok
-    sf, tok = _parse_sensors("<source>", data)
-    _remember_parse(data, sf, tok)
-    return sf, tok
+    return _parse_sensors("<source>", data)
 
 
 def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens | None) -> None:
     _PARSE_CACHE.insert(0, (data, sf, tok))
     del _PARSE_CACHE[2:]
+
+
+def forget_parses() -> None:
+    """Drop the parses :func:`read_capture` keeps for writing the capture back unparsed.
+
+    A command that has written its output (or will write no ``.sensors`` file) calls it, so
+    the rest of it does not carry the parsed arrays (about as large as the capture's own).
+    """
+    _PARSE_CACHE.clear()
 
 
 def _header_int(tok: TextTokens, i: int, what: str) -> int:
@@ -658,50 +701,61 @@ def _field_spans(
     return tok.starts[which], tok.ends[which]
 
 
-def _canonical_spans(
-    sf: SensorsFile, changed: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Spans and new text of the changed fields of a file in the fast path's layout.
+def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | memoryview]:
+    """The new text of a file in the fast path's layout, :data:`WRITE_FRAMES` frames at a
+    time: each span of frames has its tabs found, its changed fields formatted and spliced in
+    (:func:`~.text.splice_pieces`) only when the writer gets to it, so neither the file's
+    tabs nor the new text of all its changed fields is ever held at once.
 
     A changed quaternion is one span, ``w\tx\ty\tz`` from its first tab to its fifth (the
     layout has one tab between fields, so that is the text the file would have); a changed
-    channel value is a span of its own.  Tabs and line ends are found again (two scans, cheaper
-    than keeping them from the read).
+    channel value is a span of its own.
     """
     data = sf.source_text
     width = _sensor_line_width(sf)
-    n_sensors = changed.shape[1]
+    n_frames, n_sensors = changed.shape[:2]
+    per_frame = 1 + n_sensors
     ends, _, _, _ = _canonical_lines(data)
-    tabs = _canonical_tabs(data, ends, n_sensors, width)
-    q_rows = np.flatnonzero(changed[..., 0].ravel())
-    q = sf.quaternions.reshape(-1, 4)[q_rows]
-    blocks = [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c],
-                                           decimals=SENSORS_DECIMALS, prefix=b"\t" if c else b"")
-                              for c in range(4)], axis=1)
-              for a in range(0, q_rows.size, _FORMAT_BLOCK)]
-    q_cells = (blocks[0] if len(blocks) == 1 else np.concatenate(blocks)) if blocks else (
-        np.zeros((0, 8), np.uint8))
-    del blocks
-    starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], [q_cells]
-    del q
-    other = np.flatnonzero(changed[..., 4:].ravel())
-    if other.size:
-        row, field = np.divmod(other, width - 5)
-        field += 4
-        line = 1 + row // n_sensors * (1 + n_sensors) + 1 + row % n_sensors
-        starts.append(tabs[row, field] + 1)
-        stops.append(np.where(field == width - 2, ends[line],
-                              tabs[row, np.minimum(field + 1, width - 2)]))
-        channels = np.concatenate([p.reshape(-1, 3) for p in (sf.acc, sf.gyro, sf.mag)
-                                   if p is not None], axis=1)
-        cells.append(number_cells(channels[row, field - 4], decimals=SENSORS_DECIMALS))
-    if len(cells) == 1:  # only quaternions changed (an edit): already in file order
-        return starts[0], stops[0], cells[0]
-    width_cells = max(c.shape[1] for c in cells)
-    cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
-    starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
-    order = np.argsort(starts, kind="stable")
-    return starts[order], stops[order], cells[order]
+    view = memoryview(data)
+    channels = [p for p in (sf.acc, sf.gyro, sf.mag) if p is not None]
+    quats = sf.quaternions
+    pos = 0
+    for a in range(0, n_frames, WRITE_FRAMES):
+        b = min(a + WRITE_FRAMES, n_frames)
+        part = changed[a:b]
+        if not part.any():
+            continue
+        lo, hi = int(ends[a * per_frame]) + 1, int(ends[b * per_frame])  # frames a … b − 1
+        tabs = find_bytes(view[lo:hi], b"\t").reshape(-1, width - 1) + lo
+        line_ends = ends[1 + a * per_frame : 1 + b * per_frame].reshape(b - a, per_frame)
+        line_ends = line_ends[:, 1:].ravel()
+        q_rows = np.flatnonzero(part[..., 0].ravel())
+        q = quats[a:b].reshape(-1, 4)[q_rows]
+        starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], []
+        if q_rows.size:
+            cells.append(np.concatenate([number_cells(q[:, c], decimals=SENSORS_DECIMALS,
+                                                      prefix=b"\t" if c else b"")
+                                         for c in range(4)], axis=1))
+        else:
+            starts, stops = [], []
+        other = np.flatnonzero(part[..., 4:].ravel())
+        if other.size:
+            row, field = np.divmod(other, width - 5)
+            starts.append(tabs[row, field + 4] + 1)
+            stops.append(np.where(field + 4 == width - 2, line_ends[row],
+                                  tabs[row, np.minimum(field + 5, width - 2)]))
+            values = np.concatenate([p[a:b].reshape(-1, 3) for p in channels], axis=1)
+            cells.append(number_cells(values[row, field], decimals=SENSORS_DECIMALS))
+            w = max(c.shape[1] for c in cells)
+            cells = [np.pad(c, ((0, 0), (0, w - c.shape[1]))) for c in cells]
+            order = np.argsort(np.concatenate(starts), kind="stable")
+            starts, stops, cells = (np.concatenate(x)[order] for x in (starts, stops, cells))
+        else:  # only quaternions changed (an edit): already in file order
+            starts, stops, cells = starts[0], stops[0], cells[0]
+        yield view[pos:lo]
+        yield from splice_pieces(view[lo:hi], starts - lo, stops - lo, cells)
+        pos = hi
+    yield view[pos:]
 
 
 def _splice(
@@ -720,7 +774,7 @@ def _splice(
     if not changed.any():
         return iter([sf.source_text])
     if tok is None:
-        starts, ends, cells = _canonical_spans(sf, changed)
+        return _canonical_pieces(sf, changed)
     else:
         starts, ends = _field_spans(sf, tok, changed)
         values = sf.fields()[changed]

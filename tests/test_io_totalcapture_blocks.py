@@ -1,0 +1,77 @@
+"""The ``.sensors`` fast path in pieces: blocks parsed on threads, edits written frames at a
+time; either way the bits of the one-block, general-path results."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionsphere import io
+from motionsphere.io import totalcapture as tc
+from motionsphere.io.text import TextTokens
+from test_io_totalcapture import make_capture
+
+FIELDS = ("quaternions", "acc", "gyro", "mag", "frame_numbers")
+
+
+@pytest.mark.parametrize("aux", [False, True])
+def test_blocks_on_threads_give_the_serial_bits(tmp_path, monkeypatch, aux):
+    data = make_capture(tmp_path, n_frames=40, seed=2, fixed=True, aux=aux).read_bytes()
+    monkeypatch.setattr(tc, "_busy", lambda: False)
+    monkeypatch.setattr(tc, "_PARSE_ROWS", 64)  # 40 · 13 lines → dozens of blocks
+    runs = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(tc, "PARSE_THREADS", threads)
+        runs[threads] = tc._parse_sensors_fast(data)
+    assert runs[1] is not None and runs[2] is not None
+    for name in FIELDS:
+        a, b = getattr(runs[1], name), getattr(runs[2], name)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+    # a bad block on a thread still sends the file to the general parser
+    bad = data.replace(b"\t0.", b"\t0x", 1)
+    assert tc._parse_sensors_fast(bad) is None
+
+
+@pytest.mark.parametrize("aux", [False, True])
+def test_edits_written_frames_at_a_time_are_the_general_writers_text(tmp_path, monkeypatch,
+                                                                      aux):
+    src = make_capture(tmp_path, n_frames=30, seed=5, fixed=True, aux=aux)
+    data = src.read_bytes()
+    old = tc._parse_sensors_fast(data)
+    new = tc.SensorsFile(old.sensors, old.quaternions.copy(), old.acc.copy(),
+                         None if old.gyro is None else old.gyro.copy(),
+                         None if old.mag is None else old.mag.copy(),
+                         old.frame_numbers, data)
+    rng = np.random.default_rng(0)
+    # quaternions changed in some frames of every chunk, a channel value alone in others
+    for t in (0, 3, 4, 11, 12, 29):
+        new.quaternions[t, t % 13] = -new.quaternions[t, t % 13]
+    new.acc[7, 2, 1] += 0.5
+    new.acc[29, 12, 2] = rng.normal()
+    if aux:
+        new.mag[5, 0, 2] = 123.25
+    monkeypatch.setattr(tc, "WRITE_FRAMES", 4)
+    chunked = b"".join(tc._splice(new, old, None))
+    general = b"".join(tc._splice(new, old, TextTokens(src, data)))
+    assert chunked == general
+    assert chunked != data
+    back = tc._parse_sensors("<new>", chunked)[0]
+    assert np.array_equal(back.acc[7, 2], np.round(new.acc[7, 2], 6))
+    # nothing changed: the source itself
+    assert b"".join(tc._splice(old, old, None)) == data
+
+
+def test_the_write_takes_the_kept_parse(tmp_path):
+    motion = io.read(make_capture(tmp_path, n_frames=3, fixed=True))
+    assert any(entry[0] is motion.meta["totalcapture"]["source_text"]
+               for entry in tc._PARSE_CACHE)
+    io.write(motion, tmp_path / "a_Xsens.sensors")
+    assert not tc._PARSE_CACHE  # taken by the write, not carried on
+    io.write(motion, tmp_path / "b_Xsens.sensors")  # parses again: the same text
+    a, b = (tmp_path / f"{x}_Xsens.sensors" for x in "ab")
+    assert a.read_bytes() == b.read_bytes()
+    io.read(tmp_path / "a_Xsens.sensors")
+    tc.forget_parses()
+    assert not tc._PARSE_CACHE
