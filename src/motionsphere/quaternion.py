@@ -295,6 +295,12 @@ def from_matrix(m: ArrayLike) -> FloatArray:
 
 
 def is_missing(q: ArrayLike) -> NDArray[np.bool_]:
-    """Missing samples: any NaN component, or an all-zero quaternion."""
+    """Missing samples: any NaN component, or an all-zero quaternion.
+
+    Component by component: numpy's any/all over a last axis of four are several times
+    slower than four elementwise steps, and this runs on every (T, S, 4) array read.
+    """
     q = np.asarray(q, dtype=np.float64)
-    return np.any(np.isnan(q), axis=-1) | np.all(q == 0.0, axis=-1)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    nan = np.isnan(w) | np.isnan(x) | np.isnan(y) | np.isnan(z)
+    return nan | ((w == 0.0) & (x == 0.0) & (y == 0.0) & (z == 0.0))
