@@ -260,7 +260,10 @@ def check_quaternion_norms(
     q = quats.reshape(-1, 4)
     missing = qt.is_missing(q)
     with np.errstate(invalid="ignore", over="ignore"):
-        norms = np.sqrt(np.sum(q * q, axis=-1))
+        # np.sum(q * q, axis=-1) in its order (the same bits), without numpy's slow
+        # reduction over a last axis of four
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        norms = np.sqrt(((w * w + x * x) + y * y) + z * z)
         err = np.abs(norms - 1.0)
     suspicious = ~missing & ~(err <= NORM_SLACK)  # NaN-safe: inf norms are suspicious
     if not suspicious.any():

@@ -960,12 +960,17 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     # printed quaternion (the map preserves norms).
     m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
         qt.conjugate(np.asarray(bone, dtype=np.float64)))
+    rows = [(m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
+             + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3]) for i in range(4)]
+    # qt.normalize written out (its norm's sum, in its order: the same bits) without a
+    # reduction over a last axis of four, which numpy does several times slower
+    norm = np.sqrt(((rows[0] * rows[0] + rows[1] * rows[1]) + rows[2] * rows[2])
+                   + rows[3] * rows[3])
     out = np.empty_like(q)
-    for i in range(4):
-        out[..., i] = (m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
-                       + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3])
-    out = qt.normalize(out)
-    out[missing] = np.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in range(4):
+            out[..., i] = rows[i] / norm
+    out[missing | (norm == 0.0)] = np.nan
     return out
 
 
@@ -1077,23 +1082,27 @@ def read_capture(
     bone_q = imu_to_bone(sf.quaternions, ref, bone)
 
     n_frames, n_seg = sf.n_frames, len(skeleton)
-    orientations = np.full((n_frames, n_seg, 4), np.nan)
-    channels = {"acc": np.full((n_frames, n_seg, 3), np.nan)}
-    if sf.auxfields:
-        channels["gyro"] = np.full((n_frames, n_seg, 3), np.nan)
-        channels["mag"] = np.full((n_frames, n_seg, 3), np.nan)
-    unmapped = []
+    unmapped, sensor_k, segment_j = [], [], []
     for k, name in enumerate(sf.sensors):
         seg = skeleton.resolve(IMU_TO_SEGMENT[name], strict=False)
         if seg is None:
             unmapped.append(name)
-            continue
-        j = skeleton.index(seg)
-        orientations[:, j] = bone_q[:, k]
-        channels["acc"][:, j] = sf.acc[:, k]
-        if sf.auxfields:
-            channels["gyro"][:, j] = sf.gyro[:, k]
-            channels["mag"][:, j] = sf.mag[:, k]
+        else:
+            sensor_k.append(k)
+            segment_j.append(skeleton.index(seg))
+    # segments without an IMU are NaN; sensors go to their segments in one copy per array
+    every = set(segment_j) == set(range(n_seg))
+
+    def placed(values: np.ndarray) -> np.ndarray:
+        out = np.empty((n_frames, n_seg, values.shape[-1])) if every else np.full(
+            (n_frames, n_seg, values.shape[-1]), np.nan)
+        out[:, segment_j] = values[:, sensor_k]
+        return out
+
+    orientations = placed(bone_q)
+    del bone_q
+    kinds = {"acc": sf.acc, "gyro": sf.gyro, "mag": sf.mag} if sf.auxfields else {"acc": sf.acc}
+    channels = {kind: placed(values) for kind, values in kinds.items()}
     meta = {
         "source": str(path),
         "format": "totalcapture",
