@@ -960,8 +960,10 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     # printed quaternion (the map preserves norms).
     m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
         qt.conjugate(np.asarray(bone, dtype=np.float64)))
-    rows = [(m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
-             + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3]) for i in range(4)]
+    c = np.ascontiguousarray(np.moveaxis(q, -1, 0))  # components as rows: 3x faster below
+    rows = [(m[..., i, 0] * c[0] + m[..., i, 1] * c[1]
+             + m[..., i, 2] * c[2] + m[..., i, 3] * c[3]) for i in range(4)]
+    del c
     # qt.normalize written out (its norm's sum, in its order: the same bits) without a
     # reduction over a last axis of four, which numpy does several times slower
     norm = np.sqrt(((rows[0] * rows[0] + rows[1] * rows[1]) + rows[2] * rows[2])
@@ -1090,13 +1092,18 @@ def read_capture(
         else:
             sensor_k.append(k)
             segment_j.append(skeleton.index(seg))
-    # segments without an IMU are NaN; sensors go to their segments in one copy per array
-    every = set(segment_j) == set(range(n_seg))
+    # segments without an IMU are NaN; a sensor for every segment is one np.take per array
+    # (an order of magnitude faster than a copy per segment or fancy indexing on both sides)
+    order = np.empty(n_seg, dtype=np.int64)
+    order[segment_j] = sensor_k
+    every = sorted(segment_j) == list(range(n_seg))
 
     def placed(values: np.ndarray) -> np.ndarray:
-        out = np.empty((n_frames, n_seg, values.shape[-1])) if every else np.full(
-            (n_frames, n_seg, values.shape[-1]), np.nan)
-        out[:, segment_j] = values[:, sensor_k]
+        if every:
+            return np.take(values, order, axis=1)
+        out = np.full((n_frames, n_seg, values.shape[-1]), np.nan)
+        for k, j in zip(sensor_k, segment_j, strict=True):
+            out[:, j] = values[:, k]
         return out
 
     orientations = placed(bone_q)
