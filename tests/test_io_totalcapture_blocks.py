@@ -64,6 +64,7 @@ def test_edits_written_frames_at_a_time_are_the_general_writers_text(tmp_path, m
 
 
 def test_the_write_takes_the_kept_parse(tmp_path):
+    tc.forget_parses()  # whatever earlier tests read
     motion = io.read(make_capture(tmp_path, n_frames=3, fixed=True))
     assert any(entry[0] is motion.meta["totalcapture"]["source_text"]
                for entry in tc._PARSE_CACHE)
