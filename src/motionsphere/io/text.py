@@ -464,13 +464,13 @@ def _digit_table(keep_last: bool) -> np.ndarray:
     u (fractions: trailing digits dropped).  A dropped digit is a NUL byte, removed on output;
     one flat look-up per three digits is far faster than building them one by one.
     """
-    out = np.zeros((4, 1000), dtype=np.uint32)
-    for u in range(4):
-        for v in range(1000):
-            digits = [48 + v // 100, 48 + v // 10 % 10, 48 + v % 10]
-            kept = [d if (k >= 3 - u if keep_last else k < u) else 0 for k, d in enumerate(digits)]
-            out[u, v] = kept[0] | kept[1] << 8 | kept[2] << 16
-    return out.ravel()
+    v = np.arange(1000, dtype=np.uint32)
+    digits = np.stack([48 + v // 100, 48 + v // 10 % 10, 48 + v % 10])  # (3, 1000)
+    k = np.arange(3)[None, :, None]
+    u = np.arange(4)[:, None, None]
+    kept = np.where(k >= 3 - u if keep_last else k < u, digits[None], 0)  # (4, 3, 1000)
+    # built with array operations: every command imports this module
+    return (kept[:, 0] | kept[:, 1] << 8 | kept[:, 2] << 16).astype(np.uint32).ravel()
 
 
 _INT_DIGITS = _digit_table(keep_last=True)
