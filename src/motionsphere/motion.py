@@ -119,10 +119,30 @@ def global_to_local(orientations: np.ndarray, parents: np.ndarray) -> np.ndarray
     orientations = np.asarray(orientations, dtype=np.float64)
     parents = np.asarray(parents)
     out = orientations.copy()
-    has = parents >= 0
-    out[..., has, :] = qt.multiply(
-        qt.conjugate(orientations[..., parents[has], :]), orientations[..., has, :]
+    child = np.flatnonzero(parents >= 0)
+    if child.size == 0:
+        return out
+    # qt.multiply(qt.conjugate(R_p), R_c) written out on contiguous component rows (the
+    # conjugate's signs folded into the sums, which is exact: the same bits), several times
+    # faster than on the strided (..., S, 4) columns
+    def rows(segments: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.moveaxis(np.take(orientations, segments, axis=-2), -1, 0))
+
+    pw, px, py, pz = rows(parents[child])
+    cw, cx, cy, cz = rows(child)
+    rel = np.stack(
+        (
+            ((pw * cw + px * cx) + py * cy) + pz * cz,
+            ((pw * cx - px * cw) - py * cz) + pz * cy,
+            ((pw * cy + px * cz) - py * cw) - pz * cx,
+            ((pw * cz - px * cy) + py * cx) - pz * cw,
+        ),
+        axis=-1,
     )
+    if child.size == child[-1] - child[0] + 1:  # consecutive segments: a slice, no scatter
+        out[..., child[0] : child[-1] + 1, :] = rel
+    else:
+        out[..., child, :] = rel
     return out
 
 

@@ -1,10 +1,11 @@
-"""The written-out twist about the rest direction is the quaternion composition, bit for bit."""
+"""Quaternion compositions written out per component for speed give the composition's bits."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from motionsphere import quaternion as qt
+from motionsphere.motion import global_to_local
 from motionsphere.skeleton import totalcapture_skeleton
 from motionsphere.sphere import twist_about_rest
 
@@ -35,3 +36,20 @@ def test_twist_about_rest_is_the_composition_bit_for_bit():
         assert np.array_equal(want, got, equal_nan=True), name
         w = qt.rotate(rows, skeleton.bone_axes[i])
         assert np.array_equal(got, twist_about_rest(rows, skeleton, name, w), equal_nan=True)
+
+
+def test_global_to_local_is_the_composition_bit_for_bit():
+    rng = np.random.default_rng(3)
+    q = qt.normalize(rng.normal(size=(400, 6, 4)))
+    q[::13, 2] = np.nan
+    q[::17, 4] = 0.0
+    q[5, 1] = [-0.0, 1.0, -0.0, 0.0]
+    for parents in ([-1, 0, 1, 0, 3, 4], [2, -1, 1, -1, 3, 0], [-1, -1, -1, -1, -1, -1]):
+        parents = np.array(parents)
+        want = q.copy()
+        has = parents >= 0
+        want[:, has] = qt.multiply(qt.conjugate(q[:, parents[has]]), q[:, has])
+        got = global_to_local(q, parents)
+        assert np.array_equal(want, got, equal_nan=True)
+        assert np.array_equal(np.signbit(want), np.signbit(got))
+        assert np.array_equal(global_to_local(q[7], parents), got[7], equal_nan=True)
