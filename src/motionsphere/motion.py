@@ -124,26 +124,37 @@ def global_to_local(orientations: np.ndarray, parents: np.ndarray) -> np.ndarray
         return out
     # qt.multiply(qt.conjugate(R_p), R_c) written out on contiguous component rows (the
     # conjugate's signs folded into the sums, which is exact: the same bits), several times
-    # faster than on the strided (..., S, 4) columns
-    def rows(segments: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(np.moveaxis(np.take(orientations, segments, axis=-2), -1, 0))
+    # faster than on the strided (..., S, 4) columns; a few thousand frames at a time, so the
+    # temporaries stay small beside the result
+    frames = orientations.reshape(-1, *orientations.shape[-2:])
+    dst = out.reshape(frames.shape)
+    consecutive = child.size == child[-1] - child[0] + 1
 
-    pw, px, py, pz = rows(parents[child])
-    cw, cx, cy, cz = rows(child)
-    rel = np.stack(
-        (
-            ((pw * cw + px * cx) + py * cy) + pz * cz,
-            ((pw * cx - px * cw) - py * cz) + pz * cy,
-            ((pw * cy + px * cz) - py * cw) - pz * cx,
-            ((pw * cz - px * cy) + py * cx) - pz * cw,
-        ),
-        axis=-1,
-    )
-    if child.size == child[-1] - child[0] + 1:  # consecutive segments: a slice, no scatter
-        out[..., child[0] : child[-1] + 1, :] = rel
-    else:
-        out[..., child, :] = rel
+    def rows(part: np.ndarray, segments: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.moveaxis(np.take(part, segments, axis=-2), -1, 0))
+
+    for a in range(0, frames.shape[0], _LOCAL_FRAMES):
+        part = frames[a : a + _LOCAL_FRAMES]
+        pw, px, py, pz = rows(part, parents[child])
+        cw, cx, cy, cz = rows(part, child)
+        rel = np.stack(
+            (
+                ((pw * cw + px * cx) + py * cy) + pz * cz,
+                ((pw * cx - px * cw) - py * cz) + pz * cy,
+                ((pw * cy + px * cz) - py * cw) - pz * cx,
+                ((pw * cz - px * cy) + py * cx) - pz * cw,
+            ),
+            axis=-1,
+        )
+        if consecutive:  # a slice, no scatter
+            dst[a : a + _LOCAL_FRAMES, child[0] : child[-1] + 1] = rel
+        else:
+            dst[a : a + _LOCAL_FRAMES, child] = rel
     return out
+
+
+#: Frames :func:`global_to_local` composes per step.
+_LOCAL_FRAMES = 4096
 
 
 def local_to_global(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
