@@ -76,3 +76,28 @@ def test_the_write_takes_the_kept_parse(tmp_path):
     io.read(tmp_path / "a_Xsens.sensors")
     tc.forget_parses()
     assert not tc._PARSE_CACHE
+
+
+def _later(text: str, old: str, new: str) -> str:
+    """``text`` with the last occurrence of ``old`` replaced (a frame well past the first)."""
+    at = text.rindex(old)
+    return text[:at] + new + text[at + len(old):]
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda t: _later(t, "\nR_Foot\t", "\nL_Foot\t"),       # another frame's name
+        lambda t: _later(t, "\nHead\t", "\nHeat\t"),           # same length, other bytes
+        lambda t: _later(t, "\nHead\t", "\nHeadd\t"),          # longer name
+        lambda t: _later(t, "\n17\n", "\n17\t\n"),             # a tab in a frame-number line
+        lambda t: _later(t, "\n17\n", "\n1\t7\n"),
+        lambda t: _later(t, "\nSternum\t", "\nSternum\t\t"),   # an empty field
+        lambda t: _later(t, "\nPelvis\t", "\n\tPelvis\t"),     # an empty name
+    ],
+)
+def test_every_block_checks_its_lines(tmp_path, monkeypatch, mutate):
+    monkeypatch.setattr(tc, "_PARSE_ROWS", 64)
+    text = make_capture(tmp_path, n_frames=30, fixed=True).read_text()
+    assert tc._parse_sensors_fast(text.encode("ascii")) is not None
+    assert tc._parse_sensors_fast(mutate(text).encode("ascii")) is None

@@ -268,35 +268,35 @@ def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
     return ends, n_sensors, n_frames, width
 
 
-def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -> np.ndarray:
-    """(T·S, width − 1) offsets of every sensor line's tabs; checks there are no others."""
-    tabs = find_bytes(data, b"\t")
-    n_frames = (ends.size - 1) // (1 + n_sensors)
-    if tabs.size != 1 + n_frames * n_sensors * (width - 1) or tabs[0] > ends[0]:
-        raise _NotCanonical
-    # Sorted tabs, grouped (width − 1) per sensor line: if every group lies inside its line,
-    # every sensor line has exactly its tabs and the frame-number lines have none.
-    rows = tabs[1:].reshape(-1, width - 1)
-    line = np.arange(1, ends.size).reshape(n_frames, 1 + n_sensors)[:, 1:].ravel()
-    if not (np.all(rows[:, 0] > ends[line - 1]) and np.all(rows[:, -1] < ends[line])):
-        raise _NotCanonical
-    return rows
-
-
 def _parse_canonical(data: bytes) -> SensorsFile:
     ends, n_sensors, n_frames, width = _canonical_lines(data)
-    tabs = _canonical_tabs(data, ends, n_sensors, width)
     n_fields = width - 1
     per_frame = 1 + n_sensors
-    line = np.arange(ends.size)
-    sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
-    sensors = _canonical_names(data, ends[sensor_line - 1] + 1, tabs[:, 0], n_sensors)
-    # Every field is [-]digits.dddd with the k decimals of the first, its point k + 1 bytes
-    # before the next tab or the line end (fixed_block checks every other byte is a digit).
-    first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
+    # sensor s of frame f is line 2 + f·(1 + S) + s (line 0: the header, then per frame the
+    # frame number and S sensor lines)
+    sensor_line = (np.arange(n_frames)[:, None] * per_frame + np.arange(2, 2 + n_sensors)).ravel()
+    line_start, line_end = ends[sensor_line - 1] + 1, ends[sensor_line]
+    del sensor_line
+    # Frame 1's names (known, unique) and the decimals k of its first number; every other
+    # line must repeat them (checked block by block below).
+    names, name_len, name_word = [], [], []
+    for a, b in zip(line_start[:n_sensors].tolist(), line_end[:n_sensors].tolist(),
+                    strict=True):
+        tab = data.find(b"\t", a, b)
+        name = data[a:tab].decode("ascii", "replace") if tab > a else ""
+        if name not in IMU_TO_SEGMENT or name in names or len(name) > 8:
+            raise _NotCanonical
+        names.append(name)
+        name_len.append(len(name))
+        name_word.append(int.from_bytes(name.encode("ascii"), "little"))
+    first = data[line_start[0] : line_end[0]].split(b"\t")[1]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
     if k not in _FAST_DECIMALS:
         raise _NotCanonical
+    name_len = np.array(name_len, dtype=np.int64)
+    name_word = np.array(name_word, dtype=np.uint64)
+    name_shift = (8 * (8 - name_len)).astype(np.uint64)
+    view = memoryview(data)
     arr = np.frombuffer(data, np.uint8)
     rows_total = n_frames * n_sensors
     quats = np.empty((rows_total, 4))
@@ -304,11 +304,29 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     step = max(1, _PARSE_ROWS // n_fields)
 
     def parse_rows(a: int) -> bool:
-        """Sensor lines a … a + step into quats/channels; False if one is not canonical."""
-        rows = tabs[a : a + step]
+        """Sensor lines a … a + step into quats/channels; False if one is not canonical.
+
+        The block's tabs are found in its own bytes (just before they are parsed, so they are
+        in cache): exactly width − 1 per line, all inside their line, the frame-number lines
+        between them without any; the name before the first tab is frame 1's.
+        """
+        b = min(a + step, rows_total)
+        lo, hi = int(line_start[a]), int(line_end[b - 1])
+        starts, ends_ = line_start[a:b], line_end[a:b]
+        tabs = find_bytes(view[lo:hi], b"\t")
+        if tabs.size != (b - a) * n_fields:
+            return False
+        rows = tabs.reshape(b - a, n_fields) + lo
+        if not (np.all(rows[:, 0] >= starts) and np.all(rows[:, -1] < ends_)):
+            return False
+        slot = np.arange(a, b) % n_sensors
+        words = (byte_windows(data, starts) << name_shift[slot]) >> name_shift[slot]
+        if not (np.all(rows[:, 0] - starts == name_len[slot])
+                and np.all(words == name_word[slot])):
+            return False
         stop = np.empty_like(rows)  # each field ends at the next tab or at its line's end
         stop[:, :-1] = rows[:, 1:]
-        stop[:, -1] = ends[sensor_line[a : a + step]]
+        stop[:, -1] = ends_
         points = stop - (k + 1)
         if not np.all(arr[points] == 46):
             return False
@@ -316,14 +334,14 @@ def _parse_canonical(data: bytes) -> SensorsFile:
         if block is None:
             return False
         block = block.reshape(-1, n_fields)
-        quats[a : a + step] = block[:, :4]
-        channels[a : a + step] = block[:, 4:]
+        quats[a:b] = block[:, :4]
+        channels[a:b] = block[:, 4:]
         return True
 
     if not all(_map_blocks(parse_rows, range(0, rows_total, step))):
         raise _NotCanonical
-    tabs = None  # parsed: its offsets (4 bytes a number) need not live on
-    frame_line = line[1::per_frame][:n_frames]
+    line_start = line_end = None  # parsed: the line offsets need not live on
+    frame_line = 1 + np.arange(n_frames) * per_frame
     frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
     frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
                                at_end=True)
@@ -343,7 +361,7 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     check_quaternion_norms(quats, decimals_of, fail)
     aux = width == 14
     return SensorsFile(
-        sensors=sensors,
+        sensors=tuple(names),
         quaternions=quats,
         acc=np.ascontiguousarray(channels[..., :3]) if aux else channels,
         gyro=np.ascontiguousarray(channels[..., 3:6]) if aux else None,
@@ -383,27 +401,6 @@ def _busy() -> bool:
         return os.getloadavg()[0] > (os.cpu_count() or 1) - 1
     except (AttributeError, OSError):  # no load average (Windows)
         return False
-
-
-def _canonical_names(
-    data: bytes, start: np.ndarray, end: np.ndarray, n_sensors: int
-) -> tuple[str, ...]:
-    """Sensor names of frame 1 (known, unique), and every frame repeats them in order (names
-    up to 8 bytes are compared as one 64-bit word each)."""
-    first = []
-    for a, b in zip(start[:n_sensors].tolist(), end[:n_sensors].tolist(), strict=True):
-        name = data[a:b].decode("ascii", "replace")
-        if name not in IMU_TO_SEGMENT or name in first:
-            raise _NotCanonical
-        first.append(name)
-    lengths = (end - start).reshape(-1, n_sensors)
-    if not np.all(lengths == lengths[:1]) or lengths.max() > 8:
-        raise _NotCanonical
-    shift = (np.uint64(8) * (np.uint64(8) - lengths[0].astype(np.uint64)))
-    words = (byte_windows(data, start).reshape(-1, n_sensors) << shift) >> shift
-    if not np.all(words == words[:1]):
-        raise _NotCanonical
-    return tuple(first)
 
 
 def _parse_sensors_tokens(
@@ -1081,7 +1078,6 @@ def read_capture(
                 raise InputError(cpath, f"no calibration for sensor {name!r} of {path.name}")
     calibration = {"ref": _calibration_dict(calib["ref"]), "bone": _calibration_dict(calib["bone"])}
     ref, bone = _calibration_arrays(calibration, sf.sensors)
-    bone_q = imu_to_bone(sf.quaternions, ref, bone)
 
     n_frames, n_seg = sf.n_frames, len(skeleton)
     unmapped, sensor_k, segment_j = [], [], []
@@ -1098,18 +1094,27 @@ def read_capture(
     order[segment_j] = sensor_k
     every = sorted(segment_j) == list(range(n_seg))
 
-    def placed(values: np.ndarray) -> np.ndarray:
+    def blank(width: int) -> np.ndarray:
+        shape = (n_frames, n_seg, width)
+        return np.empty(shape) if every else np.full(shape, np.nan)
+
+    def place(values: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``values`` (frames, sensors, F) into ``out`` (frames, segments, F)."""
         if every:
-            return np.take(values, order, axis=1)
-        out = np.full((n_frames, n_seg, values.shape[-1]), np.nan)
-        for k, j in zip(sensor_k, segment_j, strict=True):
-            out[:, j] = values[:, k]
+            out[...] = np.take(values, order, axis=1)
+        else:
+            for k, j in zip(sensor_k, segment_j, strict=True):
+                out[:, j] = values[:, k]
         return out
 
-    orientations = placed(bone_q)
-    del bone_q
+    orientations = blank(4)
+    for a in range(0, n_frames, WRITE_FRAMES):  # calibrated a few thousand frames at a time,
+        # so imu_to_bone's temporaries stay small beside the capture
+        place(imu_to_bone(sf.quaternions[a : a + WRITE_FRAMES], ref, bone),
+              orientations[a : a + WRITE_FRAMES])
     kinds = {"acc": sf.acc, "gyro": sf.gyro, "mag": sf.mag} if sf.auxfields else {"acc": sf.acc}
-    channels = {kind: placed(values) for kind, values in kinds.items()}
+    channels = {kind: np.take(values, order, axis=1) if every else place(values, blank(3))
+                for kind, values in kinds.items()}
     meta = {
         "source": str(path),
         "format": "totalcapture",
