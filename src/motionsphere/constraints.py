@@ -56,7 +56,7 @@ from . import quaternion as qt
 from .errors import InputError
 from .motion import Motion
 from .skeleton import DEFAULT_HEIGHT, JointKind, Skeleton, totalcapture_skeleton
-from .sphere import flexion_frame, twist_about_rest
+from .sphere import component_rows, flexion_frame, twist_about_rest
 
 __all__ = [
     "Region",
@@ -897,7 +897,7 @@ def _segment_violations(
     missing = qt.is_missing(q_all)
     t = q_all.shape[0]
     valid = ~missing
-    q = q_all[valid]
+    q = component_rows(q_all, valid)
     w = qt.rotate(q, skeleton.bone_axes[i])
 
     def full(values: np.ndarray, fill: Any = np.nan, dtype: Any = np.float64) -> np.ndarray:

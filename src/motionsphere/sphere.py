@@ -66,7 +66,20 @@ def flexion_frame(skeleton: Skeleton, name: str) -> tuple[np.ndarray, np.ndarray
 def direction(local: np.ndarray, skeleton: Skeleton, name: str) -> np.ndarray:
     """ŵ: bone direction of ``name`` in its parent frame (eq. 1), shape (T, 3)."""
     i = skeleton.index(name)
-    return qt.rotate(local[..., i, :], skeleton.bone_axes[i])
+    return qt.rotate(component_rows(local[..., i, :]), skeleton.bone_axes[i])
+
+
+def component_rows(q: np.ndarray, where: np.ndarray | None = None) -> np.ndarray:
+    """``q`` (or ``q[where]``), the same values laid out component by component.
+
+    The result is a (..., 4) view of a (4, ...) array: each component is contiguous, which
+    elementwise quaternion arithmetic (:func:`~motionsphere.quaternion.rotate`, …) reads
+    about three times faster than one segment's column of a (T, S, 4) capture.
+    """
+    rows = np.ascontiguousarray(np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0))
+    if where is not None:
+        rows = rows[:, where]
+    return np.moveaxis(rows, 0, -1)
 
 
 def twist_about_rest(
