@@ -766,8 +766,10 @@ def _splice(
     for new, was, at in parts:  # compared part by part: no (T, n, F) copy of the fields
         changed[..., at : at + new.shape[-1]] = ~same_bits(np.asarray(new, dtype=np.float64),
                                                           was)
-    # A quaternion is written whole: if any component changed, rewrite all four.
-    changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
+    # A quaternion is written whole: if any component changed, rewrite all four (an OR of
+    # the four columns: numpy's any over a last axis of four is several times slower).
+    changed[..., :4] |= (changed[..., 0] | changed[..., 1] | changed[..., 2]
+                         | changed[..., 3])[..., None]
     if not changed.any():
         return iter([sf.source_text])
     if tok is None:
@@ -1184,7 +1186,7 @@ def capture_bytes(
     ref, bone = _calibration_arrays(calibration, sensors)
     n_frames, n = motion.n_frames, len(sensors)
 
-    quats = np.full((n_frames, n, 4), np.nan)
+    quats = np.full((n_frames, n, 4), np.nan) if old is None else old.quaternions.copy()
     acc = np.zeros((n_frames, n, 3)) if old is None else old.acc.copy()
     aux = path.name.endswith("_AuxFields.sensors") or (
         "gyro" in motion.channels and "mag" in motion.channels
@@ -1194,7 +1196,6 @@ def capture_bytes(
     gyro = np.zeros((n_frames, n, 3)) if aux else None
     mag = np.zeros((n_frames, n, 3)) if aux else None
     if old is not None:
-        quats[:] = old.quaternions
         if aux and old.auxfields:
             gyro[:] = old.gyro
             mag[:] = old.mag
@@ -1206,20 +1207,15 @@ def capture_bytes(
             continue  # kept from the original text
         j = seg_of[imu]
         new_q = motion.orientations[:, j]
-        computed = bone_to_imu(new_q, ref[k], bone[k])
-        if old is not None:
-            same_cal = bool(
-                np.all(same_bits(ref[k], old_ref[k])) and np.all(same_bits(bone[k], old_bone[k]))
-            )
-            # One sensor at a time: no second (T, n, 4) array of the whole capture.
-            keep = np.all(same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k],
-                                                       old_bone[k])), axis=-1) if same_cal else None
-            if keep is not None:
-                quats[:, k] = np.where(keep[:, None], old.quaternions[:, k], computed)
-            else:
-                quats[:, k] = computed
-        else:
-            quats[:, k] = computed
+        redo: slice | np.ndarray = slice(None)  # the frames whose raw quaternion is new
+        if old is not None and bool(np.all(same_bits(ref[k], old_ref[k]))
+                                    and np.all(same_bits(bone[k], old_bone[k]))):
+            # One sensor at a time: no second (T, n, 4) array of the whole capture.  A frame
+            # whose orientation is bitwise the one read keeps its raw quaternion (and text).
+            same = same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k], old_bone[k]))
+            redo = np.flatnonzero(~(same[:, 0] & same[:, 1] & same[:, 2] & same[:, 3]))
+        if isinstance(redo, slice) or redo.size:
+            quats[redo, k] = bone_to_imu(new_q[redo], ref[k], bone[k])
         for name, target in (("acc", acc), ("gyro", gyro), ("mag", mag)):
             ch = chans[name]
             if ch is not None and target is not None:
