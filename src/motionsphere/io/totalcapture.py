@@ -21,10 +21,11 @@ Bone orientation in the Vicon world::
     R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
 
 Parsing is vectorized over the whole file: the layout the dataset writes (tabs, ``\n``, one
-count of decimals) takes a fast path that checks and converts every number at once
-(:func:`~.text.fixed_decimals_to_float`); any other layout, and every bad input, goes to the
-general tokenizer (:class:`~.text.TextTokens`), which names the offending line.  Python loops
-run only over sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
+count of decimals) takes a fast path that checks and converts every number, a block of sensor
+lines at a time (:func:`~.text.fixed_block`; two blocks at once on two threads when a core is
+free); any other layout, and every bad input, goes to the general tokenizer
+(:class:`~.text.TextTokens`), which names the offending line.  Python loops run only over
+sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
 
 Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
 original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
