@@ -666,7 +666,7 @@ def splice_pieces(
         out = np.empty(is_new.size, dtype=np.uint8)
         out[is_new] = new_text
         out[~is_new] = kept
-        yield out.tobytes()
+        yield memoryview(out)  # no copy: the writer writes it and drops it
         pos = hi
         a = b
     yield view[pos:]
