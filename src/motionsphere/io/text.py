@@ -343,6 +343,7 @@ def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
 _ONES = np.uint64(0x0101010101010101)
 _HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
 _LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
+_SIXES = _ONES * np.uint64(6)
 
 
 def digit_runs(
@@ -354,7 +355,7 @@ def digit_runs(
     ``at_end``: each run is the last ``count`` bytes of its window, else the first.  SWAR: the
     digits are moved to the top bytes, checked (high nibble 3, low nibble ≤ 9) and combined
     pairwise, ``d·10 + d'``, ``dd·100 + dd'``, ``dddd·10⁴ + dddd'``, with three multiplications
-    of whole 64-bit words — every number of a file in a dozen array operations.
+    of whole 64-bit words — every number of a file in about fifteen array operations.
     """
     if np.ndim(count) == 0:
         if not 1 <= int(count) <= 8:
@@ -370,13 +371,21 @@ def digit_runs(
     else:
         x = windows << gap  # the run moved to the top; bytes after it shifted out
     zeros = (np.uint64(0x3030303030303030) >> gap) << gap
-    if not (np.all((x & _HIGH_NIBBLES) == zeros)
-            and np.all(((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES == 0)):
+    low = x & _LOW_NIBBLES  # byte i: the digit value, most significant digit in the lowest
+    if not np.all((x & _HIGH_NIBBLES) == zeros):
         return None
-    x = x - zeros  # byte i: the digit value, most significant digit in the lowest byte
-    x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
-    x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
-    x = (x * np.uint64(10000) + (x >> np.uint64(32))) & np.uint64(0xFFFFFFFF)
+    x = low + _SIXES
+    if np.any(x & _HIGH_NIBBLES):  # a low nibble above 9
+        return None
+    # Pairs, quads, then all eight: each step one multiply by (10^m · 2^b + 1), which adds
+    # every lane times 10^m to the lane above it, and a shift down (Lemire's unrolled parse).
+    x = (low * np.uint64(2561)) >> np.uint64(8)
+    x &= np.uint64(0x00FF00FF00FF00FF)
+    x *= np.uint64(6553601)
+    x >>= np.uint64(16)
+    x &= np.uint64(0x0000FFFF0000FFFF)
+    x *= np.uint64(42949672960001)
+    x >>= np.uint64(32)
     return x.astype(np.int64)
 
 
