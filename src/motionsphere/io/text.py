@@ -458,10 +458,13 @@ def fixed_block(
         return None
     scale = _POW10[int(k)] if k.ndim == 0 else _POW10.take(k)
     mantissa = whole * scale + frac
-    if mantissa.size and mantissa.max() >= _EXACT_INT:
+    # whole < 10^8, so with k ≤ 7 decimals the mantissa is below 10^15 < 2^53 already
+    if (k.ndim or int(k) > 7) and mantissa.size and mantissa.max() >= _EXACT_INT:
         return None
     values = mantissa / (float(scale) if k.ndim == 0 else scale.astype(np.float64))
-    np.negative(values, out=values, where=negative)
+    # the sign: values are ≥ +0 here, so setting the sign bit negates them exactly (−0.0
+    # included), ~5x faster than a masked np.negative
+    values.view(np.uint64)[...] |= negative.view(np.uint8).astype(np.uint64) << np.uint64(63)
     return values
 
 
