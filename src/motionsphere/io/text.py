@@ -314,6 +314,8 @@ def find_bytes(data: bytes, values: bytes) -> np.ndarray:
         for v in values[1:]:
             mask |= block == v
         parts.append(np.flatnonzero(mask).astype(dtype) + dtype(a))
+    if len(parts) == 1:  # a short buffer (a block of a file): no copy
+        return parts[0]
     return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
 

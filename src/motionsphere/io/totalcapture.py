@@ -294,15 +294,17 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
     if k not in _FAST_DECIMALS:
         raise _NotCanonical
-    name_len = np.array(name_len, dtype=np.int64)
-    name_word = np.array(name_word, dtype=np.uint64)
+    # per sensor line of a block starting at frame-1 slot s: these[s : s + lines]
+    step = max(1, _PARSE_ROWS // n_fields)
+    tiles = -(-(step + n_sensors) // n_sensors)
+    name_len = np.tile(np.array(name_len, dtype=np.int64), tiles)
+    name_word = np.tile(np.array(name_word, dtype=np.uint64), tiles)
     name_shift = (8 * (8 - name_len)).astype(np.uint64)
     view = memoryview(data)
     arr = np.frombuffer(data, np.uint8)
     rows_total = n_frames * n_sensors
     quats = np.empty((rows_total, 4))
     channels = np.empty((rows_total, n_fields - 4))
-    step = max(1, _PARSE_ROWS // n_fields)
 
     def parse_rows(a: int) -> bool:
         """Sensor lines a … a + step into quats/channels; False if one is not canonical.
@@ -320,8 +322,9 @@ def _parse_canonical(data: bytes) -> SensorsFile:
         rows = tabs.reshape(b - a, n_fields) + lo
         if not (np.all(rows[:, 0] >= starts) and np.all(rows[:, -1] < ends_)):
             return False
-        slot = np.arange(a, b) % n_sensors
-        words = (byte_windows(data, starts) << name_shift[slot]) >> name_shift[slot]
+        slot = slice(a % n_sensors, a % n_sensors + b - a)
+        shift = name_shift[slot]
+        words = (byte_windows(data, starts) << shift) >> shift
         if not (np.all(rows[:, 0] - starts == name_len[slot])
                 and np.all(words == name_word[slot])):
             return False
