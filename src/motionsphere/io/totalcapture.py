@@ -656,7 +656,7 @@ def _sensor_line_width(sf: SensorsFile) -> int:
 #: Decimals of every number motionsphere writes to a ``.sensors`` file (TotalCapture's own).
 SENSORS_DECIMALS = 6
 
-#: Frames formatted per vectorised step (bounds the writer's temporary arrays).
+#: Frames formatted, or calibrated when read, per vectorised step (bounds the temporary arrays).
 WRITE_FRAMES = 4096
 
 
