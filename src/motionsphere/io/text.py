@@ -260,7 +260,10 @@ def check_quaternion_norms(
     q = quats.reshape(-1, 4)
     missing = qt.is_missing(q)
     with np.errstate(invalid="ignore", over="ignore"):
-        norms = np.sqrt(np.sum(q * q, axis=-1))
+        # np.sum(q * q, axis=-1) in its order (the same bits), without numpy's slow
+        # reduction over a last axis of four
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        norms = np.sqrt(((w * w + x * x) + y * y) + z * z)
         err = np.abs(norms - 1.0)
     suspicious = ~missing & ~(err <= NORM_SLACK)  # NaN-safe: inf norms are suspicious
     if not suspicious.any():
@@ -311,6 +314,8 @@ def find_bytes(data: bytes, values: bytes) -> np.ndarray:
         for v in values[1:]:
             mask |= block == v
         parts.append(np.flatnonzero(mask).astype(dtype) + dtype(a))
+    if len(parts) == 1:  # a short buffer (a block of a file): no copy
+        return parts[0]
     return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
 
@@ -340,6 +345,7 @@ def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
 _ONES = np.uint64(0x0101010101010101)
 _HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
 _LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
+_SIXES = _ONES * np.uint64(6)
 
 
 def digit_runs(
@@ -351,7 +357,7 @@ def digit_runs(
     ``at_end``: each run is the last ``count`` bytes of its window, else the first.  SWAR: the
     digits are moved to the top bytes, checked (high nibble 3, low nibble ≤ 9) and combined
     pairwise, ``d·10 + d'``, ``dd·100 + dd'``, ``dddd·10⁴ + dddd'``, with three multiplications
-    of whole 64-bit words — every number of a file in a dozen array operations.
+    of whole 64-bit words — every number of a file in about fifteen array operations.
     """
     if np.ndim(count) == 0:
         if not 1 <= int(count) <= 8:
@@ -367,13 +373,21 @@ def digit_runs(
     else:
         x = windows << gap  # the run moved to the top; bytes after it shifted out
     zeros = (np.uint64(0x3030303030303030) >> gap) << gap
-    if not (np.all((x & _HIGH_NIBBLES) == zeros)
-            and np.all(((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES == 0)):
+    low = x & _LOW_NIBBLES  # byte i: the digit value, most significant digit in the lowest
+    if not np.all((x & _HIGH_NIBBLES) == zeros):
         return None
-    x = x - zeros  # byte i: the digit value, most significant digit in the lowest byte
-    x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
-    x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
-    x = (x * np.uint64(10000) + (x >> np.uint64(32))) & np.uint64(0xFFFFFFFF)
+    x = low + _SIXES
+    if np.any(x & _HIGH_NIBBLES):  # a low nibble above 9
+        return None
+    # Pairs, quads, then all eight: each step one multiply by (10^m · 2^b + 1), which adds
+    # every lane times 10^m to the lane above it, and a shift down (Lemire's unrolled parse).
+    x = (low * np.uint64(2561)) >> np.uint64(8)
+    x &= np.uint64(0x00FF00FF00FF00FF)
+    x *= np.uint64(6553601)
+    x >>= np.uint64(16)
+    x &= np.uint64(0x0000FFFF0000FFFF)
+    x *= np.uint64(42949672960001)
+    x >>= np.uint64(32)
     return x.astype(np.int64)
 
 
@@ -421,17 +435,23 @@ _AFTER_NUMBER[[9, 10, 32]] = True
 
 
 def fixed_block(
-    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int
+    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int,
+    separated: bool = False,
 ) -> np.ndarray | None:
-    """:func:`fixed_decimals_to_float` of one block, given each number's first byte."""
+    """:func:`fixed_decimals_to_float` of one block, given each number's first byte.
+
+    ``separated``: the caller found each number's end, ``points + k + 1``, as a separator (a
+    tab or a line end of the data), so that byte is not looked at again.
+    """
     k = np.asarray(k)
     arr = np.frombuffer(data, np.uint8)
-    ends = points + k + 1
-    if points.size and ends.max() > len(data):
-        return None
-    after = arr[np.minimum(ends, len(data) - 1)]
-    if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
-        return None
+    if not separated:
+        ends = points + k + 1
+        if points.size and ends.max() > len(data):
+            return None
+        after = arr[np.minimum(ends, len(data) - 1)]
+        if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
+            return None
     negative = arr[starts] == 45
     frac = digit_runs(byte_windows(data, points + 1), int(k) if k.ndim == 0 else k,
                       at_end=False)
@@ -440,10 +460,13 @@ def fixed_block(
         return None
     scale = _POW10[int(k)] if k.ndim == 0 else _POW10.take(k)
     mantissa = whole * scale + frac
-    if mantissa.size and mantissa.max() >= _EXACT_INT:
+    # whole < 10^8, so with k ≤ 7 decimals the mantissa is below 10^15 < 2^53 already
+    if (k.ndim or int(k) > 7) and mantissa.size and mantissa.max() >= _EXACT_INT:
         return None
     values = mantissa / (float(scale) if k.ndim == 0 else scale.astype(np.float64))
-    np.negative(values, out=values, where=negative)
+    # the sign: values are ≥ +0 here, so setting the sign bit negates them exactly (−0.0
+    # included), ~5x faster than a masked np.negative
+    values.view(np.uint64)[...] |= negative.view(np.uint8).astype(np.uint64) << np.uint64(63)
     return values
 
 
@@ -455,13 +478,13 @@ def _digit_table(keep_last: bool) -> np.ndarray:
     u (fractions: trailing digits dropped).  A dropped digit is a NUL byte, removed on output;
     one flat look-up per three digits is far faster than building them one by one.
     """
-    out = np.zeros((4, 1000), dtype=np.uint32)
-    for u in range(4):
-        for v in range(1000):
-            digits = [48 + v // 100, 48 + v // 10 % 10, 48 + v % 10]
-            kept = [d if (k >= 3 - u if keep_last else k < u) else 0 for k, d in enumerate(digits)]
-            out[u, v] = kept[0] | kept[1] << 8 | kept[2] << 16
-    return out.ravel()
+    v = np.arange(1000, dtype=np.uint32)
+    digits = np.stack([48 + v // 100, 48 + v // 10 % 10, 48 + v % 10])  # (3, 1000)
+    k = np.arange(3)[None, :, None]
+    u = np.arange(4)[:, None, None]
+    kept = np.where(k >= 3 - u if keep_last else k < u, digits[None], 0)  # (4, 3, 1000)
+    # built with array operations: every command imports this module
+    return (kept[:, 0] | kept[:, 1] << 8 | kept[:, 2] << 16).astype(np.uint32).ravel()
 
 
 _INT_DIGITS = _digit_table(keep_last=True)
@@ -657,7 +680,7 @@ def splice_pieces(
         out = np.empty(is_new.size, dtype=np.uint8)
         out[is_new] = new_text
         out[~is_new] = kept
-        yield out.tobytes()
+        yield memoryview(out)  # no copy: the writer writes it and drops it
         pos = hi
         a = b
     yield view[pos:]

@@ -21,10 +21,11 @@ Bone orientation in the Vicon world::
     R_imu  = R_ref⁻¹ · R_bone · R_bone_calib         (write)
 
 Parsing is vectorized over the whole file: the layout the dataset writes (tabs, ``\n``, one
-count of decimals) takes a fast path that checks and converts every number at once
-(:func:`~.text.fixed_decimals_to_float`); any other layout, and every bad input, goes to the
-general tokenizer (:class:`~.text.TextTokens`), which names the offending line.  Python loops
-run only over sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
+count of decimals) takes a fast path that checks and converts every number, a block of sensor
+lines at a time (:func:`~.text.fixed_block`; two blocks at once on two threads when a core is
+free); any other layout, and every bad input, goes to the general tokenizer
+(:class:`~.text.TextTokens`), which names the offending line.  Python loops run only over
+sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
 
 Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
 original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
@@ -268,61 +269,88 @@ def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
     return ends, n_sensors, n_frames, width
 
 
-def _canonical_tabs(data: bytes, ends: np.ndarray, n_sensors: int, width: int) -> np.ndarray:
-    """(T·S, width − 1) offsets of every sensor line's tabs; checks there are no others."""
-    tabs = find_bytes(data, b"\t")
-    n_frames = (ends.size - 1) // (1 + n_sensors)
-    if tabs.size != 1 + n_frames * n_sensors * (width - 1) or tabs[0] > ends[0]:
-        raise _NotCanonical
-    # Sorted tabs, grouped (width − 1) per sensor line: if every group lies inside its line,
-    # every sensor line has exactly its tabs and the frame-number lines have none.
-    rows = tabs[1:].reshape(-1, width - 1)
-    line = np.arange(1, ends.size).reshape(n_frames, 1 + n_sensors)[:, 1:].ravel()
-    if not (np.all(rows[:, 0] > ends[line - 1]) and np.all(rows[:, -1] < ends[line])):
-        raise _NotCanonical
-    return rows
-
-
 def _parse_canonical(data: bytes) -> SensorsFile:
     ends, n_sensors, n_frames, width = _canonical_lines(data)
-    tabs = _canonical_tabs(data, ends, n_sensors, width)
     n_fields = width - 1
     per_frame = 1 + n_sensors
-    line = np.arange(ends.size)
-    sensor_line = line[1:].reshape(n_frames, per_frame)[:, 1:].ravel()
-    sensors = _canonical_names(data, ends[sensor_line - 1] + 1, tabs[:, 0], n_sensors)
-    # Every field is [-]digits.dddd with the k decimals of the first, its point k + 1 bytes
-    # before the next tab or the line end (fixed_block checks every other byte is a digit).
-    first = data[tabs[0, 0] + 1 : (tabs[0, 1] if n_fields > 1 else ends[2])]
+    # sensor s of frame f is line 2 + f·(1 + S) + s (line 0: the header, then per frame the
+    # frame number and S sensor lines)
+    sensor_line = (np.arange(n_frames)[:, None] * per_frame + np.arange(2, 2 + n_sensors)).ravel()
+    line_start, line_end = ends[sensor_line - 1] + 1, ends[sensor_line]
+    del sensor_line
+    # Frame 1's names (known, unique) and the decimals k of its first number; every other
+    # line must repeat them (checked block by block below).
+    names, name_len, name_word = [], [], []
+    for a, b in zip(line_start[:n_sensors].tolist(), line_end[:n_sensors].tolist(),
+                    strict=True):
+        tab = data.find(b"\t", a, b)
+        name = data[a:tab].decode("ascii", "replace") if tab > a else ""
+        if name not in IMU_TO_SEGMENT or name in names or len(name) > 8:
+            raise _NotCanonical
+        names.append(name)
+        name_len.append(len(name))
+        name_word.append(int.from_bytes(name.encode("ascii"), "little"))
+    first = data[line_start[0] : line_end[0]].split(b"\t")[1]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
     if k not in _FAST_DECIMALS:
         raise _NotCanonical
+    # per sensor line of a block starting at frame-1 slot s: these[s : s + lines]
+    step = max(1, _PARSE_ROWS // n_fields)
+    tiles = -(-(step + n_sensors) // n_sensors)
+    name_len = np.tile(np.array(name_len, dtype=np.int64), tiles)
+    name_word = np.tile(np.array(name_word, dtype=np.uint64), tiles)
+    name_shift = (8 * (8 - name_len)).astype(np.uint64)
+    view = memoryview(data)
     arr = np.frombuffer(data, np.uint8)
     rows_total = n_frames * n_sensors
     quats = np.empty((rows_total, 4))
     channels = np.empty((rows_total, n_fields - 4))
-    step = max(1, _PARSE_ROWS // n_fields)
-    for a in range(0, rows_total, step):  # sensor lines, a block at a time
-        rows = tabs[a : a + step]
-        stop = np.empty_like(rows)
+
+    def parse_rows(a: int) -> bool:
+        """Sensor lines a … a + step into quats/channels; False if one is not canonical.
+
+        The block's tabs are found in its own bytes (just before they are parsed, so they are
+        in cache): exactly width − 1 per line, all inside their line, the frame-number lines
+        between them without any; the name before the first tab is frame 1's.
+        """
+        b = min(a + step, rows_total)
+        lo, hi = int(line_start[a]), int(line_end[b - 1])
+        starts, ends_ = line_start[a:b], line_end[a:b]
+        tabs = find_bytes(view[lo:hi], b"\t")
+        if tabs.size != (b - a) * n_fields:
+            return False
+        rows = tabs.reshape(b - a, n_fields) + lo
+        if not (np.all(rows[:, 0] >= starts) and np.all(rows[:, -1] < ends_)):
+            return False
+        slot = slice(a % n_sensors, a % n_sensors + b - a)
+        shift = name_shift[slot]
+        words = (byte_windows(data, starts) << shift) >> shift
+        if not (np.all(rows[:, 0] - starts == name_len[slot])
+                and np.all(words == name_word[slot])):
+            return False
+        stop = np.empty_like(rows)  # each field ends at the next tab or at its line's end
         stop[:, :-1] = rows[:, 1:]
-        stop[:, -1] = ends[sensor_line[a : a + step]]
+        stop[:, -1] = ends_
         points = stop - (k + 1)
         if not np.all(arr[points] == 46):
-            raise _NotCanonical
-        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k)
+            return False
+        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k, separated=True)
         if block is None:
-            raise _NotCanonical
+            return False
         block = block.reshape(-1, n_fields)
-        quats[a : a + step] = block[:, :4]
-        channels[a : a + step] = block[:, 4:]
-    frame_line = line[1::per_frame][:n_frames]
+        quats[a:b] = block[:, :4]
+        channels[a:b] = block[:, 4:]
+        return True
+
+    if not all(_map_blocks(parse_rows, range(0, rows_total, step))):
+        raise _NotCanonical
+    line_start = line_end = None  # parsed: the line offsets need not live on
+    frame_line = 1 + np.arange(n_frames) * per_frame
     frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
     frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
                                at_end=True)
     if frame_numbers is None:
         raise _NotCanonical
-    del tabs
     quats = quats.reshape(n_frames, n_sensors, 4)
     channels = channels.reshape(n_frames, n_sensors, n_fields - 4)
     if np.abs(channels).max(initial=0.0) > MAX_CHANNEL:
@@ -337,7 +365,7 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     check_quaternion_norms(quats, decimals_of, fail)
     aux = width == 14
     return SensorsFile(
-        sensors=sensors,
+        sensors=tuple(names),
         quaternions=quats,
         acc=np.ascontiguousarray(channels[..., :3]) if aux else channels,
         gyro=np.ascontiguousarray(channels[..., 3:6]) if aux else None,
@@ -348,28 +376,35 @@ def _parse_canonical(data: bytes) -> SensorsFile:
 
 
 #: Numbers the fast ``.sensors`` path parses per block.
-_PARSE_ROWS = 1 << 16
+_PARSE_ROWS = 1 << 14
+
+#: Threads the fast path parses blocks on (numpy releases the GIL inside its array
+#: operations, so two blocks are parsed at once on two cores); 1 parses them in order.
+PARSE_THREADS = min(2, os.cpu_count() or 1)
 
 
-def _canonical_names(
-    data: bytes, start: np.ndarray, end: np.ndarray, n_sensors: int
-) -> tuple[str, ...]:
-    """Sensor names of frame 1 (known, unique), and every frame repeats them in order (names
-    up to 8 bytes are compared as one 64-bit word each)."""
-    first = []
-    for a, b in zip(start[:n_sensors].tolist(), end[:n_sensors].tolist(), strict=True):
-        name = data[a:b].decode("ascii", "replace")
-        if name not in IMU_TO_SEGMENT or name in first:
-            raise _NotCanonical
-        first.append(name)
-    lengths = (end - start).reshape(-1, n_sensors)
-    if not np.all(lengths == lengths[:1]) or lengths.max() > 8:
-        raise _NotCanonical
-    shift = (np.uint64(8) * (np.uint64(8) - lengths[0].astype(np.uint64)))
-    words = (byte_windows(data, start).reshape(-1, n_sensors) << shift) >> shift
-    if not np.all(words == words[:1]):
-        raise _NotCanonical
-    return tuple(first)
+def _map_blocks(work, starts: range) -> list:
+    """``[work(a) for a in starts]``, on :data:`PARSE_THREADS` threads when there are
+    several blocks and a core to spare (each block writes only its own rows, so the result
+    is the same either way).
+
+    On a machine whose cores are all busy (load average above cores − 1) a second thread only
+    waits for a core and adds its memory, so the blocks are then parsed in order.
+    """
+    if PARSE_THREADS < 2 or len(starts) < 2 or _busy():
+        return [work(a) for a in starts]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(PARSE_THREADS) as pool:
+        return list(pool.map(work, starts))
+
+
+def _busy() -> bool:
+    """Every core is taken: the 1-minute load average exceeds the cores less one."""
+    try:
+        return os.getloadavg()[0] > (os.cpu_count() or 1) - 1
+    except (AttributeError, OSError):  # no load average (Windows)
+        return False
 
 
 def _parse_sensors_tokens(
@@ -515,22 +550,31 @@ def _parse_sensors_tokens(
 
 # The last parses of capture bytes, so writing a capture just read does not parse it again.
 # Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
-# arrays are never handed to callers.
+# arrays are never handed to callers.  The write takes its entry (a second write of the same
+# capture parses again), so the parsed arrays are not carried through the rest of a command.
 _PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens | None]] = []
 
 
 def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens | None]:
-    for cached_data, sf, tok in _PARSE_CACHE:
+    for k, (cached_data, sf, tok) in enumerate(_PARSE_CACHE):
         if cached_data is data:
+            del _PARSE_CACHE[k]
             return sf, tok
-    sf, tok = _parse_sensors("<source>", data)
-    _remember_parse(data, sf, tok)
-    return sf, tok
+    return _parse_sensors("<source>", data)
 
 
 def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens | None) -> None:
     _PARSE_CACHE.insert(0, (data, sf, tok))
     del _PARSE_CACHE[2:]
+
+
+def forget_parses() -> None:
+    """Drop the parses :func:`read_capture` keeps for writing the capture back unparsed.
+
+    A command that has written its output (or will write no ``.sensors`` file) calls it, so
+    the rest of it does not carry the parsed arrays (about as large as the capture's own).
+    """
+    _PARSE_CACHE.clear()
 
 
 def _header_int(tok: TextTokens, i: int, what: str) -> int:
@@ -612,7 +656,7 @@ def _sensor_line_width(sf: SensorsFile) -> int:
 #: Decimals of every number motionsphere writes to a ``.sensors`` file (TotalCapture's own).
 SENSORS_DECIMALS = 6
 
-#: Frames formatted per vectorised step (bounds the writer's temporary arrays).
+#: Frames formatted, or calibrated when read, per vectorised step (bounds the temporary arrays).
 WRITE_FRAMES = 4096
 
 
@@ -658,50 +702,61 @@ def _field_spans(
     return tok.starts[which], tok.ends[which]
 
 
-def _canonical_spans(
-    sf: SensorsFile, changed: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Spans and new text of the changed fields of a file in the fast path's layout.
+def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | memoryview]:
+    """The new text of a file in the fast path's layout, :data:`WRITE_FRAMES` frames at a
+    time: each span of frames has its tabs found, its changed fields formatted and spliced in
+    (:func:`~.text.splice_pieces`) only when the writer gets to it, so neither the file's
+    tabs nor the new text of all its changed fields is ever held at once.
 
     A changed quaternion is one span, ``w\tx\ty\tz`` from its first tab to its fifth (the
     layout has one tab between fields, so that is the text the file would have); a changed
-    channel value is a span of its own.  Tabs and line ends are found again (two scans, cheaper
-    than keeping them from the read).
+    channel value is a span of its own.
     """
     data = sf.source_text
     width = _sensor_line_width(sf)
-    n_sensors = changed.shape[1]
+    n_frames, n_sensors = changed.shape[:2]
+    per_frame = 1 + n_sensors
     ends, _, _, _ = _canonical_lines(data)
-    tabs = _canonical_tabs(data, ends, n_sensors, width)
-    q_rows = np.flatnonzero(changed[..., 0].ravel())
-    q = sf.quaternions.reshape(-1, 4)[q_rows]
-    blocks = [np.concatenate([number_cells(q[a : a + _FORMAT_BLOCK, c],
-                                           decimals=SENSORS_DECIMALS, prefix=b"\t" if c else b"")
-                              for c in range(4)], axis=1)
-              for a in range(0, q_rows.size, _FORMAT_BLOCK)]
-    q_cells = (blocks[0] if len(blocks) == 1 else np.concatenate(blocks)) if blocks else (
-        np.zeros((0, 8), np.uint8))
-    del blocks
-    starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], [q_cells]
-    del q
-    other = np.flatnonzero(changed[..., 4:].ravel())
-    if other.size:
-        row, field = np.divmod(other, width - 5)
-        field += 4
-        line = 1 + row // n_sensors * (1 + n_sensors) + 1 + row % n_sensors
-        starts.append(tabs[row, field] + 1)
-        stops.append(np.where(field == width - 2, ends[line],
-                              tabs[row, np.minimum(field + 1, width - 2)]))
-        channels = np.concatenate([p.reshape(-1, 3) for p in (sf.acc, sf.gyro, sf.mag)
-                                   if p is not None], axis=1)
-        cells.append(number_cells(channels[row, field - 4], decimals=SENSORS_DECIMALS))
-    if len(cells) == 1:  # only quaternions changed (an edit): already in file order
-        return starts[0], stops[0], cells[0]
-    width_cells = max(c.shape[1] for c in cells)
-    cells = [np.pad(c, ((0, 0), (0, width_cells - c.shape[1]))) for c in cells]
-    starts, stops, cells = np.concatenate(starts), np.concatenate(stops), np.concatenate(cells)
-    order = np.argsort(starts, kind="stable")
-    return starts[order], stops[order], cells[order]
+    view = memoryview(data)
+    channels = [p for p in (sf.acc, sf.gyro, sf.mag) if p is not None]
+    quats = sf.quaternions
+    pos = 0
+    for a in range(0, n_frames, WRITE_FRAMES):
+        b = min(a + WRITE_FRAMES, n_frames)
+        part = changed[a:b]
+        if not part.any():
+            continue
+        lo, hi = int(ends[a * per_frame]) + 1, int(ends[b * per_frame])  # frames a … b − 1
+        tabs = find_bytes(view[lo:hi], b"\t").reshape(-1, width - 1) + lo
+        line_ends = ends[1 + a * per_frame : 1 + b * per_frame].reshape(b - a, per_frame)
+        line_ends = line_ends[:, 1:].ravel()
+        q_rows = np.flatnonzero(part[..., 0].ravel())
+        q = quats[a:b].reshape(-1, 4)[q_rows]
+        starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], []
+        if q_rows.size:
+            cells.append(np.concatenate([number_cells(q[:, c], decimals=SENSORS_DECIMALS,
+                                                      prefix=b"\t" if c else b"")
+                                         for c in range(4)], axis=1))
+        else:
+            starts, stops = [], []
+        other = np.flatnonzero(part[..., 4:].ravel())
+        if other.size:
+            row, field = np.divmod(other, width - 5)
+            starts.append(tabs[row, field + 4] + 1)
+            stops.append(np.where(field + 4 == width - 2, line_ends[row],
+                                  tabs[row, np.minimum(field + 5, width - 2)]))
+            values = np.concatenate([p[a:b].reshape(-1, 3) for p in channels], axis=1)
+            cells.append(number_cells(values[row, field], decimals=SENSORS_DECIMALS))
+            w = max(c.shape[1] for c in cells)
+            cells = [np.pad(c, ((0, 0), (0, w - c.shape[1]))) for c in cells]
+            order = np.argsort(np.concatenate(starts), kind="stable")
+            starts, stops, cells = (np.concatenate(x)[order] for x in (starts, stops, cells))
+        else:  # only quaternions changed (an edit): already in file order
+            starts, stops, cells = starts[0], stops[0], cells[0]
+        yield view[pos:lo]
+        yield from splice_pieces(view[lo:hi], starts - lo, stops - lo, cells)
+        pos = hi
+    yield view[pos:]
 
 
 def _splice(
@@ -715,12 +770,14 @@ def _splice(
     for new, was, at in parts:  # compared part by part: no (T, n, F) copy of the fields
         changed[..., at : at + new.shape[-1]] = ~same_bits(np.asarray(new, dtype=np.float64),
                                                           was)
-    # A quaternion is written whole: if any component changed, rewrite all four.
-    changed[..., :4] |= np.any(changed[..., :4], axis=-1)[..., None]
+    # A quaternion is written whole: if any component changed, rewrite all four (an OR of
+    # the four columns: numpy's any over a last axis of four is several times slower).
+    changed[..., :4] |= (changed[..., 0] | changed[..., 1] | changed[..., 2]
+                         | changed[..., 3])[..., None]
     if not changed.any():
         return iter([sf.source_text])
     if tok is None:
-        starts, ends, cells = _canonical_spans(sf, changed)
+        return _canonical_pieces(sf, changed)
     else:
         starts, ends = _field_spans(sf, tok, changed)
         values = sf.fields()[changed]
@@ -906,12 +963,19 @@ def imu_to_bone(quaternions: np.ndarray, ref: np.ndarray, bone: np.ndarray) -> n
     # printed quaternion (the map preserves norms).
     m = _left_matrix(np.asarray(ref, dtype=np.float64)) @ _right_matrix(
         qt.conjugate(np.asarray(bone, dtype=np.float64)))
+    c = np.ascontiguousarray(np.moveaxis(q, -1, 0))  # components as rows: 3x faster below
+    rows = [(m[..., i, 0] * c[0] + m[..., i, 1] * c[1]
+             + m[..., i, 2] * c[2] + m[..., i, 3] * c[3]) for i in range(4)]
+    del c
+    # qt.normalize written out (its norm's sum, in its order: the same bits) without a
+    # reduction over a last axis of four, which numpy does several times slower
+    norm = np.sqrt(((rows[0] * rows[0] + rows[1] * rows[1]) + rows[2] * rows[2])
+                   + rows[3] * rows[3])
     out = np.empty_like(q)
-    for i in range(4):
-        out[..., i] = (m[..., i, 0] * q[..., 0] + m[..., i, 1] * q[..., 1]
-                       + m[..., i, 2] * q[..., 2] + m[..., i, 3] * q[..., 3])
-    out = qt.normalize(out)
-    out[missing] = np.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in range(4):
+            out[..., i] = rows[i] / norm
+    out[missing | (norm == 0.0)] = np.nan
     return out
 
 
@@ -1020,26 +1084,43 @@ def read_capture(
                 raise InputError(cpath, f"no calibration for sensor {name!r} of {path.name}")
     calibration = {"ref": _calibration_dict(calib["ref"]), "bone": _calibration_dict(calib["bone"])}
     ref, bone = _calibration_arrays(calibration, sf.sensors)
-    bone_q = imu_to_bone(sf.quaternions, ref, bone)
 
     n_frames, n_seg = sf.n_frames, len(skeleton)
-    orientations = np.full((n_frames, n_seg, 4), np.nan)
-    channels = {"acc": np.full((n_frames, n_seg, 3), np.nan)}
-    if sf.auxfields:
-        channels["gyro"] = np.full((n_frames, n_seg, 3), np.nan)
-        channels["mag"] = np.full((n_frames, n_seg, 3), np.nan)
-    unmapped = []
+    unmapped, sensor_k, segment_j = [], [], []
     for k, name in enumerate(sf.sensors):
         seg = skeleton.resolve(IMU_TO_SEGMENT[name], strict=False)
         if seg is None:
             unmapped.append(name)
-            continue
-        j = skeleton.index(seg)
-        orientations[:, j] = bone_q[:, k]
-        channels["acc"][:, j] = sf.acc[:, k]
-        if sf.auxfields:
-            channels["gyro"][:, j] = sf.gyro[:, k]
-            channels["mag"][:, j] = sf.mag[:, k]
+        else:
+            sensor_k.append(k)
+            segment_j.append(skeleton.index(seg))
+    # segments without an IMU are NaN; a sensor for every segment is one np.take per array
+    # (an order of magnitude faster than a copy per segment or fancy indexing on both sides)
+    order = np.empty(n_seg, dtype=np.int64)
+    order[segment_j] = sensor_k
+    every = sorted(segment_j) == list(range(n_seg))
+
+    def blank(width: int) -> np.ndarray:
+        shape = (n_frames, n_seg, width)
+        return np.empty(shape) if every else np.full(shape, np.nan)
+
+    def place(values: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``values`` (frames, sensors, F) into ``out`` (frames, segments, F)."""
+        if every:
+            out[...] = np.take(values, order, axis=1)
+        else:
+            for k, j in zip(sensor_k, segment_j, strict=True):
+                out[:, j] = values[:, k]
+        return out
+
+    orientations = blank(4)
+    for a in range(0, n_frames, WRITE_FRAMES):  # calibrated a few thousand frames at a time,
+        # so imu_to_bone's temporaries stay small beside the capture
+        place(imu_to_bone(sf.quaternions[a : a + WRITE_FRAMES], ref, bone),
+              orientations[a : a + WRITE_FRAMES])
+    kinds = {"acc": sf.acc, "gyro": sf.gyro, "mag": sf.mag} if sf.auxfields else {"acc": sf.acc}
+    channels = {kind: np.take(values, order, axis=1) if every else place(values, blank(3))
+                for kind, values in kinds.items()}
     meta = {
         "source": str(path),
         "format": "totalcapture",
@@ -1109,7 +1190,7 @@ def capture_bytes(
     ref, bone = _calibration_arrays(calibration, sensors)
     n_frames, n = motion.n_frames, len(sensors)
 
-    quats = np.full((n_frames, n, 4), np.nan)
+    quats = np.full((n_frames, n, 4), np.nan) if old is None else old.quaternions.copy()
     acc = np.zeros((n_frames, n, 3)) if old is None else old.acc.copy()
     aux = path.name.endswith("_AuxFields.sensors") or (
         "gyro" in motion.channels and "mag" in motion.channels
@@ -1119,7 +1200,6 @@ def capture_bytes(
     gyro = np.zeros((n_frames, n, 3)) if aux else None
     mag = np.zeros((n_frames, n, 3)) if aux else None
     if old is not None:
-        quats[:] = old.quaternions
         if aux and old.auxfields:
             gyro[:] = old.gyro
             mag[:] = old.mag
@@ -1131,20 +1211,15 @@ def capture_bytes(
             continue  # kept from the original text
         j = seg_of[imu]
         new_q = motion.orientations[:, j]
-        computed = bone_to_imu(new_q, ref[k], bone[k])
-        if old is not None:
-            same_cal = bool(
-                np.all(same_bits(ref[k], old_ref[k])) and np.all(same_bits(bone[k], old_bone[k]))
-            )
-            # One sensor at a time: no second (T, n, 4) array of the whole capture.
-            keep = np.all(same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k],
-                                                       old_bone[k])), axis=-1) if same_cal else None
-            if keep is not None:
-                quats[:, k] = np.where(keep[:, None], old.quaternions[:, k], computed)
-            else:
-                quats[:, k] = computed
-        else:
-            quats[:, k] = computed
+        redo: slice | np.ndarray = slice(None)  # the frames whose raw quaternion is new
+        if old is not None and bool(np.all(same_bits(ref[k], old_ref[k]))
+                                    and np.all(same_bits(bone[k], old_bone[k]))):
+            # One sensor at a time: no second (T, n, 4) array of the whole capture.  A frame
+            # whose orientation is bitwise the one read keeps its raw quaternion (and text).
+            same = same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k], old_bone[k]))
+            redo = np.flatnonzero(~(same[:, 0] & same[:, 1] & same[:, 2] & same[:, 3]))
+        if isinstance(redo, slice) or redo.size:
+            quats[redo, k] = bone_to_imu(new_q[redo], ref[k], bone[k])
         for name, target in (("acc", acc), ("gyro", gyro), ("mag", mag)):
             ch = chans[name]
             if ch is not None and target is not None:
