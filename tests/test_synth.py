@@ -12,6 +12,8 @@ from motionsphere import io, synth
 from motionsphere import quaternion as qt
 from motionsphere.cli import main
 from motionsphere.sphere import segment_angles
+from motionsphere.synth.curves import GRAVITY
+from motionsphere.synth.statistics import error_statistics
 
 DEG = np.pi / 180.0
 KNEES = ("right_lower_leg", "left_lower_leg")
@@ -195,7 +197,7 @@ def test_accelerometer_sees_gravity(walk):
     bone = walk.calibration["bone"]["Pelvis"]
     frame = qt.multiply(walk.truth.motion.orientations[:, pelvis], bone)
     world = qt.rotate(frame, walk.imu_acc[:, pelvis])
-    assert abs(world[:, 1].mean() - synth.GRAVITY) < 0.2
+    assert abs(world[:, 1].mean() - GRAVITY) < 0.2
     assert np.abs(world[:, [0, 2]].mean(axis=0)).max() < 0.6  # mounting tilt ≤ 3°
     # walking shakes the pelvis by a few m/s² vertically (most at heel strike, where the
     # near-straight landing leg stops the pelvis's descent)
@@ -230,7 +232,7 @@ def _check_ranges(stats, widen=0.0):
 
 
 def test_walk_statistics_match_real_data_default_seed(walk):
-    stats = synth.error_statistics(walk.sensors, walk.truth.motion, pooled=True)
+    stats = error_statistics(walk.sensors, walk.truth.motion, pooled=True)
     assert _check_ranges(stats) == []
     # each side on its own is close too
     for knee in KNEES:
@@ -238,7 +240,7 @@ def test_walk_statistics_match_real_data_default_seed(walk):
         assert 9.5 < stats["lateral"][knee]["p95"] < 14.5
     # the truth's own knee: the person's straight-knee offset, its laxity under load, and
     # nothing else (a real walk's Vicon: lateral p95 about 7°)
-    truth = synth.error_statistics(walk.truth.motion, pooled=True)
+    truth = error_statistics(walk.truth.motion, pooled=True)
     lo = walk.info["knee_zero_lateral_deg"]
     hi = lo + walk.info["knee_laxity_deg"]
     assert lo - 1e-6 < truth["lateral"]["knee"]["median"] < hi + 1e-6
@@ -270,7 +272,7 @@ def test_walk_knee_flexion_looks_like_a_real_walk(seed):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_walk_statistics_other_seeds(seed):
     cap = synth.synthesize("walk", 30.0, seed=seed)
-    stats = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
+    stats = error_statistics(cap.sensors, cap.truth.motion, pooled=True)
     # same ranges, with 0.6° of slack: a 30 s capture holds few independent samples of the
     # slow error terms (drift, misalignment), so its p95 varies by about that much
     assert _check_ranges(stats, widen=0.6) == []
@@ -295,8 +297,8 @@ def test_written_capture_reads_back_with_the_same_statistics(tmp_path):
     # Truth files hold six significant digits: within 5e-6 of each coordinate, relative.
     np.testing.assert_allclose(truth.motion.root_positions, cap.truth.motion.root_positions,
                                rtol=5e-6, atol=1e-9)
-    a = synth.error_statistics(motion, truth.motion, pooled=True)
-    b = synth.error_statistics(cap.sensors, cap.truth.motion, pooled=True)
+    a = error_statistics(motion, truth.motion, pooled=True)
+    b = error_statistics(cap.sensors, cap.truth.motion, pooled=True)
     for kind in ("lateral", "twist"):
         for joint in ("knee", "elbow"):
             # two rotations, each within 2e-6 rad of the written one: 2.3e-4 degrees
