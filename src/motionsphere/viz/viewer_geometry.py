@@ -121,6 +121,17 @@ def decimation(n_frames: int, max_points: int) -> np.ndarray:
     return np.arange(0, n_frames, stride)
 
 
+def cylinder(radius: float, length: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A thin closed-side cylinder from y = 0 to y = length (for the sphere needles)."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([radius * np.cos(a), np.zeros(n), radius * np.sin(a)], axis=1)
+    verts = np.concatenate([ring, ring + (0.0, length, 0.0)])
+    i = np.arange(n)
+    j = (i + 1) % n
+    faces = np.concatenate([np.stack([i, i + n, j + n], 1), np.stack([i, j + n, j], 1)])
+    return verts.astype(np.float32), faces.astype(np.uint32)
+
+
 # ------------------------------------------------------------------ colours
 
 
@@ -316,3 +327,4 @@ def letter_segments(letter: str, centre: np.ndarray, height: float) -> np.ndarra
     uv = (np.concatenate(segs) - (0.325, 0.5)) * height
     xyz = np.concatenate([uv, np.zeros(uv.shape[:2] + (1,))], axis=-1)
     return (xyz + np.asarray(centre, dtype=np.float64)).astype(np.float32)
+
