@@ -110,26 +110,39 @@ def standing_piece(body: Body, fps: float, duration: float, *,
     return assemble(body, pelvis_q, root, legs, up, np.zeros(2), 0.0, free_frames)
 
 
+def _on_one_leg(body: Body, fps: float, k: float, side: str, duration: float,
+                lift: Callable[[float, float], Sequence[tuple[float, Sequence[float]]]]) -> Piece:
+    """Stand on the other foot and move ``side``'s leg off IK (a range-of-motion piece).
+
+    The pelvis shifts 4.5 cm over the other foot, and the weight onto it, in the first ``k``
+    seconds and back in the last; between t0 = 1.2 k and t1 = duration − 1.2 k the leg follows
+    the key frames ``lift(t0, t1)`` (``free`` of :func:`standing_piece`, zero at t0 and t1).
+    """
+    other = "left" if side == "right" else "right"
+    shift = 0.045 * SIDE_SIGN[other]
+    T = duration
+    pel = [(0.0, (0, 0, 0, 0, 0, 0)), (1.0 * k, (0, shift, -0.006, 0, 0, 0)),
+           (T - 1.0 * k, (0, shift, -0.006, 0, 0, 0)), (T, (0, 0, 0, 0, 0, 0))]
+    t0, t1 = 1.2 * k, T - 1.2 * k
+    wr = 0.0 if side == "right" else 1.0
+    return standing_piece(body, fps, T, pelvis=pel, free={side: (t0, t1, lift(t0, t1))},
+                          weight=[(0.0, 0.5), (1.0 * k, wr), (T - 1.0 * k, wr), (T, 0.5)])
+
+
 def rom_pieces(body: Body, fps: float, k: float) -> list[Piece]:
     """The paper's range-of-motion sequences (Figs. 4–8), time scaled by ``k``."""
     D = DEG
     pieces = []
     # -- knee bends, each leg (Fig. 1, 7): shift weight, lift, bend the knee twice, put down
-    for side, other in (("right", "left"), ("left", "right")):
-        shift = 0.045 * SIDE_SIGN[other]
-        T = 9.0 * k
-        pel = [(0.0, (0, 0, 0, 0, 0, 0)), (1.0 * k, (0, shift, -0.006, 0, 0, 0)),
-               (T - 1.0 * k, (0, shift, -0.006, 0, 0, 0)), (T, (0, 0, 0, 0, 0, 0))]
-        t0, t1 = 1.2 * k, T - 1.2 * k
-        keys = [(t0, (0, 0, 0, 0, 0)), (t0 + 0.8 * k, (20 * D, 0, 0, 40 * D, 20 * D)),
+    def knee_bends(t0: float, t1: float) -> list[tuple[float, tuple[float, ...]]]:
+        return [(t0, (0, 0, 0, 0, 0)), (t0 + 0.8 * k, (20 * D, 0, 0, 40 * D, 20 * D)),
                 (t0 + 1.8 * k, (8 * D, 0, 0, 105 * D, -10 * D)),
                 (t0 + 2.8 * k, (10 * D, 0, 0, 50 * D, 0)),
                 (t0 + 3.8 * k, (8 * D, 0, 0, 115 * D, -10 * D)),
                 (t1 - 0.8 * k, (20 * D, 0, 0, 40 * D, 20 * D)), (t1, (0, 0, 0, 0, 0))]
-        wr = 0.0 if side == "right" else 1.0
-        pieces.append(standing_piece(
-            body, fps, T, pelvis=pel, free={side: (t0, t1, keys)},
-            weight=[(0.0, 0.5), (1.0 * k, wr), (T - 1.0 * k, wr), (T, 0.5)]))
+
+    for side in SIDES:
+        pieces.append(_on_one_leg(body, fps, k, side, 9.0 * k, knee_bends))
 
     # -- elbow bends from T-pose with supination (Fig. 6)
     def elbows(t: np.ndarray, up: Upper) -> None:
@@ -160,21 +173,15 @@ def rom_pieces(body: Body, fps: float, k: float) -> list[Piece]:
         weight=[(0.0, 0.5), (0.6 * k, 0.0), (1.8 * k, 0.7), (5.8 * k, 0.7), (7.1 * k, 0.0),
                 (T, 0.5)]))
     # -- upper leg forward then lateral (Figs. 5, 8), each leg
-    for side, other in (("right", "left"), ("left", "right")):
-        shift = 0.045 * SIDE_SIGN[other]
-        T = 8.0 * k
-        pel = [(0.0, (0, 0, 0, 0, 0, 0)), (1.0 * k, (0, shift, -0.006, 0, 0, 0)),
-               (T - 1.0 * k, (0, shift, -0.006, 0, 0, 0)), (T, (0, 0, 0, 0, 0, 0))]
-        t0, t1 = 1.2 * k, T - 1.2 * k
-        keys = [(t0, (0, 0, 0, 0, 0)), (t0 + 0.6 * k, (20 * D, 0, 0, 40 * D, 20 * D)),
+    def forward_then_lateral(t0: float, t1: float) -> list[tuple[float, tuple[float, ...]]]:
+        return [(t0, (0, 0, 0, 0, 0)), (t0 + 0.6 * k, (20 * D, 0, 0, 40 * D, 20 * D)),
                 (t0 + 1.6 * k, (55 * D, 0, 0, 10 * D, 0)),
                 (t0 + 2.4 * k, (20 * D, 0, 0, 40 * D, 20 * D)),
                 (t0 + 3.2 * k, (5 * D, 40 * D, 0, 10 * D, 5 * D)),
                 (t1 - 0.6 * k, (20 * D, 5 * D, 0, 40 * D, 20 * D)), (t1, (0, 0, 0, 0, 0))]
-        wr = 0.0 if side == "right" else 1.0
-        pieces.append(standing_piece(
-            body, fps, T, pelvis=pel, free={side: (t0, t1, keys)},
-            weight=[(0.0, 0.5), (1.0 * k, wr), (T - 1.0 * k, wr), (T, 0.5)]))
+
+    for side in SIDES:
+        pieces.append(_on_one_leg(body, fps, k, side, 8.0 * k, forward_then_lateral))
 
     # -- upper arm forward rotation (Fig. 4), each arm: raise forward to 160° and lower, then
     # a forward circle (a cone about a forward axis 55° up, never near the pole where the
