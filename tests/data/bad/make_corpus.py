@@ -129,6 +129,8 @@ def drop_last_field(text: str, line: int) -> str:
 
 
 def scale_quaternion(text: str, line: int, factor: float) -> str:
+    """``text`` with the quaternion of ``line`` (1-based) multiplied by ``factor``: a sensor line
+    and a calibration line alike hold a name, then the four components."""
     lines = _lines(text)
     parts = lines[line - 1].split("\t")
     parts[1:5] = [f"{float(x) * factor:.6f}" for x in parts[1:5]]
@@ -325,7 +327,7 @@ def build_bad(out: Path) -> None:  # noqa: C901 - one flat list of cases reads b
     tc("missing_bone_calibration", GOOD, "the bone calibration file is missing", None,
        names="{stem}_calib_imu_bone.txt", bone=None)
     tc("calibration_non_unit", GOOD, "bone calibration quaternion of norm ~1.1", ":2",
-       names="{stem}_calib_imu_bone.txt", bone=scale_calibration(BONE, 2, 1.1))
+       names="{stem}_calib_imu_bone.txt", bone=scale_quaternion(BONE, 2, 1.1))
     tc("calibration_unknown_sensor", GOOD, "ref calibration names 'Belly' instead of Pelvis",
        ":4", names="{stem}_calib_imu_ref.txt", ref=REF.replace("Pelvis", "Belly"))
     tc("calibration_zero", GOOD, "an all-zero bone calibration quaternion", ":3",
@@ -530,14 +532,6 @@ def build_bad(out: Path) -> None:  # noqa: C901 - one flat list of cases reads b
             ":1")
     profile("unknown_segment", "[segments.tail]\nlength = 0.4\n", "segment 'tail'",
             ": field segments.tail")
-
-
-def scale_calibration(text: str, line: int, factor: float) -> str:
-    lines = _lines(text)
-    parts = lines[line - 1].split("\t")
-    parts[1:5] = [f"{float(x) * factor:.6f}" for x in parts[1:5]]
-    lines[line - 1] = "\t".join(parts)
-    return "\n".join(lines)
 
 
 def _scale_first_gt_quaternion(text: str, factor: float) -> str:
