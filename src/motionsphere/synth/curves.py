@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import quaternion as qt
 
-#: Standard gravity the generator's motions and accelerometers use, m/s².
+#: Gravity (m/s²) of the generator's jump and of its accelerometers.
 GRAVITY = 9.81
 DEG = np.pi / 180.0
 SIDES = ("right", "left")
