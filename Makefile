@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench images clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,13 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/motionsphere bench
+
+# docs/images/viewer.png is the last screenshot of the browser test (Playwright driving a headless
+# chromium against `motionsphere view`); the test itself writes only into its temporary directory.
+images: $(STAMP)
+	@test -x /usr/bin/chromium || { echo "make images: needs /usr/bin/chromium" >&2; exit 1; }
+	MOTIONSPHERE_VIEWER_PNG=$(CURDIR)/docs/images/viewer.png $(PY) -m pytest -q \
+		tests/test_viewer_browser.py::test_view_in_real_browser
 
 clean:
 	rm -rf $(VENV) demo-output

@@ -4,7 +4,9 @@ The viewer runs as ``motionsphere view`` in a subprocess on a free 127.0.0.1 por
 constructed capture with lateral swing in knees and elbows.  The page is checked, not the Python
 objects: the status line and reports the server writes, the GUI controls, screenshots of the
 WebGL canvas (software rendering, SwiftShader) and the files the viewer exports.  The last
-screenshot (with key-frame rings) is kept as ``docs/images/viewer.png``.
+screenshot (with key-frame rings) is written in the test's temporary directory, and also to the
+path in the environment variable ``MOTIONSPHERE_VIEWER_PNG`` when it is set: ``make images``
+sets it to regenerate ``docs/images/viewer.png``.
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ pytestmark = pytest.mark.browser
 
 CHROMIUM = Path("/usr/bin/chromium")
 needs_chromium = pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium not installed")
-REPO = Path(__file__).resolve().parents[1]
-SCREENSHOT = REPO / "docs" / "images" / "viewer.png"
+#: Where ``make images`` wants the last screenshot (``docs/images/viewer.png``); unset: nowhere
+#: outside the test's temporary directory.
+SCREENSHOT_ENV = "MOTIONSPHERE_VIEWER_PNG"
 CHROMIUM_ARGS = [
     "--headless=new", "--no-sandbox", "--disable-gpu",
     "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
@@ -196,20 +199,21 @@ def _wait_frame(page, predicate, timeout: float = 20.0) -> int:
     raise AssertionError(f"frame shown stayed at {frame}")
 
 
-def _save_docs_screenshot(img: np.ndarray) -> None:
+def _save_screenshot(img: np.ndarray, path: Path) -> None:
+    """Write ``img`` as a PNG small enough to commit (quantized to 256 colours if needed)."""
     from PIL import Image
 
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     pic = Image.fromarray(img)
-    tmp = SCREENSHOT.with_suffix(".tmp.png")
+    tmp = path.with_suffix(".tmp.png")
     pic.save(tmp, optimize=True)
     if tmp.stat().st_size > 400_000:  # keep the committed copy small
         pic.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(tmp, optimize=True)
-    os.replace(tmp, SCREENSHOT)
+    os.replace(tmp, path)
 
 
 @needs_chromium
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(480)  # a hang guard: on the shared 2 cores under load it took 256 s
 def test_view_in_real_browser(tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
 
@@ -320,11 +324,16 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
                                 -1))
             assert np.min(gap) < 1 - 1e-4, "frames between the keys equal the full edit"
             assert not errors, errors
-            _save_docs_screenshot(keyed)
+            shots = [tmp_path / "viewer.png"]
+            if os.environ.get(SCREENSHOT_ENV):
+                shots.append(Path(os.environ[SCREENSHOT_ENV]).resolve())
+            for shot in shots:
+                _save_screenshot(keyed, shot)
             browser.close()
     finally:
         served.stop()
-    assert SCREENSHOT.exists() and SCREENSHOT.stat().st_size < 400_000
+    for shot in shots:
+        assert shot.exists() and 10_000 < shot.stat().st_size < 400_000
 
 
 def test_export_path_stays_in_export_dir(tmp_path: Path) -> None:
