@@ -1,13 +1,15 @@
-"""Coverage-guided fuzzing of every reader with atheris (libFuzzer), bounded in time.
+"""Coverage-guided fuzzing of every reader with atheris (libFuzzer), a fixed number of inputs.
 
 ``test_io_bad_input.py`` fuzzes the parsers with hypothesis (random byte edits of a good file);
 atheris adds coverage guidance: it keeps inputs that reach new branches of the (instrumented)
 ``motionsphere.io`` code, so it digs into the parsers' error paths.  One subprocess fuzzes
-every reader (the first byte of an input picks it) for ``SECONDS`` seconds, seeded with the good
-files of ``tests/data/bad/make_corpus.py``; anything but :class:`~motionsphere.errors.InputError`
-escaping a reader is a crash (libFuzzer stops, prints the traceback, exits non-zero and saves the
-input in the test's temporary directory).  Skipped when atheris is not installed
-(``pip install atheris``; a wheel exists for CPython 3.11 on x86-64 Linux).
+every reader (the first byte of an input picks it) until each reader has read ``PER_READER``
+inputs, with libFuzzer's seed fixed: the run is the same on a fast or a loaded machine, only
+slower.  It starts from the good files of ``tests/data/bad/make_corpus.py``; anything but
+:class:`~motionsphere.errors.InputError` escaping a reader is a crash (libFuzzer stops, prints
+the traceback, exits non-zero and saves the input in the test's temporary directory).  Skipped
+when atheris is not installed (``pip install atheris``; a wheel exists for CPython 3.11 on
+x86-64 Linux).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ import pytest
 
 pytest.importorskip("atheris")
 
-SECONDS = 6  # libFuzzer's -max_total_time, for all readers together
+PER_READER = 150  # inputs every reader reads (about 6 s in all on an idle machine)
+MAX_SECONDS = 300  # libFuzzer's -max_total_time: only a bound on a run that stops making progress
 
 KINDS = ("sensors", "calibration", "csv", "bvh", "npz", "truth")
 
@@ -37,7 +40,7 @@ with atheris.instrument_imports(include=["motionsphere"]):
     from motionsphere import io
     from motionsphere.errors import InputError
 
-workdir = sys.argv[1]
+workdir, per_reader = sys.argv[1], int(sys.argv[2])
 TARGETS = [  # (file the bytes go to, how it is read); a capture has good calibration beside it
     ("s_Xsens.sensors", io.read),
     ("s_calib_imu_ref.txt", io.totalcapture.read_calibration),  # alone: its own coverage
@@ -55,6 +58,8 @@ def one_input(data: bytes) -> None:
     if not data:
         return
     k = data[0] % len(TARGETS)
+    if counts[k] >= per_reader:  # this reader has had its inputs; the others go on
+        return
     name, read = TARGETS[k]
     path = os.path.join(workdir, name)
     with open(path, "wb") as f:
@@ -68,12 +73,16 @@ def one_input(data: bytes) -> None:
         with open(path, "wb") as f:  # the other readers need the good file back
             f.write(GOOD[name])
     counts[k] += 1
-    if sum(counts) % 100 == 0:
+    done = min(counts) >= per_reader
+    if done or sum(counts) % 100 == 0:
         with open(os.path.join(workdir, "counts.json"), "w") as f:
             json.dump(counts, f)
+    if done:  # libFuzzer has no stop condition of this kind: end the process here
+        print(f"FUZZ-DONE {counts}", file=sys.stderr, flush=True)
+        os._exit(0)
 
 
-atheris.Setup([sys.argv[0], *sys.argv[2:]], one_input)
+atheris.Setup([sys.argv[0], *sys.argv[3:]], one_input)
 atheris.Fuzz()
 """
 
@@ -124,10 +133,10 @@ def fuzz_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fuzz")
     work, corpus, artifacts = _prepare(tmp)
     run = subprocess.run(
-        [sys.executable, "-c", _TARGET, str(work), str(corpus), f"-max_total_time={SECONDS}",
-         "-timeout=20", "-rss_limit_mb=2048", f"-artifact_prefix={artifacts}/",
-         "-print_final_stats=1"],
-        capture_output=True, text=True, timeout=SECONDS + 120, cwd=tmp,
+        [sys.executable, "-c", _TARGET, str(work), str(PER_READER), str(corpus), "-seed=1",
+         f"-max_total_time={MAX_SECONDS}", "-timeout=20", "-rss_limit_mb=2048",
+         f"-artifact_prefix={artifacts}/", "-print_final_stats=1"],
+        capture_output=True, text=True, timeout=MAX_SECONDS + 120, cwd=tmp,
         env={k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"},
     )
     counts = json.loads((work / "counts.json").read_text()) if (work / "counts.json").exists() \
@@ -141,11 +150,14 @@ def test_only_input_errors_escape(fuzz_run):
     assert "Uncaught Python exception" not in log, log[-4000:]
     assert run.returncode == 0, log[-4000:]
     assert list(artifacts.iterdir()) == []  # no crashing input saved
-    cov = [ln for ln in log.splitlines() if {"DONE", "INITED"} & set(ln.split())]
-    assert len(cov) >= 2, log[-2000:]
+    # libFuzzer saw the instrumentation (coverage counters at start-up) and the run got to
+    # its end: every reader had its inputs
+    inited = [ln for ln in log.splitlines() if "INITED" in ln.split() and "cov:" in ln]
+    assert inited, log[-2000:]
+    assert "FUZZ-DONE" in log, log[-2000:]
 
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_reader_was_fuzzed(fuzz_run, kind):
     _, counts, _ = fuzz_run
-    assert counts[kind] >= 50, counts
+    assert counts[kind] == PER_READER, counts
