@@ -16,7 +16,10 @@ matplotlib = pytest.importorskip("matplotlib")
 
 from motionsphere import Motion, totalcapture_skeleton  # noqa: E402
 from motionsphere import quaternion as qt  # noqa: E402
+from motionsphere.viz import figures  # noqa: E402
 from motionsphere.viz import sphere_plot as sp  # noqa: E402
+from motionsphere.viz import sphere_plot_geometry as spg  # noqa: E402
+from motionsphere.viz import sphere_plot_marks as spm  # noqa: E402
 from motionsphere.viz.avatar_plot import avatar_size, plot_avatar  # noqa: E402
 
 DPI = 60  # small files, fast tests; the layout is the same at any dpi
@@ -90,7 +93,7 @@ def shaded_like(rgb, color, tol=0.035):
     ref = np.array(to_rgb(color))
     k = int(np.argmax(ref))
     s = rgb[..., k] / ref[k]
-    ok = (s >= 1.0 - sp.SHADE - 0.03) & (s <= 1.0 + 0.01)
+    ok = (s >= 1.0 - spm.SHADE - 0.03) & (s <= 1.0 + 0.01)
     ok &= np.all(np.abs(rgb - s[..., None] * ref) < tol, axis=-1)
     return float(ok.mean())
 
@@ -105,9 +108,9 @@ def test_auto_view_faces_the_trajectory(motion):
         from motionsphere import sphere
 
         pts = sphere.direction(local, sk, segment) @ basis.T
-        assert sp.choose_view(pts, -1.0) == side
+        assert spg.choose_view(pts, -1.0) == side
     # a segment that never moves: the default side, not a crash
-    assert sp.choose_view(np.tile([0.0, 0.0, -1.0], (5, 1))) == "front"
+    assert spg.choose_view(np.tile([0.0, 0.0, -1.0], (5, 1))) == "front"
 
 
 def test_hidden_half_is_split_off():
@@ -115,23 +118,23 @@ def test_hidden_half_is_split_off():
     lat = np.deg2rad(np.linspace(0.0, -180.0, 181))
     line = np.stack([np.cos(lat), np.zeros_like(lat), np.sin(lat)], axis=1)
     v = np.array([1.0, 0.0, 0.0])
-    visible, hidden = sp._split_polyline(line, v)
+    visible, hidden = spg.split_polyline(line, v)
     assert len(visible) == 1 and len(hidden) == 1
     assert np.all(visible[0][1:-1] @ v > 0) and np.all(hidden[0][1:-1] @ v < 0)
     # NaN (missing frames) breaks the line instead of bridging it
     line[50] = np.nan
-    visible, _ = sp._split_polyline(line, v)
+    visible, _ = spg.split_polyline(line, v)
     assert len(visible) == 2
 
 
 def test_plot_sphere_needs_3d_axes(motion):
-    fig = sp.new_figure(4, 4)
+    fig = figures.new_figure(4, 4)
     with pytest.raises(ValueError, match="3-D axes"):
         sp.plot_sphere(fig.add_subplot(), motion.local(), motion.skeleton, "b7")
 
 
 def test_plot_sphere_returns_view_and_twist_scale(motion):
-    fig = sp.new_figure(5, 5)
+    fig = figures.new_figure(5, 5)
     ax = fig.add_subplot(projection="3d")
     res = sp.plot_sphere(ax, motion.local(), motion.skeleton, "b7", colorbar=False)
     assert res.view == "back"
@@ -147,7 +150,7 @@ def test_single_sphere_png(tmp_path, motion):
     rgb = read_png(out)
     assert rgb.shape[:2] == expected_pixels(sp.figure_size(1))
     assert_not_blank(rgb)
-    assert shaded_like(rgb, sp.KCA_COLOR) < 1e-3  # no constraints → no KCA
+    assert shaded_like(rgb, spm.KCA_COLOR) < 1e-3  # no constraints → no KCA
     assert [p.name for p in tmp_path.iterdir()] == ["s.png"]  # no temp file left
 
 
@@ -157,13 +160,13 @@ def test_kca_shading_present_with_constraints(tmp_path, motion, constraints):
     )
     rgb = read_png(out)
     assert rgb.shape[:2] == expected_pixels(sp.figure_size(1))
-    assert shaded_like(rgb, sp.KCA_COLOR) > 0.01, "no KCA-coloured pixels"
-    assert shaded_like(rgb, sp.KUA_COLOR) > 0.05, "no KUA-coloured pixels"
+    assert shaded_like(rgb, spm.KCA_COLOR) > 0.01, "no KCA-coloured pixels"
+    assert shaded_like(rgb, spm.KUA_COLOR) > 0.05, "no KUA-coloured pixels"
     # the hip's KCA (a ball joint's ROM) is much larger than the knee's hinge band
     hip = read_png(sp.plot_sphere_figure(
         motion, None, "b6", tmp_path / "h.png", constraints=constraints, dpi=DPI, view="front"
     ))  # fmt: skip
-    assert shaded_like(hip, sp.KCA_COLOR) > 3 * shaded_like(rgb, sp.KCA_COLOR)
+    assert shaded_like(hip, spm.KCA_COLOR) > 3 * shaded_like(rgb, spm.KCA_COLOR)
 
 
 def test_side_by_side_svg(tmp_path, motion, edited, constraints):
@@ -190,7 +193,7 @@ def test_side_by_side_png_panels_differ(tmp_path, motion, edited, constraints):
     assert_not_blank(rgb)
     width = rgb.shape[1]  # SHMD sphere, EHMD sphere, then the colour bar (from ~0.92 W)
     left, right = rgb[:, : int(0.46 * width)], rgb[:, int(0.5 * width) : int(0.9 * width)]
-    assert shaded_like(left, sp.KCA_COLOR) > 0.01 and shaded_like(right, sp.KCA_COLOR) > 0.01
+    assert shaded_like(left, spm.KCA_COLOR) > 0.01 and shaded_like(right, spm.KCA_COLOR) > 0.01
 
     # SHMD's twist beads are red/blue; the edited knee has no twist, so its beads are neutral
     # (bead reds of coolwarm have some blue; the KCA border's brown has none)
@@ -265,7 +268,7 @@ def test_cli_plot_end_to_end(tmp_path, capture_file, capsys):
     assert capsys.readouterr().out.strip() == str(out)
     rgb = read_png(out)
     assert rgb.shape[:2] == expected_pixels(sp.figure_size(2))
-    assert shaded_like(rgb, sp.KCA_COLOR) > 0.01  # default constraints are drawn
+    assert shaded_like(rgb, spm.KCA_COLOR) > 0.01  # default constraints are drawn
 
     av = tmp_path / "avatar.png"
     rc = main(["plot", str(capture_file), "--avatar", "--compare", str(capture_file),
@@ -377,7 +380,7 @@ def test_sphere_legend_entries_each_have_an_artist_styled_alike(motion, edited, 
     fig, _ = drawn_figure(motion, edited=edited, constraints=constraints)
     (legend,) = fig.legends
     texts = [t.get_text() for t in legend.get_texts()]
-    key = {f"swing trajectory ({sp.TRAJECTORY_COLOR_NAME})": "swing trajectory",
+    key = {f"swing trajectory ({spm.TRAJECTORY_COLOR_NAME})": "swing trajectory",
            "trajectory behind the sphere": "hidden side", "KCA": "KCA/KUA",
            "KUA": "KCA/KUA"}  # fmt: skip
     for text, handle in zip(texts, legend.legend_handles, strict=True):
@@ -389,7 +392,7 @@ def test_sphere_legend_entries_each_have_an_artist_styled_alike(motion, edited, 
             assert np.allclose(to_rgba(handle.get_color(), handle.get_alpha()), drawn)
             assert handle.get_linewidth() == pytest.approx(art.get_linewidth()[0])
             # the colour the label names is the colour drawn
-            assert np.allclose(to_rgb(sp.TRAJECTORY_COLOR_NAME), drawn[:3], atol=0.1)
+            assert np.allclose(to_rgb(spm.TRAJECTORY_COLOR_NAME), drawn[:3], atol=0.1)
         elif text in ("attention pose", "first frame", "last frame"):
             assert handle.get_markersize() == pytest.approx(np.sqrt(art.get_sizes()[0]))
             face = art.get_facecolor()
@@ -420,7 +423,7 @@ def test_sphere_grid_labelled_every_30_degrees(motion, constraints, segment, vie
     fig, _ = drawn_figure(motion, segment, constraints=constraints, view=view)
     ax = fig.axes[0]
     labels = {t.get_text().split("\n")[-1].replace("\u2212", "-") for t in grid_label_texts(ax)}
-    azim = sp.SIDES[view]
+    azim = spg.SIDES[view]
     # every meridian on the camera's half (|λ − azimuth| ≤ 90°), every 30°
     lons = {int((azim + d + 180) % 360 - 180) for d in range(-90, 91, 30)}
     want = {f"{180 if lon == -180 else lon}°" for lon in lons}
@@ -450,8 +453,8 @@ def test_sphere_labels_cover_no_band_marker_or_other_label(
     sk = motion.skeleton
     basis = sk.sphere_basis("right_lower_leg")
     region = constraints["right_lower_leg"].region
-    v = sp.view_vector("back", -1.0)
-    band = sp._region_samples(region, basis, step_deg=1.0)
+    v = spg.view_vector("back", -1.0)
+    band = spg.region_samples(region, basis, step_deg=1.0)
     band = band[band @ v > 0.0]
     assert len(band) > 100
     for ax in fig.axes[: 2 if edited_panel else 1]:
@@ -502,7 +505,7 @@ def test_sphere_markers_that_coincide_all_show(motion):
     patch = rgb[int(h - y) - r : int(h - y) + r + 1, int(x) - r : int(x) + r + 1]
     from matplotlib.colors import to_rgb
 
-    green = np.all(np.abs(patch - to_rgb(sp.FIRST_COLOR)) < 0.08, axis=-1)
+    green = np.all(np.abs(patch - to_rgb(spm.FIRST_COLOR)) < 0.08, axis=-1)
     white = np.all(patch > 0.95, axis=-1)
     dark = np.all(patch < 0.15, axis=-1)
     assert green.sum() > 3 and white.sum() > 3 and dark.sum() > 3

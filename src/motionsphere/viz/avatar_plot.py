@@ -33,7 +33,7 @@ from .. import quaternion as qt
 from ..kinematics import avatar_ellipsoids, forward_kinematics
 from ..motion import Motion
 from ..skeleton import Skeleton
-from .sphere_plot import new_figure, save_figure
+from .figures import new_figure, save_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes

@@ -32,6 +32,10 @@ under it, the middle one hollow — so all three show when they coincide.
 matplotlib is imported inside the functions; figures are made with
 :class:`matplotlib.figure.Figure` on an Agg canvas, so pyplot's global state and any interactive
 backend a notebook uses stay untouched.
+
+The pieces: :mod:`.sphere_plot_geometry` places things (pure numpy),
+:mod:`.sphere_plot_marks` styles and draws each kind of mark, :mod:`.figures` makes and saves
+the figure; this module draws a panel (:func:`plot_sphere`) and composes the figure.
 """
 
 from __future__ import annotations
@@ -47,51 +51,47 @@ import numpy as np
 from .. import sphere
 from ..motion import Motion
 from ..skeleton import PAPER_ALIASES, Skeleton
+from .figures import SUFFIXES, new_figure, save_figure
+from .sphere_plot_geometry import (
+    ELEVATION_DEG,
+    SIDES,
+    bead_frames,
+    choose_view,
+    grid_lines,
+    map_points,
+    region_of,
+    region_samples,
+    screen_frame,
+    split_polyline,
+    thinned_trajectory,
+    view_vector,
+)
+from .sphere_plot_marks import (
+    BOUNDARY_COLOR,
+    FIRST_COLOR,
+    FIRST_SIZE,
+    GRID_COLOR,
+    LAST_SIZE,
+    REST_SIZE,
+    TWIST_CMAP,
+    add_lines,
+    angle_labels,
+    draw_marker,
+    legend_handles,
+    surface,
+    trajectory_style,
+    twist_colorbar,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.cm import ScalarMappable
     from matplotlib.figure import Figure
 
-#: Camera azimuth (degrees, about the sphere's up axis, from its front) of each named side.
-SIDES: dict[str, float] = {"front": 0.0, "left": 90.0, "back": 180.0, "right": -90.0}
-#: Camera elevation (degrees) above the equator, towards the attention-pose pole so it is seen.
-ELEVATION_DEG = 20.0
-#: Highlighted kinematically constrained area (KCA) and darkened unconstrained area (KUA).
-KCA_COLOR = "#ffd84d"
-KUA_COLOR = "#464c55"
-#: Sphere colour when no constraints are drawn.
-PLAIN_COLOR = "#e6eaf0"
-GRID_COLOR = "#8c939c"
-BOUNDARY_COLOR = "#a36f00"
-TRAJECTORY_COLOR = "#111111"
-#: Name of :data:`TRAJECTORY_COLOR` in the legend.
-TRAJECTORY_COLOR_NAME = "black"
-LABEL_COLOR = "#1d2530"
-FIRST_COLOR = "#2ca02c"
-#: Marker sizes (points², as ``scatter``'s ``s``), from the bottom of the stack to the top.
-REST_SIZE, LAST_SIZE, FIRST_SIZE = 240.0, 100.0, 40.0
-#: Diverging colormap for twist, centred at 0°.
-TWIST_CMAP = "coolwarm"
-#: Lambert shading of the surface: brightness runs from ``1 - SHADE`` (rim) to 1 (facing light).
-SHADE = 0.22
 #: Default size of one sphere panel, inches (width, height), before colour bar and legend.
 SPHERE_SIZE_IN = 5.0
-#: Without key frames, beads are spaced this far (degrees of swing + half the twist change) …
-BEAD_SPACING_DEG = 3.0
-#: … and there are at most this many.
-MAX_BEADS = 80
-SUFFIXES = (".png", ".svg", ".pdf")
-
-_GRID_STEP_DEG = 10.0
 #: A trajectory longer than this (degrees travelled) is drawn thin: many passes over one arc.
 THIN_TRAVEL_DEG = 1500.0
-#: Step of the grid's angle labels (degrees) and the parallels that get one.
-_LABEL_STEP_DEG = 30
-_LABEL_LATS_DEG = (-60, -30, 0, 30, 60)
-_SIDE_NAMES = {0: "Front", 90: "Left", 180: "Back", -90: "Right"}
-_MESH_STEP_DEG = 3.0
-_SUPERSAMPLE = 3
 
 
 @dataclass(frozen=True)
@@ -106,166 +106,6 @@ class SpherePlot:
     drawn: tuple[str, ...] = ()
 
 
-# ---------------------------------------------------------------------------------- geometry
-def view_vector(side: str, up_sign: float = -1.0) -> np.ndarray:
-    """Unit vector from the centre towards the camera, in sphere map coordinates.
-
-    ``side`` is one of :data:`SIDES`; the camera is raised by :data:`ELEVATION_DEG` towards
-    ``up_sign`` (−1: below the equator, where the limbs' south pole is).
-    """
-    azim = np.deg2rad(SIDES[side])
-    elev = np.deg2rad(ELEVATION_DEG) * np.sign(up_sign or 1.0)
-    return np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)])
-
-
-def choose_view(points: np.ndarray, up_sign: float = -1.0) -> str:
-    """The side that best shows ``points`` (N, 3 map coordinates; NaN rows ignored).
-
-    Score of a side = Σ max(0, p·v): points on the visible half count, the more face-on the more.
-    Ties (e.g. a segment that never leaves its pole) go to the first of front, back, right, left.
-    """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    points = points[np.all(np.isfinite(points), axis=1)]
-    best, best_score = "front", -1.0
-    for side in ("front", "back", "right", "left"):
-        score = float(np.clip(points @ view_vector(side, up_sign), 0.0, None).sum())
-        if score > best_score + 1e-9 * max(1.0, best_score):
-            best, best_score = side, score
-    return best
-
-
-def _map_points(w: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """Parent-frame directions → map coordinates (front, left, up)."""
-    return np.asarray(w, dtype=np.float64) @ basis.T
-
-
-def _from_lat_lon(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
-    """Map coordinates of latitude/longitude (radians)."""
-    c = np.cos(lat)
-    return np.stack([c * np.cos(lon), c * np.sin(lon), np.sin(lat)], axis=-1)
-
-
-def _runs(points: np.ndarray, seg_mask: np.ndarray) -> list[np.ndarray]:
-    """Polylines made of the consecutive segments ``i → i+1`` of ``points`` where the mask holds."""
-    idx = np.flatnonzero(seg_mask)
-    if idx.size == 0:
-        return []
-    breaks = np.flatnonzero(np.diff(idx) > 1)
-    starts = np.r_[idx[0], idx[breaks + 1]]
-    ends = np.r_[idx[breaks], idx[-1]]
-    return [points[a : b + 2] for a, b in zip(starts, ends, strict=True)]
-
-
-def _split_polyline(points: np.ndarray, v: np.ndarray) -> tuple[list, list]:
-    """Visible and hidden runs of a polyline (segments judged by their midpoint's side)."""
-    points = np.asarray(points, dtype=np.float64)
-    if len(points) < 2:
-        return [], []
-    s = points @ v
-    mid = 0.5 * (s[1:] + s[:-1])
-    ok = np.isfinite(mid)
-    return _runs(points, ok & (mid >= 0.0)), _runs(points, ok & (mid < 0.0))
-
-
-def _grid_lines(step_deg: float = _GRID_STEP_DEG) -> list[tuple[np.ndarray, bool]]:
-    """The latitude/longitude grid as ``(polyline, major)``; major: equator and the four sides."""
-    lines = []
-    lon = np.deg2rad(np.linspace(-180.0, 180.0, 361))
-    for lat_deg in np.arange(-90.0 + step_deg, 90.0, step_deg):
-        lines.append((_from_lat_lon(np.full_like(lon, np.deg2rad(lat_deg)), lon), lat_deg == 0))
-    lat = np.deg2rad(np.linspace(-90.0, 90.0, 181))
-    for lon_deg in np.arange(-180.0, 180.0, step_deg):
-        major = lon_deg % 90.0 == 0.0
-        lines.append((_from_lat_lon(lat, np.full_like(lat, np.deg2rad(lon_deg))), major))
-    return lines
-
-
-def _region_of(constraints: Any, segment: str) -> Any:
-    """``constraints[segment].region`` or ``None`` when the set has nothing for the segment."""
-    if constraints is None:
-        return None
-    try:
-        entry = constraints[segment]
-    except (KeyError, IndexError):
-        return None
-    return getattr(entry, "region", entry)
-
-
-def _cells(la0: np.ndarray, lo0: np.ndarray, step: float) -> np.ndarray:
-    """Corner points (N, 4, 3) of latitude/longitude cells with lower corners (la0, lo0)."""
-    return np.stack(
-        [
-            _from_lat_lon(la0, lo0),
-            _from_lat_lon(la0, lo0 + step),
-            _from_lat_lon(la0 + step, lo0 + step),
-            _from_lat_lon(la0 + step, lo0),
-        ],
-        axis=1,
-    )
-
-
-def _coverage(
-    region: Any, basis: np.ndarray, la0: np.ndarray, lo0: np.ndarray, step: float
-) -> np.ndarray:
-    """Fraction of ``_SUPERSAMPLE²`` sample points of each cell inside the region."""
-    k = _SUPERSAMPLE
-    offs = (np.arange(k) + 0.5) / k * step
-    lat = np.broadcast_to(la0[:, None, None] + offs[None, :, None], (len(la0), k, k))
-    lon = np.broadcast_to(lo0[:, None, None] + offs[None, None, :], (len(la0), k, k))
-    samples = _from_lat_lon(lat, lon).reshape(-1, 3)
-    inside = np.asarray(region.contains(samples @ basis), dtype=bool)
-    return inside.reshape(len(la0), k * k).mean(axis=1)
-
-
-def _surface(v: np.ndarray, basis: np.ndarray, region: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Quads (N, 4, 3) of the visible half of the sphere and their RGBA colours (N, 4).
-
-    A mesh of ``_MESH_STEP_DEG`` cells; a cell's KCA coverage is the fraction of
-    ``_SUPERSAMPLE²`` sample points inside the region.  Cells on the border (partly covered)
-    are split into ``_SUPERSAMPLE²`` sub-cells with their own coverage, so the border is
-    resolved to a third of a cell and anti-aliased.  The colour mixes KCA and KUA by coverage
-    and is Lambert-shaded by a light slightly above the camera.
-    """
-    from matplotlib.colors import to_rgb
-
-    step = np.deg2rad(_MESH_STEP_DEG)
-    lat_edges = np.arange(-np.pi / 2, np.pi / 2 - 1e-9, step)
-    lon_edges = np.arange(-np.pi, np.pi - 1e-9, step)
-    la0, lo0 = (g.ravel() for g in np.meshgrid(lat_edges, lon_edges, indexing="ij"))
-    keep = _from_lat_lon(la0 + step / 2, lo0 + step / 2) @ v > -0.15  # margin past the rim
-    la0, lo0 = la0[keep], lo0[keep]
-    sizes = np.full(len(la0), step)
-    if region is None:
-        frac = np.ones(len(la0))
-        kca = np.array(to_rgb(PLAIN_COLOR))
-    else:
-        frac = _coverage(region, basis, la0, lo0, step)
-        border = (frac > 0.0) & (frac < 1.0)
-        k = _SUPERSAMPLE
-        sub = step / k
-        offs = np.arange(k) * sub
-        bl = (la0[border][:, None, None] + offs[None, :, None] + 0.0 * offs[None, None, :]).ravel()
-        bo = (lo0[border][:, None, None] + offs[None, None, :] + 0.0 * offs[None, :, None]).ravel()
-        la0 = np.concatenate([la0[~border], bl])
-        lo0 = np.concatenate([lo0[~border], bo])
-        frac = np.concatenate([frac[~border], _coverage(region, basis, bl, bo, sub)])
-        sizes = np.concatenate([sizes[~border], np.full(len(bl), sub)])
-        kca = np.array(to_rgb(KCA_COLOR))
-    quads = np.concatenate([_cells(la0[sizes == s], lo0[sizes == s], s) for s in np.unique(sizes)])
-    order = np.concatenate([np.flatnonzero(sizes == s) for s in np.unique(sizes)])
-    frac = frac[order][:, None]
-    centre = quads.mean(axis=1)
-    centre /= np.linalg.norm(centre, axis=1, keepdims=True)
-    base = frac * kca + (1.0 - frac) * np.array(to_rgb(KUA_COLOR))
-    up = np.array([0.0, 0.0, 1.0])
-    light = v + 0.6 * (up - np.dot(up, v) * v)
-    light /= np.linalg.norm(light)
-    shade = 1.0 - SHADE + SHADE * np.clip(centre @ light, 0.0, 1.0)
-    rgba = np.concatenate([base * shade[:, None], np.ones((len(base), 1))], axis=1)
-    return quads, rgba
-
-
-# --------------------------------------------------------------------------------- helpers
 def _as_local(motion_or_local: Motion | np.ndarray, skeleton: Skeleton | None):
     """Relative orientations (T, S, 4) and the skeleton of a Motion or an array."""
     if isinstance(motion_or_local, Motion):
@@ -293,59 +133,6 @@ def frame_indices(frames: slice | Sequence[int] | np.ndarray | None, n_frames: i
     return idx
 
 
-def _bead_frames(
-    shown: np.ndarray,
-    keyframes: Sequence[int] | np.ndarray | None,
-    n_frames: int,
-    points: np.ndarray,
-    twist_deg: np.ndarray,
-) -> np.ndarray:
-    """Frames that get a bead: the key frames, or shown frames spaced along the trajectory.
-
-    Without key frames the beads are spaced by the distance travelled on the sphere plus half
-    the change of twist (degrees), at least :data:`BEAD_SPACING_DEG` apart and at most
-    :data:`MAX_BEADS` in all, so they neither pile up where the segment rests nor hide a twist
-    that happens in place.
-    """
-    if keyframes is not None:
-        kf = np.asarray(keyframes, dtype=int).ravel()
-        if kf.size and (kf.min() < 0 or kf.max() >= n_frames):
-            raise ValueError(f"key frames must lie in 0..{n_frames - 1}")
-        return kf
-    p, tw = points[shown], twist_deg[shown]
-    step = np.degrees(np.arccos(np.clip(np.sum(p[1:] * p[:-1], axis=1), -1.0, 1.0)))
-    step = step + 0.5 * np.abs(np.diff(tw))
-    travelled = np.concatenate([[0.0], np.cumsum(np.nan_to_num(step))])
-    spacing = max(BEAD_SPACING_DEG, travelled[-1] / MAX_BEADS)
-    _, first = np.unique(np.floor(travelled / spacing), return_index=True)
-    picked = np.union1d(first, [len(shown) - 1])
-    return shown[picked]
-
-
-def _thin_trajectory(
-    points: np.ndarray, step_deg: float = 0.5, max_points: int = 8000
-) -> tuple[np.ndarray, float]:
-    """Points of the trajectory polyline, at least ``step_deg`` apart along it, and its length.
-
-    A capture at 60 Hz moves a fraction of a degree per frame most of the time; keeping only
-    points that advanced ``step_deg`` along the sphere keeps the drawn line exact to that
-    resolution while the file stays small.  Missing frames (NaN) are kept: they break the line.
-    Beyond ``max_points`` the kept points are thinned evenly.  Returns the points and the
-    travelled length in degrees.
-    """
-    step = np.degrees(np.arccos(np.clip(np.sum(points[1:] * points[:-1], axis=1), -1.0, 1.0)))
-    missing = ~np.all(np.isfinite(points), axis=1)
-    travelled = np.concatenate([[0.0], np.cumsum(np.nan_to_num(step))])
-    _, keep = np.unique(np.floor(travelled / step_deg), return_index=True)
-    keep = np.union1d(keep, np.flatnonzero(missing))
-    keep = np.union1d(keep, np.flatnonzero(missing[1:]))  # the points either side of a gap
-    keep = np.union1d(keep, np.flatnonzero(missing[:-1]) + 1)
-    keep = np.union1d(keep, [len(points) - 1])
-    if len(keep) > max_points:
-        keep = keep[np.unique(np.linspace(0, len(keep) - 1, max_points).round().astype(int))]
-    return points[keep], float(travelled[-1])
-
-
 def _nice_limit(twist_deg: np.ndarray) -> float:
     """Symmetric colour limit: max |τ| rounded up to 10°, at least 10°."""
     finite = np.abs(twist_deg[np.isfinite(twist_deg)])
@@ -361,7 +148,6 @@ def segment_label(skeleton: Skeleton, segment: str) -> str:
     return f"{pretty} ({alias})" if alias else pretty
 
 
-# ------------------------------------------------------------------------------- drawing
 def plot_sphere(
     ax: Axes,
     local: np.ndarray,
@@ -419,12 +205,12 @@ def plot_sphere(
     shown = frame_indices(frames, n_frames)
 
     basis = skeleton.sphere_basis(segment)
-    rest = _map_points(skeleton.rest_direction(segment), basis)
+    rest = map_points(skeleton.rest_direction(segment), basis)
     up_sign = -1.0 if rest[2] < 0 else 1.0
     angles = sphere.segment_angles(local, skeleton, segment)
-    points = _map_points(angles.direction, basis)  # (T, 3) map coordinates, NaN if missing
+    points = map_points(angles.direction, basis)  # (T, 3) map coordinates, NaN if missing
     twist_deg = np.rad2deg(angles.twist)
-    beads = _bead_frames(shown, keyframes, n_frames, points, twist_deg)
+    beads = bead_frames(shown, keyframes, n_frames, points, twist_deg)
 
     if view == "auto":
         view = choose_view(points[shown], up_sign)
@@ -447,8 +233,8 @@ def plot_sphere(
     ax.computed_zorder = False
 
     # --- surface with KCA/KUA shading (rasterized: vector output stays small)
-    region = _region_of(constraints, segment)
-    quads, rgba = _surface(v, basis, region)
+    region = region_of(constraints, segment)
+    quads, rgba = surface(v, basis, region)
     surf = Poly3DCollection(quads, facecolors=rgba, edgecolors=rgba, linewidths=0.3, zorder=1,
                             label="KCA/KUA" if region is not None else None)
     surf.set_rasterized(True)
@@ -464,13 +250,13 @@ def plot_sphere(
 
     # --- grid, visible half only (the opaque sphere hides the rest)
     minor, major = [], []
-    for line, is_major in _grid_lines():
-        front_runs, _ = _split_polyline(line * 1.001, v)
+    for line, is_major in grid_lines():
+        front_runs, _ = split_polyline(line * 1.001, v)
         (major if is_major else minor).extend(front_runs)
-    _add_lines(
+    add_lines(
         ax, Line3DCollection(minor, colors=GRID_COLOR, linewidths=0.45, alpha=0.75, zorder=3)
     )
-    _add_lines(ax, Line3DCollection(major, colors=GRID_COLOR, linewidths=1.0, alpha=0.95, zorder=3))
+    add_lines(ax, Line3DCollection(major, colors=GRID_COLOR, linewidths=1.0, alpha=0.95, zorder=3))
 
     # --- KCA border
     if region is not None and hasattr(region, "boundary"):
@@ -478,32 +264,32 @@ def plot_sphere(
         for poly in region.boundary(180):
             poly = np.asarray(poly, dtype=np.float64)
             if len(poly) > 1:
-                border.extend(_split_polyline(_map_points(poly, basis) * 1.002, v)[0])
+                border.extend(split_polyline(map_points(poly, basis) * 1.002, v)[0])
         if border:
-            _add_lines(
+            add_lines(
                 ax, Line3DCollection(border, colors=BOUNDARY_COLOR, linewidths=1.3, zorder=4)
             )
 
     # --- angle labels every 30°, off the data: meridians outside the rim, parallels inside it
     crowd = points[shown]
     if region is not None:
-        crowd = np.concatenate([crowd, _region_samples(region, basis)])
-    _angle_labels(ax, v, SIDES[view], crowd)
-    screen_right, screen_up = _screen_frame(v)
+        crowd = np.concatenate([crowd, region_samples(region, basis)])
+    angle_labels(ax, v, SIDES[view], crowd)
+    screen_right, screen_up = screen_frame(v)
 
     # --- trajectory (all shown frames; NaN frames break the line)
-    traj, travelled = _thin_trajectory(points[shown])
+    traj, travelled = thinned_trajectory(points[shown])
     busy = travelled > THIN_TRAVEL_DEG if thin_trajectory is None else bool(thin_trajectory)
     style = trajectory_style(busy)
-    vis_runs, hid_runs = _split_polyline(traj * 1.003, v)
+    vis_runs, hid_runs = split_polyline(traj * 1.003, v)
     drawn = ["swing trajectory"] if vis_runs else []
     hidden = Line3DCollection(hid_runs, colors=style["color"], linewidths=style["hidden_lw"],
                               ls="--", alpha=0.35, zorder=6, label="hidden side")  # fmt: skip
-    _add_lines(ax, hidden)
+    add_lines(ax, hidden)
     line = Line3DCollection(vis_runs, colors=style["color"], linewidths=style["lw"], zorder=7,
                             alpha=style["alpha"], label="swing trajectory")  # fmt: skip
     line.set_path_effects([pe.withStroke(foreground="white", **style["halo"])])
-    _add_lines(ax, line)
+    add_lines(ax, line)
 
     # --- beads coloured by twist
     bp, bt = points[beads], twist_deg[beads]
@@ -537,7 +323,7 @@ def plot_sphere(
 
     # --- attention pose, last and first frame, nested: each smaller than the one under it and
     # the middle one hollow, so all three show when a capture starts and ends at rest
-    _marker(ax, rest, v, "*", REST_SIZE, "white", zorder=11, label="attention pose")
+    draw_marker(ax, rest, v, "*", REST_SIZE, "white", zorder=11, label="attention pose")
     drawn.append("attention pose")
     if rest_label:
         # beyond the marker, away from the sphere's centre: off the disc, where no data is
@@ -553,9 +339,10 @@ def plot_sphere(
         )
     finite = shown[np.all(np.isfinite(points[shown]), axis=1)]
     if finite.size:
-        _marker(ax, points[finite[-1]], v, "s", LAST_SIZE, "none", zorder=12, label="last frame")
-        _marker(ax, points[finite[0]], v, "^", FIRST_SIZE, FIRST_COLOR, zorder=13,
-                label="first frame")  # fmt: skip
+        draw_marker(ax, points[finite[-1]], v, "s", LAST_SIZE, "none", zorder=12,
+                    label="last frame")  # fmt: skip
+        draw_marker(ax, points[finite[0]], v, "^", FIRST_SIZE, FIRST_COLOR, zorder=13,
+                    label="first frame")  # fmt: skip
         drawn += ["last frame", "first frame"]
     if region is not None:
         drawn += ["KCA", "KUA"]
@@ -564,188 +351,14 @@ def plot_sphere(
         where = f"seen from the {view}"
         ax.set_title(f"{title}\n{where}" if title else where, fontsize=12, pad=0)
     if colorbar:
-        _twist_colorbar(ax.figure, mappable, ax, shrink=0.62, pad=0.02)
+        twist_colorbar(ax.figure, mappable, ax, shrink=0.62, pad=0.02)
     return SpherePlot(view=view, mappable=mappable, twist_limit_deg=limit,
                       constrained=region is not None, drawn=tuple(drawn))  # fmt: skip
-
-
-def _twist_colorbar(fig: Figure, mappable: ScalarMappable, ax: Any, **kw: Any) -> Any:
-    """The twist colour bar: whole-degree ticks, symmetric about 0."""
-    from matplotlib.ticker import MaxNLocator
-
-    bar = fig.colorbar(mappable, ax=ax, label="twist τ (°)", **kw)
-    bar.locator = MaxNLocator(nbins=6, steps=[1, 2, 5, 10], integer=True, symmetric=True)
-    bar.update_ticks()
-    return bar
-
-
-def _add_lines(ax: Axes, collection: Any) -> None:
-    """Add a Line3DCollection unless it is empty (matplotlib cannot autoscale an empty one)."""
-    if len(collection.get_segments()) or len(getattr(collection, "_segments3d", [])):
-        ax.add_collection3d(collection, autolim=False)
-
-
-def _marker(
-    ax: Axes, p: np.ndarray, v: np.ndarray, marker: str, size: float, color: str, zorder: int,
-    label: str,
-) -> None:
-    seen = float(p @ v) >= 0.0
-    ax.scatter(
-        *(np.asarray(p) * 1.005)[:, None],
-        marker=marker,
-        s=size,
-        c=color,
-        edgecolors="#111111",
-        linewidths=1.5 if color == "none" else 1.0,
-        depthshade=False,
-        alpha=1.0 if seen else 0.4,
-        zorder=zorder,
-        label=label,
-    )
-
-
-def trajectory_style(thin: bool) -> dict[str, Any]:
-    """How the visible swing trajectory is drawn (and shown in the legend): colour, width,
-    opacity and the white halo that lifts it off the dark KUA; ``thin`` for long captures."""
-    if thin:
-        return {"color": TRAJECTORY_COLOR, "lw": 0.7, "alpha": 0.9, "hidden_lw": 0.6,
-                "halo": {"linewidth": 1.5, "alpha": 0.35}}  # fmt: skip
-    return {"color": TRAJECTORY_COLOR, "lw": 1.6, "alpha": 1.0, "hidden_lw": 1.0,
-            "halo": {"linewidth": 3.4, "alpha": 0.8}}  # fmt: skip
-
-
-def legend_handles(drawn: Sequence[str], thin_trajectory: bool = False) -> list:
-    """Legend entries (proxy artists) of a Motion-sphere figure for the things ``drawn``
-    (:attr:`SpherePlot.drawn`), styled as they are drawn."""
-    import matplotlib.patheffects as pe
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    style = trajectory_style(thin_trajectory)
-    line = Line2D([], [], color=style["color"], lw=style["lw"], alpha=style["alpha"],
-                  label=f"swing trajectory ({TRAJECTORY_COLOR_NAME})")  # fmt: skip
-    line.set_path_effects([pe.withStroke(foreground="white", **style["halo"])])
-    ms = {name: float(np.sqrt(s)) for name, s in
-          (("rest", REST_SIZE), ("last", LAST_SIZE), ("first", FIRST_SIZE))}  # fmt: skip
-    entries = {
-        "swing trajectory": line,
-        "hidden side": Line2D([], [], color=style["color"], lw=style["hidden_lw"], ls="--",
-                              alpha=0.35, label="trajectory behind the sphere"),  # fmt: skip
-        "attention pose": Line2D([], [], ls="", marker="*", ms=ms["rest"], mfc="white",
-                                 mec="#111111", label="attention pose"),  # fmt: skip
-        "first frame": Line2D([], [], ls="", marker="^", ms=ms["first"], mfc=FIRST_COLOR,
-                              mec="#111111", label="first frame"),  # fmt: skip
-        "last frame": Line2D([], [], ls="", marker="s", ms=ms["last"], mfc="none",
-                             mec="#111111", mew=1.5, label="last frame"),  # fmt: skip
-        "KCA": Patch(fc=KCA_COLOR, ec=BOUNDARY_COLOR, label="KCA"),
-        "KUA": Patch(fc=KUA_COLOR, ec="none", label="KUA"),
-    }
-    return [handle for key, handle in entries.items() if key in drawn]
-
-
-# ------------------------------------------------------------------------------ labels
-def _screen_frame(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors (map coordinates) of screen right and screen up for the camera at ``v``."""
-    right = np.cross([0.0, 0.0, 1.0], v)
-    right /= np.linalg.norm(right)
-    return right, np.cross(v, right)
-
-
-def _region_samples(region: Any, basis: np.ndarray, step_deg: float = 5.0) -> np.ndarray:
-    """Map points of a ``step_deg`` latitude/longitude mesh that lie inside the KCA."""
-    lat, lon = np.meshgrid(np.deg2rad(np.arange(-90.0 + step_deg / 2, 90.0, step_deg)),
-                           np.deg2rad(np.arange(-180.0, 180.0, step_deg)))  # fmt: skip
-    pts = _from_lat_lon(lat.ravel(), lon.ravel())
-    return pts[np.asarray(region.contains(pts @ basis), dtype=bool)]
-
-
-def _angle_labels(ax: Axes, v: np.ndarray, azim_deg: float, crowd: np.ndarray) -> list:
-    """Label the grid every :data:`_LABEL_STEP_DEG` degrees, where the labels cover no data.
-
-    Camera elevation ``e`` (``sin e = v_up``), azimuth ``a``.  A meridian at longitude λ leaves
-    the disc where ``p·v = 0``: at latitude ``atan(−cos e cos(λ − a) / sin e)``; meridians with
-    ``|λ − a| ≤ 90°`` face the camera and get their label just outside the rim there.  A
-    parallel at latitude φ meets the rim where ``cos(λ − a) = −tan e tan φ``; its label sits
-    just inside the rim on the screen side (left or right) with fewer ``crowd`` points (map
-    coordinates of trajectory and KCA samples) near the rim; the parallels from the camera's
-    pole up to 30° beyond the equator are labelled.  Returns the text artists.
-    """
-    right, up = _screen_frame(v)
-    e, a = np.arcsin(v[2]), np.deg2rad(azim_deg)
-    texts = []
-    for lon in range(-180, 180, _LABEL_STEP_DEG):
-        rel = np.deg2rad(lon) - a
-        if np.cos(rel) < -1e-9:
-            continue
-        p = _from_lat_lon(np.arctan(-np.cos(e) * np.cos(rel) / np.sin(e)), np.deg2rad(lon))
-        lon = 180 if lon == -180 else lon
-        deg, name = f"{lon}°".replace("-", "\u2212"), _SIDE_NAMES.get(lon)
-        theta = np.arctan2(p @ up, p @ right)
-        c, s = np.cos(theta), np.sin(theta)
-        ha = "left" if c > 0.1 else "right" if c < -0.1 else "center"
-        texts.append(ax.text(
-            *(p * 1.045), deg if name is None else f"{name}\n{deg}",
-            ha=ha, va="bottom" if s > 0.35 else "top" if s < -0.35 else "center",
-            multialignment=ha, fontsize=9 if name else 8, color=LABEL_COLOR,
-            fontweight="bold" if name else "normal", zorder=5,
-        ))  # fmt: skip
-    crowd = crowd[np.all(np.isfinite(crowd), axis=1)]
-    x = (crowd @ right)[crowd @ v > 0.0]
-    side = -1.0 if np.sum(x < -0.5) <= np.sum(x > 0.5) else 1.0
-    for lat in _LABEL_LATS_DEG:
-        c = -np.tan(e) * np.tan(np.deg2rad(lat))
-        if abs(c) >= 1.0 or (lat * v[2] < 0.0 and abs(lat) >= 60):
-            # one around the visible pole never reaches the rim; the 60° parallel beyond the
-            # equator is a sliver along the rim, its label would sit among the meridians'
-            continue
-        p = _from_lat_lon(np.deg2rad(lat), a + side * np.arccos(c))
-        sx, sy = p @ right - side * 0.035, p @ up
-        q = sx * right + sy * up + np.sqrt(max(0.0, 1.0 - sx * sx - sy * sy)) * v
-        texts.append(ax.text(
-            *(q * 1.006), f"{lat}°".replace("-", "\u2212"), ha="left" if side < 0 else "right",
-            va="center", fontsize=8, color=LABEL_COLOR, zorder=5,
-            bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85},
-        ))  # fmt: skip
-    return texts
-
-
-# ------------------------------------------------------------------------------- figures
-def new_figure(width_in: float, height_in: float) -> Figure:
-    """A constrained-layout :class:`~matplotlib.figure.Figure` on an Agg canvas (no pyplot)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width_in, height_in), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def figure_size(n_spheres: int) -> tuple[float, float]:
     """Default (width, height) in inches of a figure with ``n_spheres`` panels."""
     return ((SPHERE_SIZE_IN + 0.6) * n_spheres + 0.9, SPHERE_SIZE_IN + 0.6)
-
-
-def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: float = 150) -> Path:
-    """Save ``fig`` atomically as PNG, SVG or PDF (by suffix) at its exact size.
-
-    The layout engine has already fitted everything inside the figure, so no ``bbox_inches``
-    cropping is used and a PNG is exactly ``figsize × dpi`` pixels.
-    """
-    path = Path(path)
-    fmt = path.suffix.lower()
-    if fmt not in SUFFIXES:
-        raise ValueError(f"{path}: figures are saved as {', '.join(SUFFIXES)}")
-    fmt = fmt[1:]
-    meta = {
-        "png": {"Software": "motionsphere"},
-        "svg": {"Date": None},
-        "pdf": {"CreationDate": None, "Creator": "motionsphere"},
-    }[fmt]
-    from ..io.atomic import atomic_write
-
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format=fmt, dpi=dpi, metadata=meta)
-    return path
 
 
 def plot_sphere_figure(
@@ -819,17 +432,17 @@ def motion_sphere_figure(
 
     shown = frame_indices(frames, local.shape[0])
     basis = skeleton.sphere_basis(segment)
-    up_sign = -1.0 if (_map_points(skeleton.rest_direction(segment), basis))[2] < 0 else 1.0
+    up_sign = -1.0 if (map_points(skeleton.rest_direction(segment), basis))[2] < 0 else 1.0
     twist = []
     pts = []
     for _, loc in panels:
         ang = sphere.segment_angles(loc[shown], skeleton, segment)
         twist.append(np.rad2deg(ang.twist))
-        pts.append(_map_points(ang.direction, basis))
+        pts.append(map_points(ang.direction, basis))
     if view == "auto":  # one side for all panels so they compare
         view = choose_view(np.concatenate(pts), up_sign)
     limit = _nice_limit(np.concatenate(twist))
-    thin = any(_thin_trajectory(p)[1] > THIN_TRAVEL_DEG for p in pts)  # one line style
+    thin = any(thinned_trajectory(p)[1] > THIN_TRAVEL_DEG for p in pts)  # one line style
 
     fig = new_figure(*figure_size(len(panels)))
     axes = [fig.add_subplot(1, len(panels), k + 1, projection="3d") for k in range(len(panels))]
@@ -850,7 +463,7 @@ def motion_sphere_figure(
             thin_trajectory=thin,
         )
         drawn.update(result.drawn)
-    _twist_colorbar(fig, result.mappable, axes, shrink=0.6, pad=0.04, aspect=25)
+    twist_colorbar(fig, result.mappable, axes, shrink=0.6, pad=0.04, aspect=25)
     fig.suptitle(title or segment_label(skeleton, segment), fontsize=13)
     fig.legend(
         handles=legend_handles(sorted(drawn), thin),
@@ -860,3 +473,4 @@ def motion_sphere_figure(
         frameon=False,
     )
     return fig
+

@@ -89,7 +89,7 @@ def pelvis_trajectory_figure(
 ) -> Figure:
     """The Fig. 9 :class:`~matplotlib.figure.Figure` (not saved); see
     :func:`plot_pelvis_trajectories` for the parameters."""
-    from .sphere_plot import new_figure
+    from .figures import new_figure
 
     truth = np.asarray(truth_root, dtype=np.float64)
     if truth.ndim != 2 or truth.shape[1] != 3:
@@ -188,7 +188,7 @@ def plot_pelvis_trajectories(
     -------
     The path written.
     """
-    from .sphere_plot import save_figure
+    from .figures import save_figure
 
     fig = pelvis_trajectory_figure(
         truth_root, estimates, fps=fps, align=align, title=title, size=size
