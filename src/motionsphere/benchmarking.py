@@ -312,10 +312,15 @@ def run_process(argv: list[str], env: dict[str, str] | None = None) -> dict[str,
     """Run one command to its end: wall seconds, peak RSS (MiB) and exit code of that process.
 
     Peak RSS is ``ru_maxrss`` from :func:`os.wait4` of the command (Linux: KiB), its own
-    high-water mark, start-up included; the command is forked by a small launcher process so
-    that the mark does not start from this (large) process's.
+    high-water mark, start-up included; the command runs with Python's bytecode cache on (as a
+    user's does, whatever ``PYTHONDONTWRITEBYTECODE`` says here); it is forked by a small
+    launcher process so that the mark does not start from this (large) process's.
     """
     load = _load()
+    # With the bytecode cache off every command would recompile its ~30 modules (0.2-0.5 s):
+    # a user's Python writes and reuses .pyc files, so the timed process does too.
+    env = {k: v for k, v in (os.environ if env is None else env).items()
+           if k != "PYTHONDONTWRITEBYTECODE"}
     done = subprocess.run([sys.executable, "-c", _LAUNCHER, *argv], env=env, check=True,
                           capture_output=True, text=True)
     r = json.loads(done.stdout)
