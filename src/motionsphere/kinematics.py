@@ -39,6 +39,7 @@ import numpy as np
 from . import quaternion as qt
 from .metrics import summarize_drift
 from .motion import GroundTruth
+from .savgol import savgol_filter
 from .skeleton import Skeleton, totalcapture_skeleton
 
 __all__ = [
@@ -524,8 +525,6 @@ def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarr
     valid = np.all(np.isfinite(points), axis=(1, 2))
     window = _savgol_window(smooth, fps)
     if heights.shape[0] >= window:
-        from scipy.signal import savgol_filter
-
         sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
         near_gap = _near_gap(valid, window)
         use = valid & ~near_gap
@@ -570,8 +569,6 @@ def _relative_pivot_speed(points: np.ndarray, pivots: np.ndarray, valid: np.ndar
     window = _savgol_window(smooth, fps)
     if n_frames < window:
         return np.zeros(n_frames)
-    from scipy.signal import savgol_filter
-
     vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
                         delta=1.0 / fps, axis=0)
     speed = np.linalg.norm(vel, axis=1)
@@ -1077,8 +1074,6 @@ def estimate_positions(
     takeoff = np.zeros(n_frames, dtype=bool)
     window = _savgol_window(smooth, fps)
     if detect_flight and n_frames >= window:
-        from scipy.signal import savgol_filter
-
         h = np.where(valid[:, None], heights, 0.0)
         acc = savgol_filter(h, window, 2, deriv=2, delta=dt, axis=0)
         vel = savgol_filter(h, window, 2, deriv=1, delta=dt, axis=0)
