@@ -63,18 +63,19 @@ def summarize_drift(
 
 
 def segment_statistics(
-    motion: Motion, constraints: ConstraintSet | None = None
+    motion: Motion, constraints: ConstraintSet | None = None, *, local: np.ndarray | None = None
 ) -> dict[str, dict[str, Any]]:
     """Per non-root segment: lateral swing, relative twist, flexion, KUA fraction, missing.
 
     The angles are those of :func:`motionsphere.sphere.segment_angles`; for constrained
     segments the lateral swing and twist come from the violation detection, which has already
-    computed them (same definitions), so nothing is computed twice.
+    computed them (same definitions), so nothing is computed twice.  ``local`` is
+    ``motion.local()`` when the caller has it already.
     """
     from .constraints import default_constraints, violations
 
     skeleton = motion.skeleton
-    local = motion.local()
+    local = motion.local() if local is None else local
     missing = qt.is_missing(local)
     constraints = constraints if constraints is not None else default_constraints(skeleton)
     found = violations(local, skeleton, constraints)
@@ -113,12 +114,17 @@ def inspect_report(motion: Motion, constraints: ConstraintSet | None = None) -> 
     }
 
 
-def orientation_errors(motion: Motion, truth: Motion) -> np.ndarray:
-    """(T, S) geodesic angle (radians) between estimated and true global orientations."""
+def _same_frames(motion: Motion, truth: Motion) -> None:
+    """A clear error unless the capture and the truth have the same number of frames."""
     if motion.n_frames != truth.n_frames:
         raise ValueError(
             f"capture has {motion.n_frames} frames but the ground truth {truth.n_frames}"
         )
+
+
+def orientation_errors(motion: Motion, truth: Motion) -> np.ndarray:
+    """(T, S) geodesic angle (radians) between estimated and true global orientations."""
+    _same_frames(motion, truth)
     return qt.angle_between(motion.orientations, truth.orientations)
 
 
@@ -146,7 +152,12 @@ def hinge_children(skeleton: Skeleton) -> list[str]:
 
 
 def joint_angle_errors(
-    motion: Motion, truth: Motion
+    motion: Motion,
+    truth: Motion,
+    *,
+    local: np.ndarray | None = None,
+    local_true: np.ndarray | None = None,
+    flexion_true: dict[str, np.ndarray] | None = None,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per hinge child: ``(joint angle error, flexion error)``, each (T,) radians.
 
@@ -155,20 +166,35 @@ def joint_angle_errors(
     heading or world-frame error the two segments share.  The flexion error is
     ``wrap(φ − φ_truth)`` with φ from :func:`hinge_flexion`, both about the hinge axis of
     ``motion``'s skeleton.  NaN where either side is missing.
+
+    A caller comparing several captures with one truth may pass what does not depend on the
+    capture, computed once: ``local`` = ``motion.local()``, ``local_true`` the truth's
+    relative orientations in ``motion``'s skeleton (:func:`~motionsphere.motion.
+    global_to_local`), ``flexion_true`` = :func:`truth_flexions` of them.
     """
     skeleton = motion.skeleton
-    orientation_errors(motion, truth)  # same frame count, or a clear error
-    local = motion.local()
-    local_true = global_to_local(truth.orientations, skeleton.parents)
+    _same_frames(motion, truth)
+    local = motion.local() if local is None else local
+    if local_true is None:
+        local_true = global_to_local(truth.orientations, skeleton.parents)
+    if flexion_true is None:
+        flexion_true = truth_flexions(local_true, skeleton)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for child in hinge_children(skeleton):
         i = skeleton.index(child)
         with np.errstate(invalid="ignore"):
             angle = qt.angle_between(local[:, i], local_true[:, i])
-            dphi = hinge_flexion(local, skeleton, child) - hinge_flexion(
-                local_true, skeleton, child)
+            dphi = hinge_flexion(local, skeleton, child) - flexion_true[child]
             out[child] = (angle, np.angle(np.exp(1j * dphi)))
     return out
+
+
+def truth_flexions(local_true: np.ndarray, skeleton: Skeleton) -> dict[str, np.ndarray]:
+    """``{child: (T,) flexion φ}`` (:func:`hinge_flexion`) of every :func:`hinge_children`
+    segment: the truth's side of :func:`joint_angle_errors`."""
+    with np.errstate(invalid="ignore"):
+        return {child: hinge_flexion(local_true, skeleton, child)
+                for child in hinge_children(skeleton)}
 
 
 def rmse(values: np.ndarray, empty: float | None = None) -> float | None:
@@ -217,8 +243,12 @@ MISMATCH_MEDIAN_ERROR_DEG = 20.0
 MISMATCH_HEADING_DEG = 30.0
 
 
-def truth_mismatch(motion: Motion, truth: Motion) -> str | None:
+def truth_mismatch(
+    motion: Motion, truth: Motion, errors: np.ndarray | None = None
+) -> str | None:
     """Why ``truth`` cannot be this capture's ground truth, or None when it can.
+
+    ``errors`` are :func:`orientation_errors` ``(motion, truth)`` if the caller has them.
 
     Two tests, each far outside what a capture shows against its own truth, the more specific
     first:
@@ -235,7 +265,8 @@ def truth_mismatch(motion: Motion, truth: Motion) -> str | None:
     """
     from .skeleton import WORLD_UP
 
-    err = np.rad2deg(orientation_errors(motion, truth))  # also: the same number of frames
+    _same_frames(motion, truth)
+    err = np.rad2deg(orientation_errors(motion, truth) if errors is None else errors)
     root = int(np.flatnonzero(motion.skeleton.parents < 0)[0])
     with np.errstate(invalid="ignore"):
         theta = qt.twist_angle(qt.multiply(motion.orientations[:, root],
@@ -278,8 +309,10 @@ def compare_report(
     None when the truth fits).  ``positions`` may be given when the caller needs the
     trajectories too (it is computed from ``truth`` otherwise).
     """
-    before = segment_statistics(shmd, constraints)
-    after = segment_statistics(ehmd, constraints)
+    # the relative orientations serve the segment statistics and the joint angle errors
+    local = {"shmd": shmd.local(), "ehmd": ehmd.local()}
+    before = segment_statistics(shmd, constraints, local=local["shmd"])
+    after = segment_statistics(ehmd, constraints, local=local["ehmd"])
     segments: dict[str, dict[str, Any]] = {}
     for name in before:
         entry: dict[str, Any] = {
@@ -290,10 +323,11 @@ def compare_report(
         segments[name] = entry
     report: dict[str, Any] = {"frames": shmd.n_frames, "fps": shmd.fps, "segments": segments}
     if truth is not None:
-        report["truth_mismatch"] = truth_mismatch(shmd, truth.motion)
+        rad_s = orientation_errors(shmd, truth.motion)
+        report["truth_mismatch"] = truth_mismatch(shmd, truth.motion, errors=rad_s)
         positions = positions if positions is not None else position_report(shmd, ehmd, truth)
         report.update(positions.summary)
-        err_s = np.rad2deg(orientation_errors(shmd, truth.motion))
+        err_s = np.rad2deg(rad_s)
         err_e = np.rad2deg(orientation_errors(ehmd, truth.motion))
         for i, name in enumerate(shmd.skeleton.names):
             if name in segments:
@@ -301,7 +335,12 @@ def compare_report(
                     "shmd": summarize(err_s[:, i]),
                     "ehmd": summarize(err_e[:, i]),
                 }
-        joints = {key: joint_angle_errors(m, truth.motion)
+        # the truth's side once for both (the hinge axes are the skeleton's: the same one)
+        local_true = global_to_local(truth.motion.orientations, shmd.skeleton.parents)
+        flexion_true = truth_flexions(local_true, shmd.skeleton)
+        shared = {"local_true": local_true, "flexion_true": flexion_true}
+        joints = {key: joint_angle_errors(m, truth.motion, local=local[key],
+                                          **(shared if m.skeleton is shmd.skeleton else {}))
                   for key, m in (("shmd", shmd), ("ehmd", ehmd))}
         for child in joints["shmd"]:
             segments[child]["joint_angle_error_deg"] = {
@@ -338,7 +377,8 @@ class PositionComparison:
 
         self.fitted = fitted = skeleton_from_truth(truth, shmd.skeleton)
         self.truth = truth
-        sources = {"shmd": shmd, "ehmd": ehmd, "truth_orientations": truth.motion}
+        self._sources = sources = {"shmd": shmd, "ehmd": ehmd,
+                                   "truth_orientations": truth.motion}
         self.truth_root = truth.motion.root_positions
         self.roots: dict[str, np.ndarray] = {}
         drift: dict[str, Any] = {}
@@ -384,13 +424,18 @@ class PositionComparison:
                                   initial_root=initial)
 
     def drift(self, motion: Motion) -> dict[str, float | None]:
-        """Horizontal pelvis drift D of ``motion``'s estimate (as ``pelvis_drift_cm``)."""
+        """Horizontal pelvis drift D of ``motion``'s estimate (as ``pelvis_drift_cm``).
+
+        One of the compared captures itself (the EHMD at the sweep's α of the edit) reuses
+        its estimate: the estimator is deterministic, so it is the same trajectory.
+        """
         from .kinematics import pelvis_drift
 
         if self.truth_root is None:
             raise ValueError("the ground truth has no root positions")
-        return pelvis_drift(self.estimate(motion).root, self.truth_root,
-                            motion.fps)["horizontal"]
+        known = [key for key, m in self._sources.items() if m is motion]
+        root = self.roots[known[0]] if known else self.estimate(motion).root
+        return pelvis_drift(root, self.truth_root, motion.fps)["horizontal"]
 
 
 def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth) -> PositionComparison:

@@ -118,12 +118,13 @@ def global_to_local(orientations: np.ndarray, parents: np.ndarray) -> np.ndarray
     """q_rel = R_p⁻¹ R_c for every segment with a parent; vectorized over frames and segments."""
     orientations = np.asarray(orientations, dtype=np.float64)
     parents = np.asarray(parents)
-    out = orientations.copy()
-    has = parents >= 0
-    out[..., has, :] = qt.multiply(
-        qt.conjugate(orientations[..., parents[has], :]), orientations[..., has, :]
-    )
-    return out
+    has = np.flatnonzero(parents >= 0)
+    roots = np.flatnonzero(parents < 0)
+    # np.take, not fancy indexing (orientations[..., idx, :] costs ten times more on (T, S, 4))
+    rel = qt.multiply(qt.conjugate(np.take(orientations, parents[has], axis=-2)),
+                      np.take(orientations, has, axis=-2))
+    both = np.concatenate([np.take(orientations, roots, axis=-2), rel], axis=-2)
+    return np.take(both, np.argsort(np.concatenate([roots, has])), axis=-2)
 
 
 def local_to_global(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
