@@ -590,12 +590,14 @@ def _support_states(
     min_stance: float,
     heights: np.ndarray | None = None,
     contact: np.ndarray | None = None,
+    speed: np.ndarray | None = None,
 ) -> np.ndarray:
     """The support state machine of :func:`detect_support` on precomputed contact points.
 
-    ``heights`` are ``_decision_heights(points, fps, smooth)`` if the caller has them;
-    ``contact`` (P,) marks the points that are contact points (not ankles), for the
-    shuffle rule (:func:`_dragged`; none without it).
+    ``heights`` are ``_decision_heights(points, fps, smooth)`` and ``speed`` the
+    :func:`_relative_pivot_speed` if the caller has them; ``contact`` (P,) marks the points
+    that are contact points (not ankles), for the shuffle rule (:func:`_dragged`; none
+    without it).
     """
     n_frames = points.shape[0]
     if heights is None:
@@ -606,7 +608,8 @@ def _support_states(
         return out
     h = np.stack([np.where(valid, heights[:, foot == f].min(axis=1), np.nan) for f in (0, 1)],
                  axis=1)
-    speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
+    if speed is None:
+        speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
     # flat feet (all contact points within flat_height of each other), for the shuffle rule
     flat = np.ones((n_frames, 2), dtype=bool)
     if contact is not None:
@@ -856,6 +859,7 @@ class _Stance(_Anchor):
         self.prev: _Stance | None = None
         self.blend_start = 0
         self.blend_len = 0
+        self.sid: int | None = None  # the _StanceFill record of the current parameters
         # the settle ramp w(τ) tabulated once for τ = 0 … T frames since the hand-over
         # (elementwise, so the same values as computed per range; constant from τ ≥ N on)
         self.ramp: np.ndarray | None = None
@@ -929,6 +933,10 @@ class _Stance(_Anchor):
     def root_at(self, t: int) -> np.ndarray:
         return np.array(self.root_at_tuple(t))
 
+    def place(self, t: int, pivot: Any, anchor: Any) -> None:
+        super().place(t, pivot, anchor)
+        self.sid = None
+
     def restart(self, t: int, pivot: int, root_t: np.ndarray) -> None:
         """Restart at frame ``t`` on ``pivot`` so that the root there is ``root_t``."""
         self.hand_over(t, pivot, np.asarray(root_t, dtype=np.float64), self.points[t, pivot])
@@ -949,10 +957,87 @@ class _Stance(_Anchor):
         old.__dict__.update(self.__dict__)
         if old.prev is not None and old.blend_start + old.blend_len <= t:
             old.prev = None
+            old.sid = None
         n_frames = max(int(n_frames), 1)
         est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
         self.place(t, pivot, np.add.reduce(est, axis=0) / n_frames)  # = est.mean(axis=0)
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
+
+
+class _StanceFill:
+    """The stance runs' roots, :meth:`_Stance.root` over each ``[start, stop)``, filled in bulk.
+
+    The hand-over loop records each run with the parameters of its stance (and of the
+    stances it cross-fades from); :meth:`flush` evaluates them all at once, vectorized over
+    frames: the same IEEE operations in the same order as :meth:`_Stance.root` (so the same
+    values to the last bit) without numpy's per-call overhead on runs of a few frames.  The
+    loop flushes before it reads ``root`` back.  Without a settle ramp (``level_ground``
+    off) each run is computed at once, as :meth:`_Stance.root` does.
+    """
+
+    def __init__(self, stance: _Stance, root: np.ndarray) -> None:
+        self.root = root
+        self.points = stance.points
+        self.ramp = stance.ramp
+        self.floor = stance.floor
+        self.settle_frames = stance.settle_frames
+        self.runs: list[tuple[int, int, int]] = []
+        # per recorded stance: A_x, A_z, pivot, offset, t_offset, prev record, blend start/len
+        self.stances: list[tuple[float, float, int, float, int, int, int, int]] = []
+
+    def _record(self, s: _Stance) -> int:
+        if s.sid is None:  # parameters changed since the last record (or never recorded)
+            prev = -1 if s.prev is None else self._record(s.prev)
+            s.sid = len(self.stances)
+            self.stances.append((s.A[0], s.A[2], s.pivot, s.offset, s.t_offset, prev,
+                                 s.blend_start, s.blend_len))
+        return s.sid
+
+    def add(self, s: _Stance, start: int, stop: int) -> None:
+        """``root[start:stop] = s.root(start, stop)``, now or at the next :meth:`flush`."""
+        if self.ramp is None:
+            self.root[start:stop] = s.root(start, stop)
+        elif stop > start:
+            self.runs.append((start, stop, self._record(s)))
+
+    def flush(self) -> None:
+        if not self.runs:
+            return
+        start, stop, sid = np.array(self.runs, dtype=np.int64).T
+        self.runs = []
+        # float64 holds the integer columns exactly (frame and point indices)
+        frames, values = self._roots(start, stop, sid, np.array(self.stances, dtype=np.float64))
+        self.root[frames] = values
+
+    def _roots(self, start: np.ndarray, stop: np.ndarray, sid: np.ndarray,
+               table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Frames and roots (n, 3) of the ranges ``[start, stop)`` of stances ``sid``."""
+        length = stop - start
+        first = np.concatenate([[0], np.cumsum(length)[:-1]])  # offset of each range
+        rec = np.repeat(np.arange(start.size), length)
+        frames = np.arange(rec.size) - first[rec] + start[rec]
+        par = table[sid]
+        ax, az = par[:, 0].astype(np.float64), par[:, 1].astype(np.float64)
+        pivot, offset = par[:, 2].astype(np.int64), par[:, 3].astype(np.float64)
+        t_offset, prev = par[:, 4].astype(np.int64), par[:, 5].astype(np.int64)
+        c = self.points[frames, pivot[rec]]
+        # _Stance._heights: on the floor for the whole range when settled at its start
+        settled = (offset == 0.0) | (start - t_offset >= self.settle_frames)
+        ramped = self.floor + offset[rec] * self.ramp[frames - t_offset[rec]]
+        height = np.where(settled[rec], self.floor, ramped)
+        r = np.stack([ax[rec] - c[:, 0], height - c[:, 1], az[rec] - c[:, 2]], axis=1)
+        # the cross-fade from the previous stance over [blend_start, blend_start + len)
+        b_start, b_len = par[:, 6].astype(np.int64), par[:, 7].astype(np.int64)
+        lo, hi = np.maximum(start, b_start), np.minimum(stop, b_start + b_len)
+        fade = np.flatnonzero((prev >= 0) & (lo < hi))
+        if fade.size:
+            sub_frames, sub = self._roots(lo[fade], hi[fade], prev[fade], table)
+            k = np.repeat(fade, hi[fade] - lo[fade])
+            at = sub_frames - start[k] + first[k]
+            x = (sub_frames - b_start[k]) / b_len[k]
+            w = (x * x * (3.0 - 2.0 * x))[:, None]
+            r[at] = (1.0 - w) * sub + w * r[at]
+        return frames, r
 
 
 def estimate_positions(
@@ -1061,13 +1146,14 @@ def estimate_positions(
     decide = _decision_heights(points, fps, smooth)
     foot_h = np.stack([decide[:, foot == f].min(axis=1) for f in (0, 1)], axis=1)
     pivots = _pivots(decide, foot, pivot_margin)
+    rel_speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
     support_foot = _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
                                    swing_height=swing_height, land_height=land_height,
                                    land_speed=land_speed, smooth=smooth, min_stance=min_stance,
-                                   heights=decide, contact=_contact_mask(names))
+                                   heights=decide, contact=_contact_mask(names),
+                                   speed=rel_speed)
     anchor = np.where(support_foot >= 0, pivots[rows, np.maximum(support_foot, 0)], -1)
     anchor[~valid] = -1
-    rel_speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
 
     # 4. take-off candidates
     acc = np.zeros_like(heights)
@@ -1107,7 +1193,11 @@ def estimate_positions(
     blend_frames = int(round(blend * fps))
     state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames)
     state.restart(t, a0, r0)
+    fill = _StanceFill(state, root)
     changes = (np.flatnonzero(anchor[1:] != anchor[:-1]) + 1).tolist()  # for bisect
+    # double support ends where the old foot (index) lifts off or the feet slide apart
+    lift_frames = [np.flatnonzero(~valid | (foot_h[:, f] - foot_h[:, 1 - f] > hysteresis)
+                                  | (rel_speed > land_speed)).tolist() for f in (0, 1)]
     max_flight_frames = max(int(round(max_flight * fps)), 2)
     next_takeoff = 0
     n_flights = 0
@@ -1117,6 +1207,7 @@ def estimate_positions(
             k = np.searchsorted(valid_frames, t)
             if k >= valid_frames.size:
                 break
+            fill.flush()  # the last half second is read back
             t_new = int(valid_frames[k])
             lo = max(t - int(round(0.5 * fps)), 0)
             seen = np.flatnonzero(np.all(np.isfinite(root[lo:t]), axis=1)) + lo
@@ -1159,7 +1250,7 @@ def estimate_positions(
                 next_takeoff += 1  # the foot never left the ground (noise): stay in stance
                 continue
         stop = run_end if t_lift is None else t_lift
-        root[t:stop] = state.root(t, stop)
+        fill.add(state, t, stop)  # root[t:stop] = state.root(t, stop), filled in bulk
         if t_lift is None:
             t = run_end
             if t < n_frames and valid[t]:
@@ -1170,12 +1261,8 @@ def estimate_positions(
                     # double support: until the old foot lifts off or slides (the feet
                     # move relative to each other: a shuffle), a gap, or `blend` s
                     end = min(n_frames, t + max(blend_frames, 1))
-                    lifted = np.flatnonzero(
-                        ~valid[t:end]
-                        | (foot_h[t:end, foot[a_old]] - foot_h[t:end, foot[b]] > hysteresis)
-                        | (rel_speed[t:end] > land_speed)
-                    )
-                    state.step_over(t, b, int(lifted[0]) if lifted.size else end - t)
+                    lifted = min(_next(lift_frames[int(foot[a_old])], t, end), end)
+                    state.step_over(t, b, lifted - t)
             continue
 
         # flight frames [t_lift, land)
@@ -1203,6 +1290,7 @@ def estimate_positions(
                 state.restart(land, int(anchor[land]), ball[land - t_lift])
             else:  # a gap right after the flight: continue from the last ballistic point
                 state.restart(land - 1, int(anchor[land - 1]), root[land - 1])
+    fill.flush()
     anchor[flight | missing] = -1
     return _result(root, points, names, anchor, foot, flight, missing, notes, fps)
 
