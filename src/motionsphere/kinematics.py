@@ -48,6 +48,7 @@ __all__ = [
     "PositionEstimate",
     "align_start",
     "avatar_ellipsoids",
+    "chain_joints",
     "contact_points",
     "detect_support",
     "estimate_positions",
@@ -91,6 +92,37 @@ def forward_kinematics(
             joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
     ends = joints + qt.rotate(orientations, skeleton.bone_axes * skeleton.lengths[:, None])
     return joints, ends
+
+
+def chain_joints(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    segments: Sequence[int],
+    root_positions: np.ndarray | None = None,
+) -> dict[int, np.ndarray]:
+    """Proximal joints (T, 3) of ``segments`` (indices) and of every segment above them.
+
+    :func:`forward_kinematics` restricted to the chains from the root down to ``segments``
+    (the same values: the same operations), for a caller that needs a few limbs, or one
+    segment at a time, and not all joints and ends of every segment at once.
+    """
+    orientations = np.asarray(orientations, dtype=np.float64)
+    offsets = skeleton.offsets()
+    needed: set[int] = set()
+    for i in segments:
+        while i >= 0 and i not in needed:
+            needed.add(i)
+            i = int(skeleton.parents[i])
+    joints: dict[int, np.ndarray] = {}
+    for i in sorted(needed):  # parents before children, as in the skeleton's order
+        p = int(skeleton.parents[i])
+        if p >= 0:
+            joints[i] = joints[p] + qt.rotate(orientations[:, p], offsets[i])
+        elif root_positions is None:
+            joints[i] = np.zeros((orientations.shape[0], 3))
+        else:
+            joints[i] = np.array(root_positions, dtype=np.float64)
+    return joints
 
 
 def contact_points(
@@ -146,13 +178,13 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
     joints = np.asarray(truth.joints, dtype=np.float64)
     ends = np.asarray(truth.ends, dtype=np.float64)
     ori = np.asarray(truth.motion.orientations, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        bones_t = qt.rotate(qt.conjugate(ori), ends - joints)
     fitted_vec = skeleton.bone_axes * skeleton.lengths[:, None]
-    for i in range(len(skeleton)):
-        ok = np.all(np.isfinite(bones_t[:, i]), axis=-1)
+    for i in range(len(skeleton)):  # per segment: (T, 3) temporaries, not (T, S, 3)
+        with np.errstate(invalid="ignore"):
+            bones_t = qt.rotate(qt.conjugate(ori[:, i]), ends[:, i] - joints[:, i])
+        ok = np.all(np.isfinite(bones_t), axis=-1)
         if np.any(ok):
-            vec = np.median(bones_t[ok, i], axis=0)
+            vec = np.median(bones_t[ok], axis=0)
             if np.linalg.norm(vec) > 1e-9:
                 fitted_vec[i] = vec
     fitted_len = np.linalg.norm(fitted_vec, axis=-1)
@@ -385,20 +417,14 @@ def _foot_points(
     """
     chains = _foot_chains(skeleton)
     # forward kinematics of the chains root → feet only (not arms, head, distal ends)
-    needed = sorted({i for c in chains for i in c.chain})
-    offsets = skeleton.offsets()
-    joints = np.zeros(orientations.shape[:2] + (3,))
-    for i in needed:
-        p = skeleton.parents[i]
-        if p >= 0:
-            joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
+    joints = chain_joints(orientations, skeleton, [c.segment for c in chains])
     pts, names, foot = [], [], []
     for c in chains:
         i = c.segment
         for name, local in zip(c.names, c.locals, strict=True):
             # the ankle of a foot segment is its proximal joint itself (no rotation needed)
-            pts.append(joints[:, i] if not any(local) and name == "ankle" else
-                       joints[:, i] + qt.rotate(orientations[:, i], np.asarray(local)))
+            pts.append(joints[i] if not any(local) and name == "ankle" else
+                       joints[i] + qt.rotate(orientations[:, i], np.asarray(local)))
             names.append(f"{c.side}_{name}")
             foot.append(c.foot)
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
@@ -1487,6 +1513,14 @@ def joint_position_errors(
     root = truth.motion.root_positions
     if root is None:
         root = truth.joints[:, skeleton.parents < 0][:, 0]
-    _, ends = forward_kinematics(orientations, fitted, root)
+    orientations = np.asarray(orientations, dtype=np.float64)
+    true_ends = np.asarray(truth.ends, dtype=np.float64)
+    # forward_kinematics one segment at a time: the same values, (T, 3) temporaries only
+    joints = chain_joints(orientations, fitted, range(len(fitted)), root)
+    bones = fitted.bone_axes * fitted.lengths[:, None]
+    out = np.empty(orientations.shape[:2])
     with np.errstate(invalid="ignore"):
-        return np.linalg.norm(ends - np.asarray(truth.ends, dtype=np.float64), axis=-1)
+        for i, joint in joints.items():
+            end = joint + qt.rotate(orientations[:, i], bones[i])
+            out[:, i] = np.linalg.norm(end - true_ends[:, i], axis=-1)
+    return out

@@ -214,18 +214,25 @@ def distal_displacement(shmd: Motion, ehmd: Motion) -> dict[str, np.ndarray]:
     ``|u_EHMD − u_SHMD|``.  Zero for a pose-preserving edit (the child's world bone direction
     kept, paper §IV); ``L_c sin β`` where only the lateral swing β was projected out.
     """
-    from .kinematics import forward_kinematics
+    from .kinematics import chain_joints
 
     skeleton = shmd.skeleton
-    joints_s, ends_s = forward_kinematics(shmd.orientations, skeleton)
-    joints_e, ends_e = forward_kinematics(ehmd.orientations, skeleton)
+    pairs = [(skeleton.index(p), skeleton.index(c)) for p, c in skeleton.limb_pairs]
+    bones = skeleton.bone_axes * skeleton.lengths[:, None]
+
+    def parent_joint_and_end(m: Motion) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        # forward kinematics of the limb chains only: joints p_s, ends e_s = p_s + R_s L_s v̂_s
+        joints = chain_joints(m.orientations, skeleton, [c for _p, c in pairs])
+        return {c: (joints[p], joints[c] + qt.rotate(m.orientations[:, c], bones[c]))
+                for p, c in pairs}
+
+    before, after = parent_joint_and_end(shmd), parent_joint_and_end(ehmd)
     out: dict[str, np.ndarray] = {}
-    for parent, child in skeleton.limb_pairs:
-        p, c = skeleton.index(parent), skeleton.index(child)
+    for _p, c in pairs:
+        (joint_s, end_s), (joint_e, end_e) = before[c], after[c]
         with np.errstate(invalid="ignore"):
-            out[child] = np.linalg.norm(
-                (ends_e[:, c] - joints_e[:, p]) - (ends_s[:, c] - joints_s[:, p]), axis=-1
-            )
+            out[skeleton.names[c]] = np.linalg.norm((end_e - joint_e) - (end_s - joint_s),
+                                                    axis=-1)
     return out
 
 
