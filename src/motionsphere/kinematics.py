@@ -94,6 +94,15 @@ def forward_kinematics(
     return joints, ends
 
 
+def _segment_quaternions(orientations: np.ndarray, i: int) -> np.ndarray:
+    """(T, 4) orientations of segment ``i`` laid out component by component in memory.
+
+    :func:`~motionsphere.quaternion.rotate` then reads each component contiguously instead
+    of through the (T, S, 4) array's stride, which halves its time; the values are the same.
+    """
+    return np.ascontiguousarray(orientations[:, i].T).T
+
+
 def chain_joints(
     orientations: np.ndarray,
     skeleton: Skeleton,
@@ -114,10 +123,13 @@ def chain_joints(
             needed.add(i)
             i = int(skeleton.parents[i])
     joints: dict[int, np.ndarray] = {}
+    quats: dict[int, np.ndarray] = {}
     for i in sorted(needed):  # parents before children, as in the skeleton's order
         p = int(skeleton.parents[i])
         if p >= 0:
-            joints[i] = joints[p] + qt.rotate(orientations[:, p], offsets[i])
+            if p not in quats:
+                quats[p] = _segment_quaternions(orientations, p)
+            joints[i] = joints[p] + qt.rotate(quats[p], offsets[i])
         elif root_positions is None:
             joints[i] = np.zeros((orientations.shape[0], 3))
         else:
@@ -421,10 +433,11 @@ def _foot_points(
     pts, names, foot = [], [], []
     for c in chains:
         i = c.segment
+        q = _segment_quaternions(orientations, i)
         for name, local in zip(c.names, c.locals, strict=True):
             # the ankle of a foot segment is its proximal joint itself (no rotation needed)
             pts.append(joints[i] if not any(local) and name == "ankle" else
-                       joints[i] + qt.rotate(orientations[:, i], np.asarray(local)))
+                       joints[i] + qt.rotate(q, np.asarray(local)))
             names.append(f"{c.side}_{name}")
             foot.append(c.foot)
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
@@ -1521,6 +1534,6 @@ def joint_position_errors(
     out = np.empty(orientations.shape[:2])
     with np.errstate(invalid="ignore"):
         for i, joint in joints.items():
-            end = joint + qt.rotate(orientations[:, i], bones[i])
+            end = joint + qt.rotate(_segment_quaternions(orientations, i), bones[i])
             out[:, i] = np.linalg.norm(end - true_ends[:, i], axis=-1)
     return out
