@@ -998,8 +998,12 @@ class _Stance(_Anchor):
             old.prev = None
             old.sid = None
         n_frames = max(int(n_frames), 1)
-        est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
-        self.place(t, pivot, np.add.reduce(est, axis=0) / n_frames)  # = est.mean(axis=0)
+        # old.root(t, t + n_frames) + c_b, a frame at a time on floats (a few frames: numpy's
+        # per-call overhead would dominate); summed as before, by numpy over the rows
+        est = [(r[0] + c[0], r[1] + c[1], r[2] + c[2]) for r, c in zip(
+            map(old.root_at_tuple, range(t, t + n_frames)),
+            self.points[t:t + n_frames, pivot].tolist(), strict=False)]
+        self.place(t, pivot, np.add.reduce(np.array(est), axis=0) / n_frames)  # = mean
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
 
 
