@@ -187,13 +187,16 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
             "template skeleton segments differ from the truth's: "
             f"{skeleton.names} vs {truth.motion.skeleton.names}"
         )
-    joints = np.asarray(truth.joints, dtype=np.float64)
-    ends = np.asarray(truth.ends, dtype=np.float64)
-    ori = np.asarray(truth.motion.orientations, dtype=np.float64)
+    # segment-major copies, so that each segment's series is contiguous (the same values):
+    # joints[i], ends[i] (T, 3) and the inverse orientations R_s⁻¹ component by component
+    joints = np.ascontiguousarray(np.moveaxis(np.asarray(truth.joints, dtype=np.float64), 1, 0))
+    ends = np.ascontiguousarray(np.moveaxis(np.asarray(truth.ends, dtype=np.float64), 1, 0))
+    inverse = np.ascontiguousarray(np.moveaxis(
+        qt.conjugate(np.asarray(truth.motion.orientations, dtype=np.float64)), 0, -1))
     fitted_vec = skeleton.bone_axes * skeleton.lengths[:, None]
     for i in range(len(skeleton)):  # per segment: (T, 3) temporaries, not (T, S, 3)
         with np.errstate(invalid="ignore"):
-            bones_t = qt.rotate(qt.conjugate(ori[:, i]), ends[:, i] - joints[:, i])
+            bones_t = qt.rotate(inverse[i].T, ends[i] - joints[i])
         ok = np.all(np.isfinite(bones_t), axis=-1)
         if np.any(ok):
             vec = np.median(bones_t[ok], axis=0)
@@ -209,7 +212,7 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
             "bone_axis": tuple(float(v) for v in fitted_vec[i] / fitted_len[i]),
         }
         if p >= 0:
-            rel = qt.rotate(qt.conjugate(ori[:, p]), joints[:, i] - joints[:, p])
+            rel = qt.rotate(inverse[p].T, joints[i] - joints[p])
             ok = np.all(np.isfinite(rel), axis=-1)
             if np.any(ok):
                 off = np.median(rel[ok], axis=0)
