@@ -511,3 +511,29 @@ def test_stance_fast_paths_equal_the_anchor_array_semantics(settle_frames):
     assert np.array([s.root_at(t) for t in range(44, 52)]).tobytes() == whole.tobytes()
     if settle_frames is not None:
         assert s.height(np.array([44]))[0] == s._height_at(44)
+
+
+@pytest.mark.parametrize("motion_kind", ["walk", "mixed"])
+def test_bulk_stance_fill_equals_per_run_roots(motion_kind, monkeypatch):
+    # The estimator fills the stance runs' roots in one vectorized pass; filling each run
+    # with _Stance.root as it is found must give the same trajectory to the last bit,
+    # through steps, pivots, flights and gaps.
+    from motionsphere import kinematics as kin
+    from motionsphere import synth
+
+    cap = synth.synthesize(motion_kind, 20.0, seed=2)
+    ori = cap.sensors.orientations.copy()
+    ori[300:320, cap.sensors.skeleton.index("left_lower_leg")] = np.nan
+    ori[700:702] = np.nan
+    fitted = kin.skeleton_from_truth(cap.truth, cap.sensors.skeleton)
+    start = cap.truth.motion.root_positions[0]
+    bulk = kin.estimate_positions(ori, fitted, cap.sensors.fps, initial_root=start)
+
+    def at_once(self, stance, begin, stop):
+        self.root[begin:stop] = stance.root(begin, stop)
+
+    monkeypatch.setattr(kin._StanceFill, "add", at_once)
+    per_run = kin.estimate_positions(ori, fitted, cap.sensors.fps, initial_root=start)
+    assert np.isfinite(bulk.root).sum() > 0.9 * bulk.root.size
+    assert np.array_equal(bulk.root, per_run.root, equal_nan=True)
+    assert np.array_equal(bulk.anchor, per_run.anchor) and bulk.notes == per_run.notes
