@@ -1069,7 +1069,12 @@ class _StanceFill:
         c = self.points[frames, pivot[rec]]
         # _Stance._heights: on the floor for the whole range when settled at its start
         settled = (offset == 0.0) | (start - t_offset >= self.settle_frames)
-        ramped = self.floor + offset[rec] * self.ramp[frames - t_offset[rec]]
+        tau = frames - t_offset[rec]
+        weight = self.ramp[np.maximum(tau, 0)]
+        early = start < t_offset  # a range before its hand-over (the loop makes none)
+        if np.any(early):
+            weight = np.where(early[rec], _settle(tau, self.settle_frames), weight)
+        ramped = self.floor + offset[rec] * weight
         height = np.where(settled[rec], self.floor, ramped)
         r = np.stack([ax[rec] - c[:, 0], height - c[:, 1], az[rec] - c[:, 2]], axis=1)
         # the cross-fade from the previous stance over [blend_start, blend_start + len)
@@ -1139,8 +1144,9 @@ def estimate_positions(
        ``support == −1``; afterwards the estimate resumes where the pelvis would be at its
        horizontal velocity of the last half second.  Reported, never invented.
 
-    The loop runs over hand-overs and flights, not frames; each stance is filled in one
-    vectorized step (36,000 frames of walking take about 0.11 s of CPU).
+    The loop runs over hand-overs and flights, not frames; the stance runs it finds are
+    filled in one vectorized pass (:class:`_StanceFill`), a step's anchor is averaged on
+    plain floats (36,000 frames of walking: 0.13 s of CPU on a 2-core machine at load 6).
 
     The per-frame rules are defined once in this module and shared with the causal
     :class:`motionsphere.stream.LivePositionEstimator`: the contact point layout
