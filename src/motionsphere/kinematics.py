@@ -39,6 +39,7 @@ import numpy as np
 from . import quaternion as qt
 from .metrics import summarize_drift
 from .motion import GroundTruth
+from .savgol import savgol_filter
 from .skeleton import Skeleton, totalcapture_skeleton
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "PositionEstimate",
     "align_start",
     "avatar_ellipsoids",
+    "chain_joints",
     "contact_points",
     "detect_support",
     "estimate_positions",
@@ -90,6 +92,49 @@ def forward_kinematics(
             joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
     ends = joints + qt.rotate(orientations, skeleton.bone_axes * skeleton.lengths[:, None])
     return joints, ends
+
+
+def _segment_quaternions(orientations: np.ndarray, i: int) -> np.ndarray:
+    """(T, 4) orientations of segment ``i`` laid out component by component in memory.
+
+    :func:`~motionsphere.quaternion.rotate` then reads each component contiguously instead
+    of through the (T, S, 4) array's stride, which halves its time; the values are the same.
+    """
+    return np.ascontiguousarray(orientations[:, i].T).T
+
+
+def chain_joints(
+    orientations: np.ndarray,
+    skeleton: Skeleton,
+    segments: Sequence[int],
+    root_positions: np.ndarray | None = None,
+) -> dict[int, np.ndarray]:
+    """Proximal joints (T, 3) of ``segments`` (indices) and of every segment above them.
+
+    :func:`forward_kinematics` restricted to the chains from the root down to ``segments``
+    (the same values: the same operations), for a caller that needs a few limbs, or one
+    segment at a time, and not all joints and ends of every segment at once.
+    """
+    orientations = np.asarray(orientations, dtype=np.float64)
+    offsets = skeleton.offsets()
+    needed: set[int] = set()
+    for i in segments:
+        while i >= 0 and i not in needed:
+            needed.add(i)
+            i = int(skeleton.parents[i])
+    joints: dict[int, np.ndarray] = {}
+    quats: dict[int, np.ndarray] = {}
+    for i in sorted(needed):  # parents before children, as in the skeleton's order
+        p = int(skeleton.parents[i])
+        if p >= 0:
+            if p not in quats:
+                quats[p] = _segment_quaternions(orientations, p)
+            joints[i] = joints[p] + qt.rotate(quats[p], offsets[i])
+        elif root_positions is None:
+            joints[i] = np.zeros((orientations.shape[0], 3))
+        else:
+            joints[i] = np.array(root_positions, dtype=np.float64)
+    return joints
 
 
 def contact_points(
@@ -142,16 +187,19 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
             "template skeleton segments differ from the truth's: "
             f"{skeleton.names} vs {truth.motion.skeleton.names}"
         )
-    joints = np.asarray(truth.joints, dtype=np.float64)
-    ends = np.asarray(truth.ends, dtype=np.float64)
-    ori = np.asarray(truth.motion.orientations, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        bones_t = qt.rotate(qt.conjugate(ori), ends - joints)
+    # segment-major copies, so that each segment's series is contiguous (the same values):
+    # joints[i], ends[i] (T, 3) and the inverse orientations R_s⁻¹ component by component
+    joints = np.ascontiguousarray(np.moveaxis(np.asarray(truth.joints, dtype=np.float64), 1, 0))
+    ends = np.ascontiguousarray(np.moveaxis(np.asarray(truth.ends, dtype=np.float64), 1, 0))
+    inverse = np.ascontiguousarray(np.moveaxis(
+        qt.conjugate(np.asarray(truth.motion.orientations, dtype=np.float64)), 0, -1))
     fitted_vec = skeleton.bone_axes * skeleton.lengths[:, None]
-    for i in range(len(skeleton)):
-        ok = np.all(np.isfinite(bones_t[:, i]), axis=-1)
+    for i in range(len(skeleton)):  # per segment: (T, 3) temporaries, not (T, S, 3)
+        with np.errstate(invalid="ignore"):
+            bones_t = qt.rotate(inverse[i].T, ends[i] - joints[i])
+        ok = np.all(np.isfinite(bones_t), axis=-1)
         if np.any(ok):
-            vec = np.median(bones_t[ok, i], axis=0)
+            vec = np.median(bones_t[ok], axis=0)
             if np.linalg.norm(vec) > 1e-9:
                 fitted_vec[i] = vec
     fitted_len = np.linalg.norm(fitted_vec, axis=-1)
@@ -164,7 +212,7 @@ def skeleton_from_truth(truth: GroundTruth, skeleton: Skeleton | None = None) ->
             "bone_axis": tuple(float(v) for v in fitted_vec[i] / fitted_len[i]),
         }
         if p >= 0:
-            rel = qt.rotate(qt.conjugate(ori[:, p]), joints[:, i] - joints[:, p])
+            rel = qt.rotate(inverse[p].T, joints[i] - joints[p])
             ok = np.all(np.isfinite(rel), axis=-1)
             if np.any(ok):
                 off = np.median(rel[ok], axis=0)
@@ -384,20 +432,15 @@ def _foot_points(
     """
     chains = _foot_chains(skeleton)
     # forward kinematics of the chains root → feet only (not arms, head, distal ends)
-    needed = sorted({i for c in chains for i in c.chain})
-    offsets = skeleton.offsets()
-    joints = np.zeros(orientations.shape[:2] + (3,))
-    for i in needed:
-        p = skeleton.parents[i]
-        if p >= 0:
-            joints[:, i] = joints[:, p] + qt.rotate(orientations[:, p], offsets[i])
+    joints = chain_joints(orientations, skeleton, [c.segment for c in chains])
     pts, names, foot = [], [], []
     for c in chains:
         i = c.segment
+        q = _segment_quaternions(orientations, i)
         for name, local in zip(c.names, c.locals, strict=True):
             # the ankle of a foot segment is its proximal joint itself (no rotation needed)
-            pts.append(joints[:, i] if not any(local) and name == "ankle" else
-                       joints[:, i] + qt.rotate(orientations[:, i], np.asarray(local)))
+            pts.append(joints[i] if not any(local) and name == "ankle" else
+                       joints[i] + qt.rotate(q, np.asarray(local)))
             names.append(f"{c.side}_{name}")
             foot.append(c.foot)
     return np.stack(pts, axis=1), tuple(names), np.asarray(foot)
@@ -524,8 +567,6 @@ def _decision_heights(points: np.ndarray, fps: float, smooth: float) -> np.ndarr
     valid = np.all(np.isfinite(points), axis=(1, 2))
     window = _savgol_window(smooth, fps)
     if heights.shape[0] >= window:
-        from scipy.signal import savgol_filter
-
         sm = savgol_filter(np.where(valid[:, None], heights, 0.0), window, 2, axis=0)
         near_gap = _near_gap(valid, window)
         use = valid & ~near_gap
@@ -570,8 +611,6 @@ def _relative_pivot_speed(points: np.ndarray, pivots: np.ndarray, valid: np.ndar
     window = _savgol_window(smooth, fps)
     if n_frames < window:
         return np.zeros(n_frames)
-    from scipy.signal import savgol_filter
-
     vel = savgol_filter(np.where(valid[:, None], rel, 0.0), window, 2, deriv=1,
                         delta=1.0 / fps, axis=0)
     speed = np.linalg.norm(vel, axis=1)
@@ -593,12 +632,14 @@ def _support_states(
     min_stance: float,
     heights: np.ndarray | None = None,
     contact: np.ndarray | None = None,
+    speed: np.ndarray | None = None,
 ) -> np.ndarray:
     """The support state machine of :func:`detect_support` on precomputed contact points.
 
-    ``heights`` are ``_decision_heights(points, fps, smooth)`` if the caller has them;
-    ``contact`` (P,) marks the points that are contact points (not ankles), for the
-    shuffle rule (:func:`_dragged`; none without it).
+    ``heights`` are ``_decision_heights(points, fps, smooth)`` and ``speed`` the
+    :func:`_relative_pivot_speed` if the caller has them; ``contact`` (P,) marks the points
+    that are contact points (not ankles), for the shuffle rule (:func:`_dragged`; none
+    without it).
     """
     n_frames = points.shape[0]
     if heights is None:
@@ -609,7 +650,8 @@ def _support_states(
         return out
     h = np.stack([np.where(valid, heights[:, foot == f].min(axis=1), np.nan) for f in (0, 1)],
                  axis=1)
-    speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
+    if speed is None:
+        speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
     # flat feet (all contact points within flat_height of each other), for the shuffle rule
     flat = np.ones((n_frames, 2), dtype=bool)
     if contact is not None:
@@ -859,6 +901,7 @@ class _Stance(_Anchor):
         self.prev: _Stance | None = None
         self.blend_start = 0
         self.blend_len = 0
+        self.sid: int | None = None  # the _StanceFill record of the current parameters
         # the settle ramp w(τ) tabulated once for τ = 0 … T frames since the hand-over
         # (elementwise, so the same values as computed per range; constant from τ ≥ N on)
         self.ramp: np.ndarray | None = None
@@ -932,6 +975,10 @@ class _Stance(_Anchor):
     def root_at(self, t: int) -> np.ndarray:
         return np.array(self.root_at_tuple(t))
 
+    def place(self, t: int, pivot: Any, anchor: Any) -> None:
+        super().place(t, pivot, anchor)
+        self.sid = None
+
     def restart(self, t: int, pivot: int, root_t: np.ndarray) -> None:
         """Restart at frame ``t`` on ``pivot`` so that the root there is ``root_t``."""
         self.hand_over(t, pivot, np.asarray(root_t, dtype=np.float64), self.points[t, pivot])
@@ -952,10 +999,96 @@ class _Stance(_Anchor):
         old.__dict__.update(self.__dict__)
         if old.prev is not None and old.blend_start + old.blend_len <= t:
             old.prev = None
+            old.sid = None
         n_frames = max(int(n_frames), 1)
-        est = old.root(t, t + n_frames) + self.points[t:t + n_frames, pivot]
-        self.place(t, pivot, np.add.reduce(est, axis=0) / n_frames)  # = est.mean(axis=0)
+        # old.root(t, t + n_frames) + c_b, a frame at a time on floats (a few frames: numpy's
+        # per-call overhead would dominate); summed as before, by numpy over the rows
+        est = [(r[0] + c[0], r[1] + c[1], r[2] + c[2]) for r, c in zip(
+            map(old.root_at_tuple, range(t, t + n_frames)),
+            self.points[t:t + n_frames, pivot].tolist(), strict=False)]
+        self.place(t, pivot, np.add.reduce(np.array(est), axis=0) / n_frames)  # = mean
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
+
+
+class _StanceFill:
+    """The stance runs' roots, :meth:`_Stance.root` over each ``[start, stop)``, filled in bulk.
+
+    The hand-over loop records each run with the parameters of its stance (and of the
+    stances it cross-fades from); :meth:`flush` evaluates them all at once, vectorized over
+    frames: the same IEEE operations in the same order as :meth:`_Stance.root` (so the same
+    values to the last bit) without numpy's per-call overhead on runs of a few frames.  The
+    loop flushes before it reads ``root`` back.  Without a settle ramp (``level_ground``
+    off) each run is computed at once, as :meth:`_Stance.root` does.
+    """
+
+    def __init__(self, stance: _Stance, root: np.ndarray) -> None:
+        self.root = root
+        self.points = stance.points
+        self.ramp = stance.ramp
+        self.floor = stance.floor
+        self.settle_frames = stance.settle_frames
+        self.runs: list[tuple[int, int, int]] = []
+        # per recorded stance: A_x, A_z, pivot, offset, t_offset, prev record, blend start/len
+        self.stances: list[tuple[float, float, int, float, int, int, int, int]] = []
+
+    def _record(self, s: _Stance) -> int:
+        if s.sid is None:  # parameters changed since the last record (or never recorded)
+            prev = -1 if s.prev is None else self._record(s.prev)
+            s.sid = len(self.stances)
+            self.stances.append((s.A[0], s.A[2], s.pivot, s.offset, s.t_offset, prev,
+                                 s.blend_start, s.blend_len))
+        return s.sid
+
+    def add(self, s: _Stance, start: int, stop: int) -> None:
+        """``root[start:stop] = s.root(start, stop)``, now or at the next :meth:`flush`."""
+        if self.ramp is None:
+            self.root[start:stop] = s.root(start, stop)
+        elif stop > start:
+            self.runs.append((start, stop, self._record(s)))
+
+    def flush(self) -> None:
+        if not self.runs:
+            return
+        start, stop, sid = np.array(self.runs, dtype=np.int64).T
+        self.runs = []
+        # float64 holds the integer columns exactly (frame and point indices)
+        frames, values = self._roots(start, stop, sid, np.array(self.stances, dtype=np.float64))
+        self.root[frames] = values
+
+    def _roots(self, start: np.ndarray, stop: np.ndarray, sid: np.ndarray,
+               table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Frames and roots (n, 3) of the ranges ``[start, stop)`` of stances ``sid``."""
+        length = stop - start
+        first = np.concatenate([[0], np.cumsum(length)[:-1]])  # offset of each range
+        rec = np.repeat(np.arange(start.size), length)
+        frames = np.arange(rec.size) - first[rec] + start[rec]
+        par = table[sid]
+        ax, az = par[:, 0].astype(np.float64), par[:, 1].astype(np.float64)
+        pivot, offset = par[:, 2].astype(np.int64), par[:, 3].astype(np.float64)
+        t_offset, prev = par[:, 4].astype(np.int64), par[:, 5].astype(np.int64)
+        c = self.points[frames, pivot[rec]]
+        # _Stance._heights: on the floor for the whole range when settled at its start
+        settled = (offset == 0.0) | (start - t_offset >= self.settle_frames)
+        tau = frames - t_offset[rec]
+        weight = self.ramp[np.maximum(tau, 0)]
+        early = start < t_offset  # a range before its hand-over (the loop makes none)
+        if np.any(early):
+            weight = np.where(early[rec], _settle(tau, self.settle_frames), weight)
+        ramped = self.floor + offset[rec] * weight
+        height = np.where(settled[rec], self.floor, ramped)
+        r = np.stack([ax[rec] - c[:, 0], height - c[:, 1], az[rec] - c[:, 2]], axis=1)
+        # the cross-fade from the previous stance over [blend_start, blend_start + len)
+        b_start, b_len = par[:, 6].astype(np.int64), par[:, 7].astype(np.int64)
+        lo, hi = np.maximum(start, b_start), np.minimum(stop, b_start + b_len)
+        fade = np.flatnonzero((prev >= 0) & (lo < hi))
+        if fade.size:
+            sub_frames, sub = self._roots(lo[fade], hi[fade], prev[fade], table)
+            k = np.repeat(fade, hi[fade] - lo[fade])
+            at = sub_frames - start[k] + first[k]
+            x = (sub_frames - b_start[k]) / b_len[k]
+            w = (x * x * (3.0 - 2.0 * x))[:, None]
+            r[at] = (1.0 - w) * sub + w * r[at]
+        return frames, r
 
 
 def estimate_positions(
@@ -1011,8 +1144,9 @@ def estimate_positions(
        ``support == −1``; afterwards the estimate resumes where the pelvis would be at its
        horizontal velocity of the last half second.  Reported, never invented.
 
-    The loop runs over hand-overs and flights, not frames; each stance is filled in one
-    vectorized step (36,000 frames of walking take about 0.11 s of CPU).
+    The loop runs over hand-overs and flights, not frames; the stance runs it finds are
+    filled in one vectorized pass (:class:`_StanceFill`), a step's anchor is averaged on
+    plain floats (36,000 frames of walking: 0.13 s of CPU on a 2-core machine at load 6).
 
     The per-frame rules are defined once in this module and shared with the causal
     :class:`motionsphere.stream.LivePositionEstimator`: the contact point layout
@@ -1064,21 +1198,20 @@ def estimate_positions(
     decide = _decision_heights(points, fps, smooth)
     foot_h = np.stack([decide[:, foot == f].min(axis=1) for f in (0, 1)], axis=1)
     pivots = _pivots(decide, foot, pivot_margin)
+    rel_speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
     support_foot = _support_states(points, foot, pivots, fps, hysteresis=hysteresis,
                                    swing_height=swing_height, land_height=land_height,
                                    land_speed=land_speed, smooth=smooth, min_stance=min_stance,
-                                   heights=decide, contact=_contact_mask(names))
+                                   heights=decide, contact=_contact_mask(names),
+                                   speed=rel_speed)
     anchor = np.where(support_foot >= 0, pivots[rows, np.maximum(support_foot, 0)], -1)
     anchor[~valid] = -1
-    rel_speed = _relative_pivot_speed(points, pivots, valid, fps, smooth)
 
     # 4. take-off candidates
     acc = np.zeros_like(heights)
     takeoff = np.zeros(n_frames, dtype=bool)
     window = _savgol_window(smooth, fps)
     if detect_flight and n_frames >= window:
-        from scipy.signal import savgol_filter
-
         h = np.where(valid[:, None], heights, 0.0)
         acc = savgol_filter(h, window, 2, deriv=2, delta=dt, axis=0)
         vel = savgol_filter(h, window, 2, deriv=1, delta=dt, axis=0)
@@ -1112,7 +1245,11 @@ def estimate_positions(
     blend_frames = int(round(blend * fps))
     state = _Stance(points, float(r0[1] + points[t, a0, 1]), settle_frames)
     state.restart(t, a0, r0)
+    fill = _StanceFill(state, root)
     changes = (np.flatnonzero(anchor[1:] != anchor[:-1]) + 1).tolist()  # for bisect
+    # double support ends where the old foot (index) lifts off or the feet slide apart
+    lift_frames = [np.flatnonzero(~valid | (foot_h[:, f] - foot_h[:, 1 - f] > hysteresis)
+                                  | (rel_speed > land_speed)).tolist() for f in (0, 1)]
     max_flight_frames = max(int(round(max_flight * fps)), 2)
     next_takeoff = 0
     n_flights = 0
@@ -1122,6 +1259,7 @@ def estimate_positions(
             k = np.searchsorted(valid_frames, t)
             if k >= valid_frames.size:
                 break
+            fill.flush()  # the last half second is read back
             t_new = int(valid_frames[k])
             lo = max(t - int(round(0.5 * fps)), 0)
             seen = np.flatnonzero(np.all(np.isfinite(root[lo:t]), axis=1)) + lo
@@ -1164,7 +1302,7 @@ def estimate_positions(
                 next_takeoff += 1  # the foot never left the ground (noise): stay in stance
                 continue
         stop = run_end if t_lift is None else t_lift
-        root[t:stop] = state.root(t, stop)
+        fill.add(state, t, stop)  # root[t:stop] = state.root(t, stop), filled in bulk
         if t_lift is None:
             t = run_end
             if t < n_frames and valid[t]:
@@ -1175,12 +1313,8 @@ def estimate_positions(
                     # double support: until the old foot lifts off or slides (the feet
                     # move relative to each other: a shuffle), a gap, or `blend` s
                     end = min(n_frames, t + max(blend_frames, 1))
-                    lifted = np.flatnonzero(
-                        ~valid[t:end]
-                        | (foot_h[t:end, foot[a_old]] - foot_h[t:end, foot[b]] > hysteresis)
-                        | (rel_speed[t:end] > land_speed)
-                    )
-                    state.step_over(t, b, int(lifted[0]) if lifted.size else end - t)
+                    lifted = min(_next(lift_frames[int(foot[a_old])], t, end), end)
+                    state.step_over(t, b, lifted - t)
             continue
 
         # flight frames [t_lift, land)
@@ -1208,6 +1342,7 @@ def estimate_positions(
                 state.restart(land, int(anchor[land]), ball[land - t_lift])
             else:  # a gap right after the flight: continue from the last ballistic point
                 state.restart(land - 1, int(anchor[land - 1]), root[land - 1])
+    fill.flush()
     anchor[flight | missing] = -1
     return _result(root, points, names, anchor, foot, flight, missing, notes, fps)
 
@@ -1404,6 +1539,14 @@ def joint_position_errors(
     root = truth.motion.root_positions
     if root is None:
         root = truth.joints[:, skeleton.parents < 0][:, 0]
-    _, ends = forward_kinematics(orientations, fitted, root)
+    orientations = np.asarray(orientations, dtype=np.float64)
+    true_ends = np.asarray(truth.ends, dtype=np.float64)
+    # forward_kinematics one segment at a time: the same values, (T, 3) temporaries only
+    joints = chain_joints(orientations, fitted, range(len(fitted)), root)
+    bones = fitted.bone_axes * fitted.lengths[:, None]
+    out = np.empty(orientations.shape[:2])
     with np.errstate(invalid="ignore"):
-        return np.linalg.norm(ends - np.asarray(truth.ends, dtype=np.float64), axis=-1)
+        for i, joint in joints.items():
+            end = joint + qt.rotate(_segment_quaternions(orientations, i), bones[i])
+            out[:, i] = np.linalg.norm(end - true_ends[:, i], axis=-1)
+    return out
