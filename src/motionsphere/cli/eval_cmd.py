@@ -122,6 +122,9 @@ def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
         args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
     motion, constraints = load_capture(path, args.profile, args.fps)
     motion = _for_evaluation(motion)  # the reader's copy is freed here, before the truth is read
+    from ..io.totalcapture import forget_parses
+
+    forget_parses()  # eval writes no capture: the parse kept for writing it back goes too
     return evaluate(motion, args, constraints, path)
 
 
