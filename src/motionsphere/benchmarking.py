@@ -44,7 +44,13 @@ from typing import Any
 import numpy as np
 
 from . import quaternion as qt
-from .edit import DEFAULT_CONDITIONING, DEFAULT_LAXITY, TWIST_EPSILON, edit_orientations
+from .edit import (
+    DEFAULT_CONDITIONING,
+    DEFAULT_LAXITY,
+    TWIST_EPSILON,
+    TWIST_PENALTY,
+    edit_orientations,
+)
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 #: Tolerance of the baseline/fast agreement check (radians of quaternion difference).
@@ -104,8 +110,11 @@ def baseline_edit_orientations(
             theta = math.atan2(math.hypot(wh, wn), wd)
             sagittal = math.atan2(wn, wd)
             x = min(max((sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+            # the twist's least-squares share k² / (k² + μ²), μ = μ₀ (1 − S(x)), k = ŵ·n̂ ≥ 0
+            mu = TWIST_PENALTY * (1.0 - x * x * (3.0 - 2.0 * x))
+            share = max(wn, 0.0) ** 2 / (max(wn, 0.0) ** 2 + mu * mu) if mu > 0.0 else 1.0
             z = min(max((math.pi - sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)  # anti-pole
-            weight = alpha * x * x * (3.0 - 2.0 * x) * z * z * (3.0 - 2.0 * z)
+            weight = alpha * share * z * z * (3.0 - 2.0 * z)
             # the laxity κ(θ) kept near extension and the azimuth ψ* that keeps it
             u = min(max((theta - lo_c) / (hi_c - lo_c), 0.0), 1.0)
             kappa = laxity * (1.0 - u * u * (3.0 - 2.0 * u))

@@ -105,6 +105,29 @@ def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float
     return float(laxity) * (1.0 - _smoothstep((theta - lo_c) / (hi_c - lo_c)))
 
 
+#: μ₀, the penalty of the parent twist against the motion of the child near full extension
+#: (module docstring, *near full extension*): the twist takes half of the correction where
+#: ŵ·n̂ = μ₀, i.e. at about 5° of flexion, and the twist per unit of shank motion it saves, hence
+#: the twist's rate per unit of the knee's own angular rate, stays below 1/μ₀ ≈ 11.5.
+TWIST_PENALTY = float(np.sin(np.deg2rad(5.0)))
+
+
+def twist_share(wn: np.ndarray, fade: np.ndarray) -> np.ndarray:
+    """w = k² / (k² + μ²): the least-squares share of the correction given to the parent twist.
+
+    ``k = max(ŵ·n̂, 0)`` is the lateral swing a unit twist removes (∂(ŵ·ĥ)/∂γ = −ŵ·n̂), ``fade``
+    = S((φ_s − φ₀)/(φ₁ − φ₀)) and ``μ = μ₀ (1 − fade)`` the twist's penalty, which vanishes
+    beyond φ₁ (w = 1 exactly: pose preserving).  Minimizing ``(e − k γ)² + μ² γ²`` over the
+    twist γ for an excess lateral swing e gives ``γ = k e / (k² + μ²) = w · e / k``.  Zero on
+    the back of the hinge (ŵ·n̂ ≤ 0) and at the pole.
+    """
+    mu = TWIST_PENALTY * (1.0 - fade)
+    k = np.maximum(wn, 0.0)
+    kk = k * k
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(mu > 0.0, kk / (kk + mu * mu), 1.0)
+
+
 #: A parent twist below this (radians) is none: the lateral swing is already within κ, and the
 #: parent keeps its input bits (ψ and ψ* then differ by rounding only).
 TWIST_EPSILON = 1e-12
@@ -288,10 +311,11 @@ def edit_pair_reference(
     sagittal = np.arctan2(wn, wd)
 
     lo_c, hi_c = conditioning
-    # fade in leaving full extension, and out again approaching the anti-pole (φ_s → 180°)
+    # the least-squares share of the twist near extension, and the fade-out approaching the
+    # anti-pole (φ_s → 180°)
     weight = (
         float(alpha)
-        * _smoothstep((sagittal - lo_c) / (hi_c - lo_c))
+        * twist_share(wn, _smoothstep((sagittal - lo_c) / (hi_c - lo_c)))
         * _smoothstep((np.pi - sagittal - lo_c) / (hi_c - lo_c))
     )
     # step 2: twist the parent towards ψ*, where ŵ keeps only the lateral swing allowed at θ
@@ -543,14 +567,15 @@ def _edit_block(
     )
     np.arcsin(np.clip(wh / k2, -1.0, 1.0), out=rep["lateral_before"])  # β
     rperp = np.sqrt(wh * wh + wn * wn)  # sin θ (times |q_rel|²)
-    # step 1 and the conditioning weight α_eff = α smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
+    # step 1 and the conditioning weight α_eff = α w, w the least-squares share of the twist
+    # (twist_share) with the penalty faded by smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
     psi = np.arctan2(wh, wn)
     sagittal = np.arctan2(wn, wd)
     x = sagittal - g.c_lo
     x *= g.c_scale
     np.clip(x, 0.0, 1.0, out=x)
     weight = rep["weight"]
-    np.multiply(x * x, 3.0 - (x + x), out=weight)
+    weight[...] = twist_share(wn / k2, x * x * (3.0 - (x + x)))
     # ... and the fade-out towards the anti-pole: smoothstep((π − φ_s − φ₀)/(φ₁ − φ₀))
     z = np.subtract(np.pi - g.c_lo, sagittal, out=sagittal)
     z *= g.c_scale

@@ -45,6 +45,7 @@ from .edit import (
     DEFAULT_CONDITIONING,
     DEFAULT_LAXITY,
     TWIST_EPSILON,
+    TWIST_PENALTY,
     _checked_hinge_frame,
     edit_orientations,
 )
@@ -130,9 +131,10 @@ class PairKernel:
     :func:`motionsphere.edit._edit_block`):
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
-    α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with
-    φ_s = atan2(ŵ·n̂, ŵ·d0); κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps
-    it; R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
+    α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with w = k²/(k² + μ²),
+    k = max(ŵ·n̂, 0), μ = μ₀ (1 − S((φ_s − φ₀)/(φ₁ − φ₀))), φ_s = atan2(ŵ·n̂, ŵ·d0);
+    κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps it;
+    R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
     φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range), λ = clip(asin(sin θ sin(ψ − γ)), ±κ);
     R_c' = R_p' · S · Q_rest · rot(v̂_c, τ'), S the shortest swing from d0 to
     cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ (rot(ĥ, φ') for λ = 0), τ' the limited forearm twist
@@ -196,9 +198,14 @@ class PairKernel:
         sagittal = atan2(wn, wd)
         x = (sagittal - self.c_lo) / self.c_span
         x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+        # the least-squares share of the twist, k² / (k² + μ²) with k = max(ŵ·n̂, 0) and the
+        # penalty μ = μ₀ (1 − S(x)) (edit.twist_share)
+        mu = TWIST_PENALTY * (1.0 - x * x * (3.0 - 2.0 * x))
+        k = wn if wn > 0.0 else 0.0
+        share = k * k / (k * k + mu * mu) if mu > 0.0 else 1.0
         z = (math.pi - sagittal - self.c_lo) / self.c_span  # fade-out near the anti-pole
         z = 0.0 if z < 0.0 else (1.0 if z > 1.0 else z)
-        weight = self.alpha * (x * x * (3.0 - 2.0 * x)) * (z * z * (3.0 - 2.0 * z))
+        weight = self.alpha * share * (z * z * (3.0 - 2.0 * z))
         # the lateral swing κ(θ) kept near extension, and the azimuth ψ* that keeps it
         u = (theta - self.c_lo) / self.c_span
         u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
