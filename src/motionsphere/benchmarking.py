@@ -48,7 +48,7 @@ from .edit import (
     DEFAULT_CONDITIONING,
     DEFAULT_LAXITY,
     TWIST_EPSILON,
-    TWIST_PENALTY,
+    _checked_conditioning,
     edit_orientations,
 )
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
@@ -86,7 +86,7 @@ def baseline_edit_orientations(
     from scipy.spatial.transform import Rotation as R
 
     out = np.array(orientations, dtype=np.float64, copy=True)
-    lo_c, hi_c = conditioning
+    lo_c, hi_c = _checked_conditioning(conditioning)
     pairs = []
     for parent, child in skeleton.limb_pairs:
         seg = skeleton[child]
@@ -109,9 +109,10 @@ def baseline_edit_orientations(
             psi = math.atan2(wh, wn)
             theta = math.atan2(math.hypot(wh, wn), wd)
             sagittal = math.atan2(wn, wd)
-            x = min(max((sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)
-            # the twist's least-squares share k² / (k² + μ²), μ = μ₀ (1 − S(x)), k = ŵ·n̂ ≥ 0
-            mu = TWIST_PENALTY * (1.0 - x * x * (3.0 - 2.0 * x))
+            # the twist's least-squares share k² / (k² + μ²), k = ŵ·n̂ ≥ 0, and its penalty
+            # μ = sin φ₀ (1 − S(φ_s/φ₀))
+            x = min(max(sagittal / lo_c, 0.0), 1.0)
+            mu = math.sin(lo_c) * (1.0 - x * x * (3.0 - 2.0 * x))
             share = max(wn, 0.0) ** 2 / (max(wn, 0.0) ** 2 + mu * mu) if mu > 0.0 else 1.0
             z = min(max((math.pi - sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)  # anti-pole
             weight = alpha * share * z * z * (3.0 - 2.0 * z)

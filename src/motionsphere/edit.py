@@ -105,23 +105,17 @@ def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float
     return float(laxity) * (1.0 - _smoothstep((theta - lo_c) / (hi_c - lo_c)))
 
 
-#: μ₀, the penalty of the parent twist against the motion of the child near full extension
-#: (module docstring, *near full extension*): the twist takes half of the correction where
-#: ŵ·n̂ = μ₀, i.e. at about 5° of flexion, and the twist per unit of shank motion it saves, hence
-#: the twist's rate per unit of the knee's own angular rate, stays below 1/μ₀ ≈ 11.5.
-TWIST_PENALTY = float(np.sin(np.deg2rad(5.0)))
-
-
-def twist_share(wn: np.ndarray, fade: np.ndarray) -> np.ndarray:
+def twist_share(wn: np.ndarray, sagittal: np.ndarray, phi0: float) -> np.ndarray:
     """w = k² / (k² + μ²): the least-squares share of the correction given to the parent twist.
 
-    ``k = max(ŵ·n̂, 0)`` is the lateral swing a unit twist removes (∂(ŵ·ĥ)/∂γ = −ŵ·n̂), ``fade``
-    = S((φ_s − φ₀)/(φ₁ − φ₀)) and ``μ = μ₀ (1 − fade)`` the twist's penalty, which vanishes
-    beyond φ₁ (w = 1 exactly: pose preserving).  Minimizing ``(e − k γ)² + μ² γ²`` over the
-    twist γ for an excess lateral swing e gives ``γ = k e / (k² + μ²) = w · e / k``.  Zero on
+    ``k = max(ŵ·n̂, 0)`` is the lateral swing a unit twist removes (∂(ŵ·ĥ)/∂γ = −ŵ·n̂) and
+    ``μ = sin φ₀ · (1 − S(φ_s/φ₀))`` (S the smoothstep, φ_s the sagittal flexion, φ₀ > 0) the
+    twist's penalty: minimizing ``(e − k γ)² + μ² γ²`` over the twist γ for an excess lateral
+    swing e gives ``γ = k e / (k² + μ²) = w · e / k``.  μ vanishes from φ₀ on (w = 1 exactly:
+    pose preserving); below, the twist takes half of the correction at about φ₀/2.  Zero on
     the back of the hinge (ŵ·n̂ ≤ 0) and at the pole.
     """
-    mu = TWIST_PENALTY * (1.0 - fade)
+    mu = np.sin(phi0) * (1.0 - _smoothstep(sagittal / phi0))
     k = np.maximum(wn, 0.0)
     kk = k * k
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -237,6 +231,15 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
+def _checked_conditioning(conditioning: tuple[float, float]) -> tuple[float, float]:
+    """(φ₀, φ₁) as floats, 0 < φ₀ < φ₁ (the twist's penalty fades out over [0, φ₀]), else
+    ValueError.  Shared by the implementations of the edit."""
+    lo_c, hi_c = (float(x) for x in conditioning)
+    if not 0.0 < lo_c < hi_c:
+        raise ValueError(f"conditioning band must satisfy 0 < φ₀ < φ₁, got {conditioning}")
+    return lo_c, hi_c
+
+
 def _checked_hinge_frame(
     skeleton: Skeleton, parent: str, child: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -310,12 +313,12 @@ def edit_pair_reference(
     theta = np.arctan2(np.hypot(wh, wn), wd)  # angle of ŵ from the parent's bone axis
     sagittal = np.arctan2(wn, wd)
 
-    lo_c, hi_c = conditioning
+    lo_c, hi_c = _checked_conditioning(conditioning)
     # the least-squares share of the twist near extension, and the fade-out approaching the
     # anti-pole (φ_s → 180°)
     weight = (
         float(alpha)
-        * twist_share(wn, _smoothstep((sagittal - lo_c) / (hi_c - lo_c)))
+        * twist_share(wn, sagittal, lo_c)
         * _smoothstep((np.pi - sagittal - lo_c) / (hi_c - lo_c))
     )
     # step 2: twist the parent towards ψ*, where ŵ keeps only the lateral swing allowed at θ
@@ -516,7 +519,7 @@ class _Hinge:
         w_terms = tuple(
             tuple((m, c) for m, c in enumerate(_consts(row)) if c != 0.0) for row in coef
         )
-        lo_c, hi_c = conditioning
+        lo_c, hi_c = _checked_conditioning(conditioning)
         t_lo, t_hi = seg_c.twist_range
         return cls(
             v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h), minus_n=_consts(-n),
@@ -568,14 +571,11 @@ def _edit_block(
     np.arcsin(np.clip(wh / k2, -1.0, 1.0), out=rep["lateral_before"])  # β
     rperp = np.sqrt(wh * wh + wn * wn)  # sin θ (times |q_rel|²)
     # step 1 and the conditioning weight α_eff = α w, w the least-squares share of the twist
-    # (twist_share) with the penalty faded by smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
+    # (twist_share: k = ŵ·n̂ ≥ 0, its penalty faded out by φ₀)
     psi = np.arctan2(wh, wn)
     sagittal = np.arctan2(wn, wd)
-    x = sagittal - g.c_lo
-    x *= g.c_scale
-    np.clip(x, 0.0, 1.0, out=x)
     weight = rep["weight"]
-    weight[...] = twist_share(wn / k2, x * x * (3.0 - (x + x)))
+    weight[...] = twist_share(wn / k2, sagittal, g.c_lo)
     # ... and the fade-out towards the anti-pole: smoothstep((π − φ_s − φ₀)/(φ₁ − φ₀))
     z = np.subtract(np.pi - g.c_lo, sagittal, out=sagittal)
     z *= g.c_scale

@@ -45,7 +45,7 @@ from .edit import (
     DEFAULT_CONDITIONING,
     DEFAULT_LAXITY,
     TWIST_EPSILON,
-    TWIST_PENALTY,
+    _checked_conditioning,
     _checked_hinge_frame,
     edit_orientations,
 )
@@ -132,7 +132,7 @@ class PairKernel:
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
     α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with w = k²/(k² + μ²),
-    k = max(ŵ·n̂, 0), μ = μ₀ (1 − S((φ_s − φ₀)/(φ₁ − φ₀))), φ_s = atan2(ŵ·n̂, ŵ·d0);
+    k = max(ŵ·n̂, 0), μ = sin φ₀ (1 − S(φ_s/φ₀)), φ_s = atan2(ŵ·n̂, ŵ·d0);
     κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps it;
     R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
     φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range), λ = clip(asin(sin θ sin(ψ − γ)), ±κ);
@@ -146,7 +146,7 @@ class PairKernel:
 
     __slots__ = (
         "parent", "child", "i_p", "i_c", "v_p", "v_c", "d0", "h", "n", "q_rest",
-        "lo", "hi", "c_lo", "c_span", "laxity", "alpha", "twist", "t_lo", "t_hi",
+        "lo", "hi", "c_lo", "c_span", "mu0", "laxity", "alpha", "twist", "t_lo", "t_hi",
     )
 
     def __init__(
@@ -170,8 +170,9 @@ class PairKernel:
         self.n = tuple(float(x) for x in n)
         self.q_rest = tuple(float(x) for x in skeleton.rest_relative(child))
         self.lo, self.hi = (float(x) for x in seg_c.flexion_range)
-        self.c_lo = float(conditioning[0])
-        self.c_span = float(conditioning[1] - conditioning[0])
+        self.c_lo, c_hi = _checked_conditioning(conditioning)
+        self.c_span = c_hi - self.c_lo
+        self.mu0 = math.sin(self.c_lo)
         self.laxity = float(laxity)
         self.alpha = float(alpha)
         self.twist = seg_c.kind == JointKind.HINGE_TWIST
@@ -196,11 +197,11 @@ class PairKernel:
         psi = atan2(wh, wn)
         theta = atan2(math.hypot(wh, wn), wd)
         sagittal = atan2(wn, wd)
-        x = (sagittal - self.c_lo) / self.c_span
-        x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
         # the least-squares share of the twist, k² / (k² + μ²) with k = max(ŵ·n̂, 0) and the
-        # penalty μ = μ₀ (1 − S(x)) (edit.twist_share)
-        mu = TWIST_PENALTY * (1.0 - x * x * (3.0 - 2.0 * x))
+        # penalty μ = sin φ₀ (1 − S(φ_s/φ₀)) (edit.twist_share)
+        x = sagittal / self.c_lo
+        x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+        mu = self.mu0 * (1.0 - x * x * (3.0 - 2.0 * x))
         k = wn if wn > 0.0 else 0.0
         share = k * k / (k * k + mu * mu) if mu > 0.0 else 1.0
         z = (math.pi - sagittal - self.c_lo) / self.c_span  # fade-out near the anti-pole
