@@ -255,22 +255,35 @@ def test_laxity_equals_the_kca_band_half_width():
     assert DEFAULT_LAXITY == pytest.approx(np.deg2rad(DEFAULT_LATERAL_TOLERANCE_DEG))
 
 
-def test_near_extension_bound_on_the_realistic_walk():
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_near_extension_bound_on_the_realistic_walk(seed):
     """α = 1 on the synthetic walk (stance knee near extension, sensor lag, the person's own
     straight knee off the hinge zero): the ankles move relative to the hips by ≤ 2 cm at p95,
-    not at all (≤ 0.1 cm) wherever the knee flexes 30° or more, and the knee keeps ≤ 1° of
-    lateral swing there."""
+    not at all wherever the knee flexes φ₀ = 10° or more (≤ 0.1 cm asked where it flexes 30°),
+    and the knee keeps ≤ 1° of lateral swing beyond 30°.  The parent twist stays bounded
+    (|γ| < 45°) and changes by at most 8× the knee's own motion between frames (the
+    least-squares share's max w/k ≈ 7.5).  Seeds 3 and 4 are the walks whose right knees the
+    smoothstep fade moved by 3.0 and 2.2 cm (p95)."""
     from motionsphere.metrics import distal_displacement
     from motionsphere.synth import synthesize
 
-    sensors = synthesize("walk", seconds=30.0, seed=0).sensors
-    edited = edit_motion(sensors).motion
+    sensors = synthesize("walk", seconds=30.0, seed=seed).sensors
+    result = edit_motion(sensors)
+    edited = result.motion
     moved = {c: 100.0 * d for c, d in distal_displacement(sensors, edited).items()}  # cm
     sk = sensors.skeleton
     for child in KNEES:
-        flexed = np.rad2deg(segment_angles(sensors.local(), sk, child).flexion) >= 30.0
+        a = segment_angles(sensors.local(), sk, child)
+        flexion = np.rad2deg(a.flexion)
+        flexed = flexion >= 30.0
         assert flexed.sum() > 300
         assert np.percentile(moved[child], 95) <= 2.0, child
+        assert np.max(moved[child][flexion >= np.rad2deg(DEFAULT_CONDITIONING[0])]) < 1e-6
         assert np.max(moved[child][flexed]) <= 0.1, child
         lateral = np.rad2deg(np.abs(segment_angles(edited.local(), sk, child).lateral))
         assert np.max(lateral[flexed]) <= 1.0, child
+        gamma = np.rad2deg(result.report.pairs[child].parent_twist)
+        assert np.max(np.abs(gamma)) < 45.0, child
+        step = np.rad2deg(np.arccos(np.clip(np.sum(a.direction[1:] * a.direction[:-1], axis=1),
+                                            -1.0, 1.0)))
+        assert np.all(np.abs(np.diff(gamma)) <= 8.0 * step + 1e-9), child
