@@ -16,8 +16,11 @@ with the α of the smallest mean drift.
 
 ``--figures`` also prints, per seed and knee, what decides what the edit does to positions:
 the sensor-derived knee flexion histogram (shares below 10°, 10°–30°, above 30°), the
-lateral swing of the sensors and of the truth (median / p95, degrees) and how far the edit
-at α = 1 moves the ankle relative to the hip (median / p95 / max, cm).
+lateral swing of the sensors and of the truth (median / p95, degrees), how far the edit
+at α = 1 moves the ankle relative to the hip (median / p95 / max, cm; and its max where the
+flexion is 30° or more, with the lateral swing left there), and the parent twist it adds
+(max size, rate p99 / max in °/s, and the largest change between frames per degree of the
+shank's own motion relative to the thigh).
 
 Run:  .venv/bin/python benchmarks/alpha_study.py [--motion walk] [--seconds 30]
       [--seeds 0 1 2 3 4] [--error-source thigh|shank] [--figures]
@@ -40,10 +43,12 @@ ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 SIDES = ("right", "left")
 
 
-def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
+def knee_figures(cap, result) -> dict[str, dict[str, float]]:
     sk = cap.sensors.skeleton
+    edited = result.motion
     local, true_local = cap.sensors.local(), cap.truth.motion.local()
     shifted = distal_displacement(cap.sensors, edited)  # metres
+    fps = cap.sensors.fps
     out = {}
     for side in SIDES:
         knee = f"{side}_lower_leg"
@@ -51,7 +56,14 @@ def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
         phi = np.rad2deg(a.flexion)
         lat = np.abs(np.rad2deg(a.lateral))
         tlat = np.abs(np.rad2deg(segment_angles(true_local, sk, knee).lateral))
+        lat_after = np.abs(np.rad2deg(segment_angles(edited.local(), sk, knee).lateral))
         moved = 100 * shifted[knee]  # ankle relative to the hip, cm
+        flexed = phi >= 30.0
+        # the parent twist: size, rate, and its change per unit of the knee's own motion
+        gamma = np.rad2deg(result.report.pairs[knee].parent_twist)
+        step = np.rad2deg(np.arccos(np.clip(np.sum(a.direction[1:] * a.direction[:-1], axis=1),
+                                            -1.0, 1.0)))
+        dg = np.abs(np.diff(gamma))
         out[side] = {
             "below_10": np.mean(phi < 10), "10_to_30": np.mean((phi >= 10) & (phi <= 30)),
             "above_30": np.mean(phi > 30),
@@ -59,6 +71,11 @@ def knee_figures(cap, edited) -> dict[str, dict[str, float]]:
             "truth_lateral_median": np.median(tlat), "truth_lateral_p95": np.percentile(tlat, 95),
             "ankle_moved_median": np.median(moved), "ankle_moved_p95": np.percentile(moved, 95),
             "ankle_moved_max": moved.max(),
+            "ankle_moved_flexed_max": moved[flexed].max(),
+            "lateral_flexed_max": lat_after[flexed].max(),
+            "twist_max": np.abs(gamma).max(), "twist_rate_p99": np.percentile(dg * fps, 99),
+            "twist_rate_max": dg.max() * fps,
+            "twist_per_knee_max": np.max(dg[step > 0] / step[step > 0]),
         }
     return out
 
@@ -75,9 +92,9 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
         fitted = k.skeleton_from_truth(truth, cap.sensors.skeleton)
         variants = {"truth orientations": truth.motion.orientations,
                     "SHMD": cap.sensors.orientations}
-        edits = {a: edit_motion(cap.sensors, alpha=a).motion for a in ALPHAS}
-        for a, m in edits.items():
-            variants[f"EHMD α={a:g}"] = m.orientations
+        edits = {a: edit_motion(cap.sensors, alpha=a) for a in ALPHAS}
+        for a, r in edits.items():
+            variants[f"EHMD α={a:g}"] = r.motion.orientations
         roots = {label: k.estimate_positions(ori, fitted, fps, initial_root=root[0]).root
                  for label, ori in variants.items()}
         ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")] for s in SIDES], axis=1)
@@ -94,7 +111,13 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
                       f"{f['truth_lateral_median']:.1f}/{f['truth_lateral_p95']:.1f}° "
                       f"(median/p95) | ankle moved by the edit (α=1) "
                       f"{f['ankle_moved_median']:.1f}/{f['ankle_moved_p95']:.1f}/"
-                      f"{f['ankle_moved_max']:.1f} cm (median/p95/max); path {path:.1f} m")
+                      f"{f['ankle_moved_max']:.1f} cm (median/p95/max), "
+                      f"{f['ankle_moved_flexed_max']:.3f} cm max where flexion ≥ 30° (lateral "
+                      f"after {f['lateral_flexed_max']:.2f}° max) | parent twist "
+                      f"{f['twist_max']:.1f}° max, {f['twist_rate_p99']:.0f}/"
+                      f"{f['twist_rate_max']:.0f}°/s (p99/max), ≤ "
+                      f"{f['twist_per_knee_max']:.1f}× the knee's motion per frame; "
+                      f"path {path:.1f} m")
     return rows
 
 
@@ -117,6 +140,9 @@ def main() -> None:
                         for key in ("mean", "max", "rmse", "per_metre_pct"))
         per = " ".join(f"{d['mean']:6.1f}" for d in ds)
         print(f"{label:<20} {m:7.1f} {mx:7.1f} {r:7.1f} {pm:6.2f}   {per}")
+    diff = [e["mean"] - d["mean"] for e, d in zip(rows["EHMD α=1"], rows["SHMD"], strict=True)]
+    print("EHMD α=1 − SHMD, per seed (cm): " + " ".join(f"{x:+.3f}" for x in diff)
+          + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}")
     best = min((lbl for lbl in rows if lbl.startswith("EHMD")),
                key=lambda lbl: np.mean([d["mean"] for d in rows[lbl]]))
     print(f"smallest mean drift among the edits: {best}")
