@@ -36,32 +36,51 @@ keeping the child direction is the azimuth ψ of step 2 (β only equals ψ sin �
 so we use ψ, about the parent's bone axis, not the printed ``y`` axis.
 
 Conditioning near full extension.  At φ → 0 the azimuth ψ is undefined and jumps; twisting the
-parent by it would flip the upper segment between frames.  The correction is therefore faded with
-the (sagittal) flexion: ``α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀))``
-(S the smoothstep), φ_s = atan2(ŵ·n̂, ŵ·d0) — the second factor fades it out again where ŵ nears
-the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too,
-default φ₀ = 10°, φ₁ = 30°.  Between φ₁ and 180° − φ₁ (which contains the flexion ranges,
-0–150°) the edit is fully pose-preserving.  γ is continuous in time because ψ is discontinuous
-only where φ_s ≤ 0 or φ_s = 180° (the poles and the back of the hinge), where the weight is
-zero; the edit is per-frame (causal), so the streaming editor gives the same result.
+parent by it would flip the upper segment between frames.  More generally, rotating ŵ about d0
+by dγ changes its lateral part ŵ·ĥ by −(ŵ·n̂) dγ: a twist removes lateral swing at the rate
+``k = ŵ·n̂`` (≈ sin φ_s, φ_s = atan2(ŵ·n̂, ŵ·d0) the sagittal flexion), which vanishes as the
+limb straightens, so removing a lateral bend there takes a parent twist of about 1/k times the
+bend (ψ → 90° as φ_s → 0): part of it must either move the distal joint or stay.
 
-Near full extension a lateral bend can only become flexion by a large parent twist (ψ → 90° as
-φ_s → 0), so part of it must either move the distal joint or stay.  It stays, up to the joint's
-*laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 7° by default (a straight knee has a
-few degrees of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the
-default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the
-lateral swing beyond κ is removed, by parent twist where the weight allows and by projection
-otherwise; a frame whose lateral swing is within κ is left as it is (parent bits untouched: a
-twist below 1e-12 rad counts as none), so the distal joint moves only by ``L sin(|β| − κ)`` at
-most, where |β| > κ and the weight is below 1.  κ is a function of θ, which neither the parent
-twist nor the kept swing changes (and projection only lowers), so a second edit finds nothing
-left to do.  ``laxity=0`` removes every lateral swing
-(the paper's strict hinge).  Bounds of the parent twist: |γ| ≤ |ψ − ψ*| < 90° (ŵ on the flexion
-side wherever the weight is non-zero); it is zero below φ₀ and grows smoothly (C¹) with φ_s
-through the band, so its rate is bounded by that of ψ there, ≈ |β̇| / sin φ₀.
+It stays up to the joint's *laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))`` (S the
+smoothstep, default φ₀ = 10°, φ₁ = 30°), κ₀ = 7° by default (a straight knee has a few degrees
+of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the default
+half-width of the KCA's hinge band, so an edited frame lies in the KCA).  A frame whose lateral
+swing is within κ is left as it is (parent bits untouched: a twist below 1e-12 rad counts as
+none).
+
+The excess ``e = |β| − κ`` is shared between the parent twist and the child's motion by least
+squares.  A twist γ leaves ``e − k γ`` (linearized) to be projected away, which moves the distal
+joint by L (e − k γ); with the twist penalized by μ, minimizing ``(e − k γ)² + μ² γ²`` gives
+``γ = k e / (k² + μ²) = w · e/k``, ``w = k² / (k² + μ²)`` (:func:`twist_share`), and e/k is, to
+first order, ψ − ψ*, the twist that removes the excess exactly (step 2).  So
+``α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀))`` — the last factor fades the twist out again where
+ŵ nears the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too — with
+``k = max(ŵ·n̂, 0)`` and ``μ = sin φ₀ · (1 − S(φ_s/φ₀))``: zero twist on the back of the hinge
+and at the pole (k = 0), half of the correction where k = μ (φ_s ≈ φ₀/2), all of it from φ₀
+on (μ = 0, w = 1).  Between φ₀ and 180° − φ₁ (which contains the flexion ranges, 0–150°) the
+edit is therefore fully pose-preserving; below φ₀ the distal joint moves only where |β| > κ,
+by about ``L (1 − w)(|β| − κ)``.  Why this μ: the twist needed changes with ŵ at up to 1/k per
+radian (|∇ψ| = 1/sin θ, k ≤ sin θ); the share turns that into w/k = k/(k² + μ²), whose largest
+value over φ_s is 7.5 (at φ_s ≈ 7°) — about the 1/sin φ₀ = 5.8 of the full twist at φ₀ itself —
+so the twist changes at most about 7.5 times as fast as the shank moves relative to the thigh,
+however straight the limb (measured ≤ 7.4× on the synthetic walk).
+
+Bounds of the parent twist: |γ| ≤ w |ψ − ψ*| < 90° (where w > 0, ŵ is on the flexion side and
+ψ, ψ* lie on the same side of it), and near extension |γ| ≈ w e/k ≤ 7.5 e; its change
+between frames is at most ≈ 7.5 times the child's direction change relative to the parent (on
+the synthetic walk |γ| ≤ 30°, its rate ≤ 720°/s at p99, in the swing phase, where the knee
+itself turns at up to 740°/s).
+γ is continuous: wherever w > 0, ψ is continuous (|ψ| < 90°), ψ* is continuous in θ and β, and
+ψ − ψ* = 0 from both sides of |β| = κ; w → 0 as k → 0 (the pole and the back of the hinge,
+where ψ jumps) while |ψ − ψ*| stays below 90°, so γ → 0 there.  The edit is per-frame
+(causal), so the streaming editor gives the same result.  κ is a function of θ, which neither
+the parent twist nor the kept swing changes (and projection only lowers), so a second edit
+finds nothing left to do.  ``laxity=0`` removes every lateral swing (the paper's strict hinge;
+ψ* = 0, and γ ≈ w ψ → 0 at the pole since w ≤ sin²θ/μ²).
 Hyperextension (the child on the wrong side of the hinge, ŵ·n̂ < 0, |ψ| > 90°) is never "fixed"
-by a ±180° parent twist: the weight is zero there, flexion is clamped at 0 and the frame is
-reported.
+by a ±180° parent twist: the weight is zero there, flexion is clamped at the range's lower end
+and the frame is reported.
 
 The edit is idempotent (a second pass finds ψ = 0 and flexion in range) and touches only the
 edited segments; NaN samples pass through untouched.
@@ -82,15 +101,15 @@ from .skeleton import JointKind, Skeleton
 if TYPE_CHECKING:  # pragma: no cover
     from .constraints import ConstraintSet
 
-#: Default flexion band (radians) over which the pose-preserving correction fades in.
+#: Default conditioning band (φ₀, φ₁), radians: below φ₀ the parent twist is penalized (it takes
+#: its least-squares share, :func:`twist_share`), over φ₀–φ₁ the laxity fades out.
 DEFAULT_CONDITIONING = (np.deg2rad(10.0), np.deg2rad(30.0))
 
 #: Default lateral laxity κ₀ (radians) kept near full extension: the lateral swing a straight
 #: knee or elbow may keep (real knees have a few degrees of varus–valgus laxity there: the
 #: optical truth of a real level walk shows p95 ≈ 7°), equal to the default half-width of the
 #: hinge band of the KCA (``constraints.DEFAULT_LATERAL_TOLERANCE_DEG``), so an edited frame
-#: lies in the KCA.  On the synthetic walk it keeps the ankles within 2 cm (p95) of where the
-#: sensors put them relative to the hip; 5° gave 1.5–3.0 cm.
+#: lies in the KCA.
 DEFAULT_LAXITY = np.deg2rad(7.0)
 
 
@@ -282,8 +301,8 @@ def edit_pair_reference(
     parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
-    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in (and the laxity
-        fades out).
+    conditioning : (φ₀, φ₁) in radians, 0 < φ₀ < φ₁: below φ₀ the parent twist is penalized
+        (:func:`twist_share`), over φ₀–φ₁ the laxity fades out.
     laxity : κ₀, the lateral swing (radians) kept near full extension (module docstring).
 
     Returns
@@ -743,7 +762,7 @@ def edit_pair(
     parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
-    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in.
+    conditioning : (φ₀, φ₁) in radians, as in :func:`edit_pair_reference`.
     laxity : κ₀, the lateral swing kept near full extension (radians; 0 removes it all).
 
     Returns

@@ -619,7 +619,7 @@ class StreamEditor:
     constraints : KCA regions for ``clamp_rom``.
     clamp_rom : clamp ball joints into their KCA, as the batch option (slow path: every frame
         goes through ``edit_orientations``).
-    conditioning : the flexion band of the near-extension fade.
+    conditioning : (φ₀, φ₁) of the edit near full extension (:func:`motionsphere.edit.twist_share`).
     positions : estimate pelvis/foot positions (:class:`LivePositionEstimator`).
     fps : nominal frame rate, for the estimator's parameters given in seconds (frame
         numbers are its clock).
