@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from motionsphere import kinematics as k
-from motionsphere.edit import edit_motion
+from motionsphere.edit import edit_motion, estimate_lateral_zero
 from motionsphere.metrics import distal_displacement
 from motionsphere.sphere import segment_angles
 from motionsphere.synth import ERROR_SOURCES, MOTIONS, synthesize
@@ -95,6 +95,10 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
         edits = {a: edit_motion(cap.sensors, alpha=a) for a in ALPHAS}
         for a, r in edits.items():
             variants[f"EHMD α={a:g}"] = r.motion.orientations
+        # the laxity kept about the knee's own straight direction (estimated from the data)
+        zero = estimate_lateral_zero(cap.sensors)
+        own = edit_motion(cap.sensors, lateral_zero=zero)
+        variants["EHMD α=1, own zero"] = own.motion.orientations
         roots = {label: k.estimate_positions(ori, fitted, fps, initial_root=root[0]).root
                  for label, ori in variants.items()}
         ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")] for s in SIDES], axis=1)
@@ -104,7 +108,10 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
             drift["per_metre_pct"] = drift["mean"] / path if path > 0 else float("nan")
             rows.setdefault(label, []).append(drift)
         if figures:
+            shifted = distal_displacement(cap.sensors, own.motion)
             for side, f in knee_figures(cap, edits[1.0]).items():
+                knee = f"{side}_lower_leg"
+                moved = 100 * shifted[knee]
                 print(f"seed {seed} {side:5} flexion <10° {f['below_10']:.0%} "
                       f"10–30° {f['10_to_30']:.0%} >30° {f['above_30']:.0%} | lateral "
                       f"sensors {f['lateral_median']:.1f}/{f['lateral_p95']:.1f}° truth "
@@ -116,8 +123,11 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
                       f"after {f['lateral_flexed_max']:.2f}° max) | parent twist "
                       f"{f['twist_max']:.1f}° max, {f['twist_rate_p99']:.0f}/"
                       f"{f['twist_rate_max']:.0f}°/s (p99/max), ≤ "
-                      f"{f['twist_per_knee_max']:.1f}× the knee's motion per frame; "
-                      f"path {path:.1f} m")
+                      f"{f['twist_per_knee_max']:.1f}× the knee's motion per frame | with the "
+                      f"knee's own lateral zero δ = {np.rad2deg(zero[knee]):+.1f}°: ankle moved "
+                      f"{np.percentile(moved, 95):.2f}/{moved.max():.2f} cm (p95/max), twist "
+                      f"{np.rad2deg(np.abs(own.report.pairs[knee].parent_twist)).max():.1f}° "
+                      f"max; path {path:.1f} m")
     return rows
 
 
@@ -140,10 +150,11 @@ def main() -> None:
                         for key in ("mean", "max", "rmse", "per_metre_pct"))
         per = " ".join(f"{d['mean']:6.1f}" for d in ds)
         print(f"{label:<20} {m:7.1f} {mx:7.1f} {r:7.1f} {pm:6.2f}   {per}")
-    diff = [e["mean"] - d["mean"] for e, d in zip(rows["EHMD α=1"], rows["SHMD"], strict=True)]
-    print("EHMD α=1 − SHMD, per seed (cm): " + " ".join(f"{x:+.3f}" for x in diff)
-          + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}")
-    best = min((lbl for lbl in rows if lbl.startswith("EHMD")),
+    for label in ("EHMD α=1", "EHMD α=1, own zero"):
+        diff = [e["mean"] - d["mean"] for e, d in zip(rows[label], rows["SHMD"], strict=True)]
+        print(f"{label} − SHMD, per seed (cm): " + " ".join(f"{x:+.4f}" for x in diff)
+              + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}")
+    best = min((lbl for lbl in rows if lbl.startswith("EHMD α=") and "zero" not in lbl),
                key=lambda lbl: np.mean([d["mean"] for d in rows[lbl]]))
     print(f"smallest mean drift among the edits: {best}")
     print(f"({time.perf_counter() - t0:.1f} s)")

@@ -218,14 +218,17 @@ def test_sweeps_across_the_limits_are_continuous(child):
         a, a_in = angles_of(result.motion, child), angles_of(motion, child)
         # the lateral swing is removed and the flexion clipped to the range: the pose-keeping
         # edit (weight 1) keeps the angle θ between ŵ and d0 (the parent twists ŵ about d0),
-        # the child-only edit (weight 0, low flexion) keeps the in-plane angle; the
-        # conditioning band (10–30°) blends the two
+        # the child-only edit (weight 0, at and beyond full extension) keeps the in-plane
+        # angle; below φ₀ = 10° the twist's least-squares share w blends the two, so the
+        # flexion lies between them (monotone in w: atan2(sin θ cos((1 − w) ψ), cos θ))
         w = result.report.pairs[child].weight
         theta = np.arccos(np.clip(a_in.direction @ SKEL.rest_direction(child), -1.0, 1.0))
         expected = np.clip(np.where(w == 1.0, theta, a_in.flexion), 0.0, HI)
         pure = (w == 0.0) | (w == 1.0)
         np.testing.assert_allclose(a.flexion[pure], expected[pure], atol=1e-9)
-        np.testing.assert_allclose(a.flexion, expected, atol=0.1 * DEG)
+        low = np.clip(np.minimum(theta, a_in.flexion), 0.0, HI)
+        high = np.clip(np.maximum(theta, a_in.flexion), 0.0, HI)
+        assert np.all((a.flexion >= low - 1e-9) & (a.flexion <= high + 1e-9))
         np.testing.assert_allclose(a.lateral, 0.0, atol=1e-9)
         gamma = result.report.pairs[child].parent_twist
         assert np.max(np.abs(np.diff(gamma))) < 2.0 * DEG

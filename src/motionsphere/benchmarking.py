@@ -37,7 +37,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +50,7 @@ from .edit import (
     TWIST_EPSILON,
     _checked_conditioning,
     edit_orientations,
+    zero_share,
 )
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
@@ -74,6 +75,7 @@ def baseline_edit_orientations(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
 ) -> np.ndarray:
     """The edit written the straightforward way: a Python loop over frames and pairs, one
     scipy ``Rotation`` object per rotation (edit module docstring, steps 1–4).
@@ -96,9 +98,10 @@ def baseline_edit_orientations(
             i_p, i_c, skeleton.bone_axes[i_p], skeleton.bone_axes[i_c], d0, h, n,
             R.from_quat(skeleton.rest_relative(child), scalar_first=True), seg.flexion_range,
             seg.twist_range if seg.kind == JointKind.HINGE_TWIST else None,
+            zero_share((lateral_zero or {}).get(child, 0.0), laxity),
         ))
     for t in range(out.shape[0]):
-        for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist in pairs:
+        for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist, zeta in pairs:
             pq, cq = out[t, i_p], out[t, i_c]
             if not (np.all(np.isfinite(pq)) and pq.any() and np.all(np.isfinite(cq)) and cq.any()):
                 continue  # missing (NaN / all-zero) samples pass through
@@ -119,13 +122,14 @@ def baseline_edit_orientations(
             # the laxity κ(θ) kept near extension and the azimuth ψ* that keeps it
             u = min(max((theta - lo_c) / (hi_c - lo_c), 0.0), 1.0)
             kappa = laxity * (1.0 - u * u * (3.0 - 2.0 * u))
-            sb = min(max(wh, -math.sin(kappa)), math.sin(kappa))
+            k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band κ [ζ − 1, ζ + 1]
+            sb = min(max(wh, math.sin(k_lo)), math.sin(k_hi))
             psi_t = math.atan2(sb, math.sqrt(max(math.hypot(wh, wn) ** 2 - sb * sb, 0.0)))
             gamma = 0.0 if abs(psi - psi_t) <= TWIST_EPSILON else weight * (psi - psi_t)
             rp_new = rp * R.from_rotvec(gamma * v_p)
             flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
             lateral = math.asin(min(max(math.sin(theta) * math.sin(psi - gamma), -1.0), 1.0))
-            kept = min(max(lateral, -kappa), kappa)
+            kept = min(max(lateral, k_lo), k_hi)
             flexion = min(max(flexion, lo), hi)
             u_dir = math.cos(kept) * (math.cos(flexion) * d0 + math.sin(flexion) * n)
             u_dir = u_dir + math.sin(kept) * h

@@ -124,6 +124,48 @@ def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float
     return float(laxity) * (1.0 - _smoothstep((theta - lo_c) / (hi_c - lo_c)))
 
 
+def zero_share(lateral_zero: float, laxity: float) -> float:
+    """ζ = clip(δ/κ₀, −1, 1): where the laxity band sits about the hinge plane.
+
+    The band of lateral swing kept at θ is ``κ(θ) · [ζ − 1, ζ + 1]``: ``[δ − κ₀, δ + κ₀]`` near
+    full extension for a knee whose own straight direction lies δ off the hinge plane (|δ| ≤ κ₀),
+    shrinking to 0 with κ.  It always contains 0 and scales with κ(θ), so a frame that a second
+    edit sees (θ unchanged or lowered, κ unchanged or larger) lies in its band: idempotence.
+    """
+    if laxity <= 0.0:
+        return 0.0
+    return float(np.clip(float(lateral_zero) / float(laxity), -1.0, 1.0))
+
+
+def estimate_lateral_zero(
+    motion: Motion,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    *,
+    conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
+    laxity: float = DEFAULT_LAXITY,
+) -> dict[str, float]:
+    """δ per child: the lateral swing of the straight limb in the data, ``{child: radians}``.
+
+    The median of β = asin(ŵ·ĥ) over the frames with sagittal flexion below φ₀ (a real knee's
+    straight direction is not the skeleton's: a real walk's optical truth sits about 4° off the
+    hinge plane there, more under load), limited to ±κ₀ (:func:`zero_share`); 0 where no such
+    frame is valid.  Pass it as ``lateral_zero`` to the edit.  An estimate from the data: a
+    second edit must be given the first one's δ to find nothing left to do.
+    """
+    from .sphere import segment_angles
+
+    skeleton = motion.skeleton
+    local = motion.local()
+    out: dict[str, float] = {}
+    for _parent, child in (skeleton.limb_pairs if pairs is None else pairs):
+        a = segment_angles(local, skeleton, child)
+        with np.errstate(invalid="ignore"):
+            near = np.isfinite(a.lateral) & (a.flexion < conditioning[0])
+        beta = float(np.median(a.lateral[near])) if near.any() else 0.0
+        out[child] = float(np.clip(beta, -laxity, laxity))
+    return out
+
+
 def twist_share(wn: np.ndarray, sagittal: np.ndarray, phi0: float) -> np.ndarray:
     """w = k² / (k² + μ²): the least-squares share of the correction given to the parent twist.
 
@@ -165,14 +207,15 @@ def _hinge_swing(flexion: np.ndarray, kept: np.ndarray, h: np.ndarray, n: np.nda
     return qt.normalize(q)
 
 
-def _target_azimuth(sin_beta: np.ndarray, sin_theta: np.ndarray, kappa: np.ndarray
-                    ) -> np.ndarray:
-    """ψ*: the azimuth about d0 at which ŵ keeps the lateral swing λ* = clip(β, ±κ).
+def _target_azimuth(sin_beta: np.ndarray, sin_theta: np.ndarray, low: np.ndarray,
+                    high: np.ndarray) -> np.ndarray:
+    """ψ*: the azimuth about d0 at which ŵ keeps the lateral swing λ* = clip(β, low, high).
 
+    ``[low, high] = κ(θ) · [ζ − 1, ζ + 1]`` contains 0, so |sin λ*| ≤ |sin β| ≤ sin θ.
     sin λ* = sin θ sin ψ*, on the flexion side (cos ψ* ≥ 0): ψ* = atan2(sin λ*,
     √(sin²θ − sin²λ*)).  With κ = 0 it is 0 (the whole swing is removed).
     """
-    s = np.clip(sin_beta, -np.sin(kappa), np.sin(kappa))
+    s = np.clip(sin_beta, np.sin(low), np.sin(high))
     return np.arctan2(s, np.sqrt(np.maximum(sin_theta * sin_theta - s * s, 0.0)))
 
 
@@ -286,6 +329,7 @@ def edit_pair_reference(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair: the readable definition of the edit (module docstring, steps 1–4).
 
@@ -304,6 +348,9 @@ def edit_pair_reference(
     conditioning : (φ₀, φ₁) in radians, 0 < φ₀ < φ₁: below φ₀ the parent twist is penalized
         (:func:`twist_share`), over φ₀–φ₁ the laxity fades out.
     laxity : κ₀, the lateral swing (radians) kept near full extension (module docstring).
+    lateral_zero : δ, the lateral swing (radians) of the person's own straight limb
+        (:func:`estimate_lateral_zero`): the band kept is κ(θ) [ζ − 1, ζ + 1], ζ =
+        :func:`zero_share` (δ ± κ₀ near full extension); 0 centres it on the hinge plane.
 
     Returns
     -------
@@ -342,7 +389,9 @@ def edit_pair_reference(
     )
     # step 2: twist the parent towards ψ*, where ŵ keeps only the lateral swing allowed at θ
     kappa = laxity_at(theta, laxity, conditioning)
-    psi_target = _target_azimuth(wh, np.hypot(wh, wn), kappa)
+    zeta = zero_share(lateral_zero, laxity)
+    k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band kept: κ [ζ − 1, ζ + 1]
+    psi_target = _target_azimuth(wh, np.hypot(wh, wn), k_lo, k_hi)
     gamma = weight * _twist_needed(psi, psi_target)
     p_new = qt.multiply(p, qt.from_axis_angle(v_p, gamma))
 
@@ -351,7 +400,7 @@ def edit_pair_reference(
     remainder = psi - gamma
     flexion = np.arctan2(np.sin(theta) * np.cos(remainder), np.cos(theta))
     kept = np.clip(np.arcsin(np.clip(np.sin(theta) * np.sin(remainder), -1.0, 1.0)),
-                   -kappa, kappa)
+                   k_lo, k_hi)
     hyperextended = flexion < lo
     flexion_clamped = flexion > hi
     flexion = np.clip(flexion, lo, hi)
@@ -522,6 +571,7 @@ class _Hinge:
     c_hi: float
     c_scale: float
     laxity: float
+    zeta: float
     alpha: float
     twist: bool
     t_lo: float
@@ -529,7 +579,8 @@ class _Hinge:
 
     @classmethod
     def of(cls, skeleton: Skeleton, parent: str, child: str, alpha: float,
-           conditioning: tuple[float, float], laxity: float = DEFAULT_LAXITY) -> _Hinge:
+           conditioning: tuple[float, float], laxity: float = DEFAULT_LAXITY,
+           lateral_zero: float = 0.0) -> _Hinge:
         seg_c = skeleton[child]
         i_p, i_c = skeleton.index(parent), skeleton.index(child)
         v_p, v_c = skeleton.bone_axes[i_p], skeleton.bone_axes[i_c]
@@ -545,7 +596,7 @@ class _Hinge:
             q_rest=_consts(skeleton.rest_relative(child)), w_terms=w_terms,
             lo=float(seg_c.flexion_range[0]), hi=float(seg_c.flexion_range[1]),
             c_lo=float(lo_c), c_hi=float(hi_c), c_scale=1.0 / (hi_c - lo_c),
-            laxity=float(laxity),
+            laxity=float(laxity), zeta=zero_share(lateral_zero, laxity),
             alpha=float(alpha),
             twist=seg_c.kind == JointKind.HINGE_TWIST, t_lo=float(t_lo), t_hi=float(t_hi),
         )
@@ -607,9 +658,10 @@ def _edit_block(
     kept = rep["lateral_kept"]
     if g.laxity > 0.0:
         kappa = laxity_at(np.arctan2(rperp, wd), g.laxity, (g.c_lo, g.c_hi))
+        k_lo, k_hi = kappa * (g.zeta - 1.0), kappa * (g.zeta + 1.0)  # κ [ζ − 1, ζ + 1]
         inv_k2 = 1.0 / k2
         np.multiply(weight, _twist_needed(psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
-                                                                kappa)), out=gamma)
+                                                                k_lo, k_hi)), out=gamma)
     else:  # ψ* = 0: the whole swing goes (a twist below TWIST_EPSILON still counts as none)
         np.multiply(weight, _twist_needed(psi, 0.0), out=gamma)
     cg, sg = _half_angle(np.tan(0.25 * gamma))
@@ -618,7 +670,7 @@ def _edit_block(
     cr, sr = _half_angle(np.tan(0.5 * (psi - gamma)))
     y = rperp * cr  # sin θ cos(ψ − γ)
     if g.laxity > 0.0:
-        np.clip(np.arcsin(np.clip(rperp * sr * inv_k2, -1.0, 1.0)), -kappa, kappa, out=kept)
+        np.clip(np.arcsin(np.clip(rperp * sr * inv_k2, -1.0, 1.0)), k_lo, k_hi, out=kept)
     else:
         kept[...] = 0.0
     flexion = np.arctan2(y, wd)
@@ -752,6 +804,7 @@ def edit_pair(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair; global orientations ``(..., 4)`` in, edited ones out.
 
@@ -764,6 +817,7 @@ def edit_pair(
         the child's lateral swing (0), see the module docstring.
     conditioning : (φ₀, φ₁) in radians, as in :func:`edit_pair_reference`.
     laxity : κ₀, the lateral swing kept near full extension (radians; 0 removes it all).
+    lateral_zero : δ of the person's straight limb (radians), as in :func:`edit_pair_reference`.
 
     Returns
     -------
@@ -773,7 +827,7 @@ def edit_pair(
     child_q = np.asarray(child_q, dtype=np.float64)
     shape = np.broadcast_shapes(parent_q.shape, child_q.shape)
     both = np.stack(np.broadcast_arrays(parent_q, child_q), axis=-2).reshape(-1, 2, 4)
-    g = _Hinge.of(skeleton, parent, child, alpha, conditioning, laxity)
+    g = _Hinge.of(skeleton, parent, child, alpha, conditioning, laxity, lateral_zero)
     rep = _new_report_arrays(both.shape[0])
     for start in range(0, both.shape[0], BLOCK):
         _edit_columns(both, [(0, 1, g)], [rep], start, start + BLOCK)
@@ -792,6 +846,7 @@ def edit_orientations(
     clamp_rom: bool = False,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
     block: int = BLOCK,
 ) -> tuple[np.ndarray, EditReport]:
     """Edit global orientations (T, S, 4); returns a new array and the report.
@@ -800,7 +855,9 @@ def edit_orientations(
     clamped into their KCA) change; every other column is returned bit-identical.  Frames are
     processed in blocks of ``block`` (copy, then edit every pair in cache); the edit is per
     frame, so the result does not depend on ``block``.  Extra memory: the output array, the
-    report (29 bytes per frame and pair) and a few MB of temporaries.
+    report (29 bytes per frame and pair) and a few MB of temporaries.  ``lateral_zero``: δ per
+    child (radians, :func:`estimate_lateral_zero`; absent children 0), see
+    :func:`edit_pair_reference`.
     """
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
@@ -811,7 +868,8 @@ def edit_orientations(
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
     hinges = [
         (skeleton.index(p), skeleton.index(c),
-         _Hinge.of(skeleton, p, c, alpha, conditioning, laxity))
+         _Hinge.of(skeleton, p, c, alpha, conditioning, laxity,
+                   (lateral_zero or {}).get(c, 0.0)))
         for p, c in pairs
     ]
     n = src.shape[0]
@@ -869,6 +927,7 @@ def edit_motion(
     pairs: Sequence[tuple[str, str]] | None = None,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
     hinge_axes: Mapping[str, np.ndarray] | None = None,
     check_fit: bool = True,
 ) -> EditResult:
@@ -885,6 +944,9 @@ def edit_motion(
     hinge_axes : optional ĥ per child segment (parent frame), replacing the skeleton's (to
         use the whole hinge the data shows — axis, side and zero — pass the motion of
         :func:`motionsphere.hinge_fit.fit_hinges` instead).
+    lateral_zero : δ per child segment (radians): the lateral swing of the person's own
+        straight limb, around which the laxity is kept near full extension
+        (:func:`estimate_lateral_zero` estimates it from the data); default 0 (the hinge plane).
     check_fit : first check that the skeleton's hinges fit the data
         (:func:`motionsphere.hinge_fit.require_hinge_fit`); False skips the check.
 
@@ -913,7 +975,7 @@ def edit_motion(
     orientations, report = edit_orientations(
         motion.orientations, skeleton, alpha=alpha, pairs=pairs,
         constraints=constraints, clamp_rom=clamp_rom, conditioning=conditioning,
-        laxity=laxity,
+        laxity=laxity, lateral_zero=lateral_zero,
     )
     edited = replace(motion, orientations=orientations)
     return EditResult(motion=edited, report=report)

@@ -48,6 +48,7 @@ from .edit import (
     _checked_conditioning,
     _checked_hinge_frame,
     edit_orientations,
+    zero_share,
 )
 from .kinematics import (
     _DEFAULT,
@@ -133,9 +134,12 @@ class PairKernel:
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
     α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with w = k²/(k² + μ²),
     k = max(ŵ·n̂, 0), μ = sin φ₀ (1 − S(φ_s/φ₀)), φ_s = atan2(ŵ·n̂, ŵ·d0);
-    κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps it;
+    κ = κ(θ) the laxity kept near extension, the band κ [ζ − 1, ζ + 1] about the limb's own
+    lateral zero (``lateral_zero``, ζ = :func:`~motionsphere.edit.zero_share`), ψ* the azimuth
+    that keeps λ* = clip(β, band);
     R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
-    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range), λ = clip(asin(sin θ sin(ψ − γ)), ±κ);
+    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range),
+    λ = clip(asin(sin θ sin(ψ − γ)), band);
     R_c' = R_p' · S · Q_rest · rot(v̂_c, τ'), S the shortest swing from d0 to
     cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ (rot(ĥ, φ') for λ = 0), τ' the limited forearm twist
     (elbow) or 0
@@ -146,7 +150,7 @@ class PairKernel:
 
     __slots__ = (
         "parent", "child", "i_p", "i_c", "v_p", "v_c", "d0", "h", "n", "q_rest",
-        "lo", "hi", "c_lo", "c_span", "mu0", "laxity", "alpha", "twist", "t_lo", "t_hi",
+        "lo", "hi", "c_lo", "c_span", "mu0", "laxity", "zeta", "alpha", "twist", "t_lo", "t_hi",
     )
 
     def __init__(
@@ -158,6 +162,7 @@ class PairKernel:
         alpha: float = 1.0,
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
         laxity: float = DEFAULT_LAXITY,
+        lateral_zero: float = 0.0,
     ) -> None:
         seg_c = skeleton[child]
         self.parent, self.child = skeleton.resolve(parent), skeleton.resolve(child)
@@ -174,6 +179,7 @@ class PairKernel:
         self.c_span = c_hi - self.c_lo
         self.mu0 = math.sin(self.c_lo)
         self.laxity = float(laxity)
+        self.zeta = zero_share(lateral_zero, laxity)
         self.alpha = float(alpha)
         self.twist = seg_c.kind == JointKind.HINGE_TWIST
         self.t_lo, self.t_hi = (float(x) for x in seg_c.twist_range)
@@ -211,9 +217,10 @@ class PairKernel:
         u = (theta - self.c_lo) / self.c_span
         u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
         kappa = self.laxity * (1.0 - u * u * (3.0 - 2.0 * u))
+        k_lo, k_hi = kappa * (self.zeta - 1.0), kappa * (self.zeta + 1.0)  # κ [ζ − 1, ζ + 1]
         sin_theta = math.hypot(wh, wn)
-        sk = sin(kappa)
-        sb = -sk if wh < -sk else (sk if wh > sk else wh)
+        s_lo, s_hi = sin(k_lo), sin(k_hi)
+        sb = s_lo if wh < s_lo else (s_hi if wh > s_hi else wh)
         psi_target = atan2(sb, sqrt(max(sin_theta * sin_theta - sb * sb, 0.0)))
         need = psi - psi_target
         gamma = 0.0 if abs(need) <= TWIST_EPSILON else weight * need
@@ -223,7 +230,7 @@ class PairKernel:
         pn = _qmul((pw, px, py, pz), (cos(half), sh * vp[0], sh * vp[1], sh * vp[2]))
         flexion = atan2(sin(theta) * cos(psi - gamma), cos(theta))
         lateral = math.asin(max(-1.0, min(1.0, sin(theta) * sin(psi - gamma))))
-        kept = -kappa if lateral < -kappa else (kappa if lateral > kappa else lateral)
+        kept = k_lo if lateral < k_lo else (k_hi if lateral > k_hi else lateral)
         hyper = flexion < self.lo and theta > 1e-9
         flexion = self.lo if flexion < self.lo else (self.hi if flexion > self.hi else flexion)
         half = 0.5 * flexion
