@@ -22,18 +22,20 @@ from motionsphere.benchmarking import (
 )
 from motionsphere.cli import main
 from motionsphere.edit import PairReport, edit_orientations, edit_pair, edit_pair_reference
+from motionsphere.stream import PairKernel
 
 SKEL = totalcapture_skeleton()
 
 
-def reference_orientations(q, skeleton, **kwargs):
+def reference_orientations(q, skeleton, lateral_zero=None, **kwargs):
     """edit_orientations spelled with the readable whole-array definition."""
     out = np.array(q, dtype=np.float64, copy=True)
     reports = {}
     for parent, child in skeleton.limb_pairs:
         i, j = skeleton.index(parent), skeleton.index(child)
         out[:, i], out[:, j], reports[child] = edit_pair_reference(
-            out[:, i], out[:, j], skeleton, parent, child, **kwargs)
+            out[:, i], out[:, j], skeleton, parent, child,
+            lateral_zero=(lateral_zero or {}).get(child, 0.0), **kwargs)
     return out, reports
 
 
@@ -77,15 +79,20 @@ def adversarial(draw):
             q[::3, SKEL.index(child)] = q[::3, SKEL.index(parent)]
     alpha = draw(st.sampled_from([1.0, 0.0, 0.5, draw(st.floats(0.0, 1.0))]))
     block = draw(st.sampled_from([1, 7, 64, 16384]))
-    return q, alpha, block
+    # the limbs' own lateral zero: none, or up to ±0.2 rad (beyond κ₀: limited)
+    zero = None
+    if draw(st.booleans()):
+        zero = {c: float(x) for (_, c), x in zip(SKEL.limb_pairs, rng.uniform(-0.2, 0.2, 4),
+                                                 strict=True)}
+    return q, alpha, block, zero
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(adversarial())
 def test_fast_edit_equals_reference(case):
-    q, alpha, block = case
-    ref, ref_reports = reference_orientations(q, SKEL, alpha=alpha)
-    fast, report = edit_orientations(q, SKEL, alpha=alpha, block=block)
+    q, alpha, block, zero = case
+    ref, ref_reports = reference_orientations(q, SKEL, alpha=alpha, lateral_zero=zero)
+    fast, report = edit_orientations(q, SKEL, alpha=alpha, block=block, lateral_zero=zero)
     assert_same(fast, ref)
     for child, r in ref_reports.items():
         assert_reports_equal(report.pairs[child], r)
@@ -140,6 +147,29 @@ def test_per_frame_scipy_baseline_agrees_with_the_fast_edit():
     assert qt.angle_between(fast, q)[~qt.is_missing(q)].max() > np.deg2rad(1.0)
     motion = Motion(q, skeleton=SKEL)
     assert motion.n_frames == 400
+
+
+def test_the_four_edits_agree_with_a_lateral_zero():
+    """With the limbs' own lateral zero δ (one beyond κ₀, limited): the scipy baseline and the
+    per-frame stream kernel give the blockwise result, and a second edit with the same δ
+    changes nothing."""
+    q = walk_orientations(400, seconds=10.0)
+    zero = {"right_lower_leg": -0.1, "left_lower_leg": 0.09, "right_lower_arm": 0.3}
+    for alpha in (1.0, 0.4):
+        fast, _ = edit_orientations(q, SKEL, alpha=alpha, lateral_zero=zero)
+        assert quaternion_difference(fast, edit_orientations(q, SKEL, alpha=alpha)[0]) > 1e-3
+        slow = baseline_edit_orientations(q, SKEL, alpha=alpha, lateral_zero=zero)
+        assert quaternion_difference(slow, fast) <= 1e-9
+        streamed = q.copy()
+        for parent, child in SKEL.limb_pairs:
+            kernel = PairKernel(SKEL, parent, child, alpha=alpha,
+                                lateral_zero=zero.get(child, 0.0))
+            i, j = SKEL.index(parent), SKEL.index(child)
+            for t in range(q.shape[0]):
+                streamed[t, i], streamed[t, j], _, _ = kernel(tuple(q[t, i]), tuple(q[t, j]))
+        assert quaternion_difference(streamed, fast) <= 1e-12
+        twice, _ = edit_orientations(fast, SKEL, alpha=alpha, lateral_zero=zero)
+        assert quaternion_difference(twice, fast) <= 1e-12
 
 
 def test_per_frame_scipy_baseline_agrees_on_random_poses_near_the_anti_pole():

@@ -125,7 +125,8 @@ def baseline_edit_orientations(
             k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band κ [ζ − 1, ζ + 1]
             sb = min(max(wh, math.sin(k_lo)), math.sin(k_hi))
             psi_t = math.atan2(sb, math.sqrt(max(math.hypot(wh, wn) ** 2 - sb * sb, 0.0)))
-            gamma = 0.0 if abs(psi - psi_t) <= TWIST_EPSILON else weight * (psi - psi_t)
+            gamma = weight * (psi - psi_t)
+            gamma = 0.0 if abs(gamma) <= TWIST_EPSILON else gamma
             rp_new = rp * R.from_rotvec(gamma * v_p)
             flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
             lateral = math.asin(min(max(math.sin(theta) * math.sin(psi - gamma), -1.0), 1.0))

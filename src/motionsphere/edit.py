@@ -183,15 +183,18 @@ def twist_share(wn: np.ndarray, sagittal: np.ndarray, phi0: float) -> np.ndarray
         return np.where(mu > 0.0, kk / (kk + mu * mu), 1.0)
 
 
-#: A parent twist below this (radians) is none: the lateral swing is already within κ, and the
-#: parent keeps its input bits (ψ and ψ* then differ by rounding only).
+#: A parent twist below this (radians) is none, and the parent keeps its input bits: the lateral
+#: swing is already within κ (ψ and ψ* then differ by rounding only), or the twist's share
+#: vanishes (a straight limb, whose ψ is rounding noise).
 TWIST_EPSILON = 1e-12
 
 
-def _twist_needed(psi: np.ndarray, psi_target: np.ndarray) -> np.ndarray:
-    """ψ − ψ*, exactly 0 where it is below :data:`TWIST_EPSILON`."""
-    d = psi - psi_target
-    return np.where(np.abs(d) <= TWIST_EPSILON, 0.0, d)
+def _parent_twist(weight: np.ndarray, psi: np.ndarray, psi_target: np.ndarray | float
+                  ) -> np.ndarray:
+    """γ = α_eff (ψ − ψ*), exactly 0 where it is below :data:`TWIST_EPSILON` (a straight limb's
+    ψ is rounding noise, and its weight a vanishing share)."""
+    g = weight * (psi - psi_target)
+    return np.where(np.abs(g) <= TWIST_EPSILON, 0.0, g)
 
 
 def _hinge_swing(flexion: np.ndarray, kept: np.ndarray, h: np.ndarray, n: np.ndarray
@@ -392,7 +395,7 @@ def edit_pair_reference(
     zeta = zero_share(lateral_zero, laxity)
     k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band kept: κ [ζ − 1, ζ + 1]
     psi_target = _target_azimuth(wh, np.hypot(wh, wn), k_lo, k_hi)
-    gamma = weight * _twist_needed(psi, psi_target)
+    gamma = _parent_twist(weight, psi, psi_target)
     p_new = qt.multiply(p, qt.from_axis_angle(v_p, gamma))
 
     # step 3: flexion and lateral swing of ŵ seen from the twisted parent; the lateral swing
@@ -660,10 +663,10 @@ def _edit_block(
         kappa = laxity_at(np.arctan2(rperp, wd), g.laxity, (g.c_lo, g.c_hi))
         k_lo, k_hi = kappa * (g.zeta - 1.0), kappa * (g.zeta + 1.0)  # κ [ζ − 1, ζ + 1]
         inv_k2 = 1.0 / k2
-        np.multiply(weight, _twist_needed(psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
-                                                                k_lo, k_hi)), out=gamma)
+        gamma[...] = _parent_twist(weight, psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
+                                                                 k_lo, k_hi))
     else:  # ψ* = 0: the whole swing goes (a twist below TWIST_EPSILON still counts as none)
-        np.multiply(weight, _twist_needed(psi, 0.0), out=gamma)
+        gamma[...] = _parent_twist(weight, psi, 0.0)
     cg, sg = _half_angle(np.tan(0.25 * gamma))
     # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range; the lateral
     # swing λ = clip(asin(sin θ sin(ψ − γ)), ±κ) is kept

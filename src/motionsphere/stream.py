@@ -223,7 +223,9 @@ class PairKernel:
         sb = s_lo if wh < s_lo else (s_hi if wh > s_hi else wh)
         psi_target = atan2(sb, sqrt(max(sin_theta * sin_theta - sb * sb, 0.0)))
         need = psi - psi_target
-        gamma = 0.0 if abs(need) <= TWIST_EPSILON else weight * need
+        gamma = weight * need
+        if abs(gamma) <= TWIST_EPSILON:  # none: a straight limb's rounding, or no share
+            gamma = 0.0
         half = 0.5 * gamma
         sh = sin(half)
         vp = self.v_p
