@@ -287,3 +287,42 @@ def test_near_extension_bound_on_the_realistic_walk(seed):
         step = np.rad2deg(np.arccos(np.clip(np.sum(a.direction[1:] * a.direction[:-1], axis=1),
                                             -1.0, 1.0)))
         assert np.all(np.abs(np.diff(gamma)) <= 8.0 * step + 1e-9), child
+
+
+def test_laxity_about_the_knee_own_lateral_zero_keeps_the_walk_pelvis_estimate():
+    """The synthetic walk of seed 1, where the α = 1 edit about the hinge plane raises the
+    pelvis drift (+0.2 cm): the loaded straight knee's own valgus (the person's knee zero is not
+    the skeleton's) lies beyond κ₀ and is partly projected away, moving the landing ankle.
+    With the laxity kept about the knee's own lateral zero (estimated from the data) the ankles
+    stay where the sensors put them and the drift is SHMD's; beyond 30° of flexion the knee
+    still ends in the hinge plane."""
+    from motionsphere import kinematics as k
+    from motionsphere.edit import estimate_lateral_zero
+    from motionsphere.metrics import distal_displacement
+    from motionsphere.synth import synthesize
+
+    cap = synthesize("walk", seconds=30.0, seed=1)
+    sensors, truth = cap.sensors, cap.truth
+    zero = estimate_lateral_zero(sensors)
+    for child in KNEES:  # the person's valgus, outwards: right −, left + (3–7.5° in truth)
+        assert 3.0 < abs(np.rad2deg(zero[child])) <= 7.0
+    assert zero["right_lower_leg"] < 0.0 < zero["left_lower_leg"]
+    edited = edit_motion(sensors, lateral_zero=zero).motion
+    moved = distal_displacement(sensors, edited)
+    sk = sensors.skeleton
+    for child in KNEES:
+        assert np.percentile(moved[child], 99) < 1e-4  # metres
+        flexed = segment_angles(sensors.local(), sk, child).flexion >= np.deg2rad(30.0)
+        lateral = segment_angles(edited.local(), sk, child).lateral
+        assert np.max(np.abs(lateral[flexed])) < 1e-9
+    fitted = k.skeleton_from_truth(truth, sk)
+    root = truth.motion.root_positions
+
+    def drift(motion):
+        est = k.estimate_positions(motion.orientations, fitted, motion.fps, initial_root=root[0])
+        return k.pelvis_drift(est.root, root, motion.fps)["horizontal"]["mean"]
+
+    plain = drift(edit_motion(sensors).motion)
+    shmd, ehmd = drift(sensors), drift(edited)
+    assert plain > shmd + 0.1  # the edit about the hinge plane does worsen it here
+    assert abs(ehmd - shmd) < 1e-3
