@@ -49,10 +49,17 @@ half-width of the KCA's hinge band, so an edited frame lies in the KCA).  A fram
 swing is within κ is left as it is (parent bits untouched: a twist below 1e-12 rad counts as
 none).
 
-The excess ``e = |β| − κ`` is shared between the parent twist and the child's motion by least
-squares.  A twist γ leaves ``e − k γ`` (linearized) to be projected away, which moves the distal
-joint by L (e − k γ); with the twist penalized by μ, minimizing ``(e − k γ)² + μ² γ²`` gives
-``γ = k e / (k² + μ²) = w · e/k``, ``w = k² / (k² + μ²)`` (:func:`twist_share`), and e/k is, to
+The band kept may be centred on the person's own straight limb instead of the hinge plane (a
+real knee's straight direction sits a few degrees off it, more under load): with ``lateral_zero``
+δ and ζ = clip(δ/κ₀, ±1) (:func:`zero_share`) it is ``κ(θ) [ζ − 1, ζ + 1]`` — δ ± κ₀ near full
+extension, the plane beyond φ₁ — in steps 2 and 3 in place of ±κ; δ = 0 by default,
+:func:`estimate_lateral_zero` estimates it from the data.
+
+The excess ``e = |β| − κ`` (beyond the band) is shared between the parent twist and the
+child's motion by least squares.  A twist γ leaves ``e − k γ`` (linearized) to be projected
+away, which moves the distal joint by L (e − k γ); with the twist penalized by μ, minimizing
+``(e − k γ)² + μ² γ²`` gives ``γ = k e / (k² + μ²) = w · e/k``, ``w = k² / (k² + μ²)``
+(:func:`twist_share`), and e/k is, to
 first order, ψ − ψ*, the twist that removes the excess exactly (step 2).  So
 ``α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀))`` — the last factor fades the twist out again where
 ŵ nears the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too — with
