@@ -153,7 +153,8 @@ def main() -> None:
     for label in ("EHMD α=1", "EHMD α=1, own zero"):
         diff = [e["mean"] - d["mean"] for e, d in zip(rows[label], rows["SHMD"], strict=True)]
         print(f"{label} − SHMD, per seed (cm): " + " ".join(f"{x:+.4f}" for x in diff)
-              + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}")
+              + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}, within "
+              f"0.001 cm on {sum(abs(x) < 1e-3 for x in diff)}")
     best = min((lbl for lbl in rows if lbl.startswith("EHMD α=") and "zero" not in lbl),
                key=lambda lbl: np.mean([d["mean"] for d in rows[lbl]]))
     print(f"smallest mean drift among the edits: {best}")
