@@ -413,6 +413,39 @@ def test_example_profile_overrides_take_effect():
     assert sk["head"].length == pytest.approx(base["head"].length)
 
 
+def test_profile_lateral_zero_centres_the_band_and_wins_over_the_estimate(tmp_path):
+    """A knee whose straight shank sits δ off the hinge plane: the band is δ ± tol about it (the
+    edit keeps its laxity there), exact distances outside, and the hinge fit keeps the profile's
+    δ instead of estimating one."""
+    from motionsphere.hinge_fit import fit_hinges
+    from motionsphere.synth import synthesize
+
+    prof = load_profile(write(tmp_path, "[segments.right_lower_leg]\nlateral_zero_deg = 4\n"))
+    assert prof.skeleton["right_lower_leg"].lateral_zero == pytest.approx(np.deg2rad(4.0))
+    assert prof.skeleton["left_lower_leg"].lateral_zero is None
+    band = prof.constraints["right_lower_leg"].region
+    tol = band.lateral_tolerance_deg
+    assert band.lateral_centre_deg == pytest.approx(4.0)
+    inside = hinge_dir("right_lower_leg", [5, 5, 60], [4 + tol - 0.1, 4 - tol + 0.1, 0.0])
+    assert np.all(band.contains(inside))
+    out = hinge_dir("right_lower_leg", [5, 5], [4 + tol + 2.0, 4 - tol - 2.0])
+    assert not np.any(band.contains(out))
+    np.testing.assert_allclose(band.distance_deg(out), [2.0, 2.0], atol=1e-9)
+    np.testing.assert_allclose(band.contains(band.nearest(out)), True)
+    # the left knee's band is the default one, on the hinge plane
+    assert prof.constraints["left_lower_leg"].region.lateral_centre_deg == 0.0
+    sensors = synthesize("walk", seconds=10.0, seed=0).sensors
+    from dataclasses import replace
+
+    given = replace(sensors, skeleton=sensors.skeleton.with_segments(
+        [prof.skeleton["right_lower_leg"]]))
+    fitted, _c, est = fit_hinges(given, axes=False)
+    assert est["right_lower_leg"].lateral_zero_source == "profile"
+    assert est["right_lower_leg"].lateral_zero_deg == pytest.approx(4.0)
+    assert fitted.skeleton["right_lower_leg"].lateral_zero == pytest.approx(np.deg2rad(4.0))
+    assert est["left_lower_leg"].lateral_zero_source == "data"
+
+
 def write(tmp_path: Path, text: str) -> Path:
     p = tmp_path / "p.toml"
     p.write_text(text)

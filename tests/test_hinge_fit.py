@@ -119,11 +119,17 @@ def test_no_false_alarm_on_the_correct_skeleton(captures, motion):
     assert all(f.checked for f in findings.values())
     assert all(f.fits for f in findings.values()), findings
     edit_motion(captures[motion].sensors)  # does not raise
-    # the default zero estimate keeps the skeleton's: the synthetic limbs never overshoot it
-    same, _c, est = fit_hinges(captures[motion].sensors, axes=False)
-    assert same is captures[motion].sensors
+    # the default zero estimate keeps the skeleton's: the synthetic limbs never overshoot it;
+    # only the lateral zero (the straight limb's own lateral swing) comes from the data
+    fitted, _c, est = fit_hinges(captures[motion].sensors, axes=False)
     assert all(e.zero_source == "skeleton" and e.axis_source == "skeleton"
                for e in est.values())
+    for child, e in est.items():
+        seg, old = fitted.skeleton[child], captures[motion].sensors.skeleton[child]
+        assert (seg.hinge_axis, seg.flexion_range) == (old.hinge_axis, old.flexion_range)
+        if e.lateral_zero_source == "data":
+            assert seg.lateral_zero == pytest.approx(np.deg2rad(e.lateral_zero_deg))
+            assert abs(e.lateral_zero_deg) <= 7.0
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
@@ -140,7 +146,9 @@ def test_wrong_skeleton_refused_and_repaired_by_the_estimate(captures, motion, w
         assert "right_lower_leg" in str(info.value) and "\n" not in str(info.value)
     fitted, _constraints, _est = fit_hinges(given)
     repaired = median_errors(edit_motion(fitted).motion, cap.truth.motion)
-    correct = median_errors(edit_motion(cap.sensors).motion, cap.truth.motion)
+    # the right skeleton, with the lateral zeros the data shows (as the fit above estimates)
+    own, _c, _e = fit_hinges(cap.sensors, axes=False)
+    correct = median_errors(edit_motion(own).motion, cap.truth.motion)
     for parent, child in skeleton.limb_pairs:
         for name in (parent, child):
             i = skeleton.index(name)

@@ -50,6 +50,7 @@ from .edit import (
     TWIST_EPSILON,
     _checked_conditioning,
     edit_orientations,
+    skeleton_lateral_zero,
     zero_share,
 )
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
@@ -98,7 +99,8 @@ def baseline_edit_orientations(
             i_p, i_c, skeleton.bone_axes[i_p], skeleton.bone_axes[i_c], d0, h, n,
             R.from_quat(skeleton.rest_relative(child), scalar_first=True), seg.flexion_range,
             seg.twist_range if seg.kind == JointKind.HINGE_TWIST else None,
-            zero_share((lateral_zero or {}).get(child, 0.0), laxity),
+            zero_share((lateral_zero or {}).get(child, skeleton_lateral_zero(skeleton, child)),
+                       laxity),
         ))
     for t in range(out.shape[0]):
         for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist, zeta in pairs:

@@ -391,17 +391,21 @@ class HingeBand(Region):
 
     In the hinge frame ``(d0, ĥ, n̂)`` (parent frame, :meth:`Skeleton.hinge_frame`), with
     ``x = ŵ·d0, y = ŵ·n̂, z = ŵ·ĥ``: flexion ``φ = atan2(y, x)`` and lateral swing
-    ``β = asin(z)`` (docs/mathematics.md).  The KCA is ``φ ∈ [φ_min, φ_max]`` and ``|β| ≤ tol``: a
-    "rectangle" in the coordinates that have ĥ as pole, bounded by two small circles
-    ``β = ±tol`` and two meridian arcs ``φ = φ_min``, ``φ = φ_max``.  Outside, the distance is
-    the minimum over these four arcs, each in closed form (exact, not an approximation):
-    to a small circle at the same φ, ``|β| − tol``; to a meridian, the maximum of
-    ``cos β_p cos(φ_p − φ_e) cos β + sin β_p sin β`` over ``β ∈ [−tol, tol]``.
+    ``β = asin(z)`` (docs/mathematics.md).  The KCA is ``φ ∈ [φ_min, φ_max]`` and
+    ``|β − c| ≤ tol``: a "rectangle" in the coordinates that have ĥ as pole, bounded by two
+    small circles ``β = c ± tol`` and two meridian arcs ``φ = φ_min``, ``φ = φ_max``.  The
+    centre c is the lateral swing of the person's own straight limb (``Segment.lateral_zero``,
+    0 by default), about which the edit keeps its laxity, so a straight limb the edit keeps is
+    inside.  Outside, the distance is the minimum over these four arcs, each in closed form
+    (exact, not an approximation): to a small circle at the same φ, ``|β − c| − tol``; to a
+    meridian, the maximum of ``cos β_p cos(φ_p − φ_e) cos β + sin β_p sin β`` over
+    ``β ∈ [c − tol, c + tol]``.
 
     Parameters
     ----------
     flexion_deg : ``(φ_min, φ_max)`` degrees, ``φ_min < φ_max``, span below 360°.
     lateral_tolerance_deg : ``tol`` degrees, in [0, 90).
+    lateral_centre_deg : ``c`` degrees, ``|c| + tol < 90``.
     skeleton, name : build the hinge frame from ``skeleton.hinge_frame(name)``; or
     frame : ``(d0, ĥ, n̂)`` given directly (orthonormal, parent frame).
     """
@@ -414,6 +418,7 @@ class HingeBand(Region):
         skeleton: Skeleton | None = None,
         name: str | None = None,
         frame: Sequence[Any] | None = None,
+        lateral_centre_deg: float = 0.0,
     ) -> None:
         lo, hi = (float(x) for x in flexion_deg)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and hi - lo < 360.0):
@@ -421,6 +426,9 @@ class HingeBand(Region):
         tol = float(lateral_tolerance_deg)
         if not 0.0 <= tol < 90.0:
             raise ValueError(f"lateral tolerance must be in [0, 90) degrees, got {tol}")
+        mid = float(lateral_centre_deg)
+        if not abs(mid) + tol < 90.0:
+            raise ValueError(f"lateral centre ± tolerance must lie within ±90°, got {mid}")
         if frame is None:
             if skeleton is None or name is None:
                 raise TypeError(
@@ -437,6 +445,7 @@ class HingeBand(Region):
         self.d0, self.hinge, self.normal = d0, h, n
         self._lo, self._span = np.deg2rad(lo), np.deg2rad(hi - lo)
         self._tol = np.deg2rad(tol)
+        self.lateral_centre_deg, self._mid = mid, np.deg2rad(mid)
 
     @classmethod
     def for_segment(
@@ -446,10 +455,13 @@ class HingeBand(Region):
         flexion_deg: Sequence[float] | None = None,
         lateral_tolerance_deg: float = DEFAULT_LATERAL_TOLERANCE_DEG,
     ) -> HingeBand:
-        """Band of hinge segment ``name``; flexion range defaults to the segment's own."""
+        """Band of hinge segment ``name``: the segment's own flexion range (by default) and
+        lateral zero (``Segment.lateral_zero`` as centre, 0 where unset)."""
         if flexion_deg is None:
             flexion_deg = tuple(np.rad2deg(skeleton[name].flexion_range))
-        return cls(flexion_deg, lateral_tolerance_deg, skeleton=skeleton, name=name)
+        mid = float(np.rad2deg(skeleton[name].lateral_zero or 0.0))
+        return cls(flexion_deg, lateral_tolerance_deg, skeleton=skeleton, name=name,
+                   lateral_centre_deg=mid)
 
     # coordinates ------------------------------------------------------------
     def angles(self, w: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -464,7 +476,8 @@ class HingeBand(Region):
 
     def _inside_angles(self, phi: np.ndarray, beta: np.ndarray) -> np.ndarray:
         """:meth:`contains` from the angles."""
-        return (np.abs(beta) <= self._tol + BORDER_TOL) & self._in_flexion(phi, BORDER_TOL)
+        return (np.abs(beta - self._mid) <= self._tol + BORDER_TOL) & self._in_flexion(
+            phi, BORDER_TOL)
 
     def _point(self, phi: np.ndarray, beta: np.ndarray) -> np.ndarray:
         cb = np.cos(beta)[..., None]
@@ -486,14 +499,14 @@ class HingeBand(Region):
         their closest point (for the angle to it), built per component.
         """
         in_range = self._in_flexion(phi)
-        dists = [np.where(in_range, np.abs(beta - sign * self._tol), np.inf)
+        dists = [np.where(in_range, np.abs(beta - (self._mid + sign * self._tol)), np.inf)
                  for sign in (1.0, -1.0)]
         cos_beta, sin_beta = np.cos(beta), np.sin(beta)
         wx, wy, wz = np.ascontiguousarray(np.moveaxis(w, -1, 0))
         for phi_e in (self._lo, self._lo + self._span):
             best = np.clip(
-                np.arctan2(sin_beta, cos_beta * np.cos(phi - phi_e)), -self._tol, self._tol
-            )
+                np.arctan2(sin_beta, cos_beta * np.cos(phi - phi_e)), self._mid - self._tol,
+                self._mid + self._tol)
             # _point(φ_e, best): the meridian's own direction is one constant vector.
             merid = np.cos(phi_e) * self.d0 + np.sin(phi_e) * self.normal
             cb, sb = np.cos(best), np.sin(best)
@@ -528,14 +541,14 @@ class HingeBand(Region):
         # Small circles β = ±tol, reachable at the same φ only when φ is in range.
         in_range = self._in_flexion(phi)
         for sign in (1.0, -1.0):
-            edge = sign * self._tol
+            edge = self._mid + sign * self._tol
             cands.append(self._point(phi, np.full_like(beta, edge)))
             dists.append(np.where(in_range, np.abs(beta - edge), np.inf))
         # Meridian arcs φ = φ_e, |β| ≤ tol: maximize A cos β + B sin β on the interval.
         for phi_e in (self._lo, self._lo + self._span):
             a = np.cos(beta) * np.cos(phi - phi_e)
             b = np.sin(beta)
-            best = np.clip(np.arctan2(b, a), -self._tol, self._tol)
+            best = np.clip(np.arctan2(b, a), self._mid - self._tol, self._mid + self._tol)
             pt = self._point(np.full_like(phi, phi_e), best)
             cands.append(pt)
             dists.append(_angle(w, pt))
@@ -558,20 +571,23 @@ class HingeBand(Region):
         return _keep_nan(w, np.where(self.contains(w)[..., None], raw, point))
 
     def boundary(self, n: int = 256) -> list[np.ndarray]:
-        """One closed loop: β = +tol from φ_min to φ_max, the φ_max meridian, back along −tol."""
+        """One closed loop: β = c + tol from φ_min to φ_max, the φ_max meridian, back along
+        c − tol."""
         m = max(8, n // 2 - 8)
         phi = self._lo + np.linspace(0.0, self._span, m)
-        beta = np.linspace(self._tol, -self._tol, 8)[1:-1]
-        top = self._point(phi, np.full(m, self._tol))
+        hi, lo = self._mid + self._tol, self._mid - self._tol
+        beta = np.linspace(hi, lo, 8)[1:-1]
+        top = self._point(phi, np.full(m, hi))
         right = self._point(np.full(beta.size, phi[-1]), beta)
-        bottom = self._point(phi[::-1], np.full(m, -self._tol))
+        bottom = self._point(phi[::-1], np.full(m, lo))
         left = self._point(np.full(beta.size, phi[0]), beta[::-1])
         return [np.vstack([top, right, bottom, left, top[:1]])]
 
     def __repr__(self) -> str:
         lo, hi = self.flexion_deg
         tol = self.lateral_tolerance_deg
-        return f"HingeBand(flexion_deg=({lo:g}, {hi:g}), lateral_tolerance_deg={tol:g})"
+        mid = f", lateral_centre_deg={self.lateral_centre_deg:g}" if self._mid else ""
+        return f"HingeBand(flexion_deg=({lo:g}, {hi:g}), lateral_tolerance_deg={tol:g}{mid})"
 
 
 class PolygonRegion(Region):
@@ -1018,6 +1034,7 @@ _SEGMENT_KEYS = {
     "hinge_axis",
     "flexion_range_deg",
     "lateral_tolerance_deg",
+    "lateral_zero_deg",
     "twist_range_deg",
     "caps",
     "add_caps",
@@ -1194,7 +1211,8 @@ def parse_profile(
         if "length" in table:
             lengths[canon] = chk.number(table["length"], f"{field}.length", 0.0, 3.0, open_lo=True)
         changes: dict[str, Any] = {}
-        hinge_keys = {"hinge_axis", "flexion_range_deg", "lateral_tolerance_deg"} & set(table)
+        hinge_keys = {"hinge_axis", "flexion_range_deg", "lateral_tolerance_deg",
+                      "lateral_zero_deg"} & set(table)
         if hinge_keys and not seg.is_hinge:
             k = sorted(hinge_keys)[0]
             raise chk.fail(f"{field}.{k}", f"{canon} is not a hinge joint ({seg.kind.value})")
@@ -1220,6 +1238,10 @@ def parse_profile(
                 table["flexion_range_deg"], f"{field}.flexion_range_deg", -180.0, 180.0, True
             )
             changes["flexion_range"] = (float(np.deg2rad(lo)), float(np.deg2rad(hi)))
+        if "lateral_zero_deg" in table:  # the edit keeps its laxity (≤ 7°) about it
+            lim = DEFAULT_LATERAL_TOLERANCE_DEG
+            changes["lateral_zero"] = float(np.deg2rad(chk.number(
+                table["lateral_zero_deg"], f"{field}.lateral_zero_deg", -lim, lim)))
         if "twist_range_deg" in table:
             lo, hi = chk.range_deg(
                 table["twist_range_deg"], f"{field}.twist_range_deg", -180.0, 180.0, False

@@ -173,6 +173,12 @@ def estimate_lateral_zero(
     return out
 
 
+def skeleton_lateral_zero(skeleton: Skeleton, child: str) -> float:
+    """δ of ``child`` that the skeleton carries (``Segment.lateral_zero``; 0 where unset)."""
+    delta = skeleton[child].lateral_zero
+    return 0.0 if delta is None else float(delta)
+
+
 def twist_share(wn: np.ndarray, sagittal: np.ndarray, phi0: float) -> np.ndarray:
     """w = k² / (k² + μ²): the least-squares share of the correction given to the parent twist.
 
@@ -866,8 +872,8 @@ def edit_orientations(
     processed in blocks of ``block`` (copy, then edit every pair in cache); the edit is per
     frame, so the result does not depend on ``block``.  Extra memory: the output array, the
     report (29 bytes per frame and pair) and a few MB of temporaries.  ``lateral_zero``: δ per
-    child (radians, :func:`estimate_lateral_zero`; absent children 0), see
-    :func:`edit_pair_reference`.
+    child (radians, :func:`estimate_lateral_zero`; absent children: the skeleton's
+    :func:`skeleton_lateral_zero`), see :func:`edit_pair_reference`.
     """
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
@@ -879,7 +885,7 @@ def edit_orientations(
     hinges = [
         (skeleton.index(p), skeleton.index(c),
          _Hinge.of(skeleton, p, c, alpha, conditioning, laxity,
-                   (lateral_zero or {}).get(c, 0.0)))
+                   (lateral_zero or {}).get(c, skeleton_lateral_zero(skeleton, c))))
         for p, c in pairs
     ]
     n = src.shape[0]
@@ -956,7 +962,8 @@ def edit_motion(
         :func:`motionsphere.hinge_fit.fit_hinges` instead).
     lateral_zero : δ per child segment (radians): the lateral swing of the person's own
         straight limb, around which the laxity is kept near full extension
-        (:func:`estimate_lateral_zero` estimates it from the data); default 0 (the hinge plane).
+        (:func:`estimate_lateral_zero` estimates it from the data); absent children take the
+        skeleton's (``Segment.lateral_zero``, which the hinge fit sets; 0 if unset).
     check_fit : first check that the skeleton's hinges fit the data
         (:func:`motionsphere.hinge_fit.require_hinge_fit`); False skips the check.
 

@@ -51,7 +51,20 @@ The estimate (:func:`estimate_hinges`) replaces, per pair, what the data can tel
   skeleton's zero is kept — data that stays above it (a walk never quite straightens the knee)
   does not show where the straight limb is, and moving the zero up would clamp those frames.
   The zero can be estimated alone, in the skeleton's hinge frame (``axes=False``): the command
-  line does that by default, the axis and side only with ``--estimate-axes``.
+  line does that by default, the axis and side only with ``--estimate-axes``;
+* **lateral zero** δ (the lateral swing of the person's own straight limb, about which the edit
+  keeps the laxity near full extension and the default KCA band is centred; a real knee's
+  straight direction sits a few degrees off any hinge plane) — the median lateral swing
+  β = asin(ŵ·ĥ) over the frames whose flexion from d0 is below the edit's φ₀ (10°), limited to
+  the laxity κ₀ (7°) and rounded to :data:`LATERAL_ZERO_STEP_DEG`; 0 (``"skeleton"``) with
+  fewer than :data:`ZERO_MIN_FRAMES` such frames.  A profile's ``lateral_zero_deg`` wins over
+  the estimate (``"profile"``).  Why the rounding: the estimate on an edited capture must give
+  the same δ, so that a second edit changes nothing.  The edit leaves every frame within the
+  band δ ± κ₀ as it is and puts the others on the band's edge on their own side of δ, which
+  keeps the median; only the few frames whose flexion the parent twist carries past φ₀ leave
+  the set, which moves the median by far less than the step (measured ≤ 0.002° on the
+  synthetic walks), so the rounded δ is the same unless the median lies that close to a
+  rounding boundary.
 
 :func:`apply_hinges` returns the adjusted skeleton: each child's ``hinge_axis`` replaced and
 its flexion range starting at the estimated zero (the edit measures flexion from the parent's
@@ -68,6 +81,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .edit import DEFAULT_CONDITIONING, DEFAULT_LAXITY
 from .errors import HingeFitError
 from .motion import Motion
 from .skeleton import Skeleton
@@ -120,6 +134,9 @@ ZERO_MIN_FRAMES = 10
 #: ... and moved only when the data's straight limb lies beyond it by more than this (degrees).
 ZERO_DEADBAND_DEG = 1.0
 _ZERO_MEDIAN_FRAMES = 5
+#: The lateral zero δ is rounded to this (degrees): a re-estimate on edited data gives the
+#: same δ (module docstring), so editing an edited capture changes nothing.
+LATERAL_ZERO_STEP_DEG = 0.1
 
 
 @dataclass(frozen=True)
@@ -162,7 +179,9 @@ class HingeEstimate:
     tells whether ``axis`` is a parent frame axis taken for it.  ``flipped``: the data flexes
     about the opposite of the skeleton's axis.  ``zero_deg`` is the straight limb's flexion
     measured from d0 in the new hinge frame (0 when the skeleton's is kept) and
-    ``zero_source`` ``"data"`` or ``"skeleton"``, with the reason.
+    ``zero_source`` ``"data"`` or ``"skeleton"``, with the reason.  ``lateral_zero_deg`` is δ,
+    the straight limb's lateral swing about the hinge plane, ``lateral_zero_source``
+    ``"data"``, ``"profile"`` (given, kept) or ``"skeleton"`` (too few straight frames: 0).
     """
 
     child: str
@@ -177,11 +196,14 @@ class HingeEstimate:
     zero_source: str
     zero_reason: str
     frames_used: int
+    lateral_zero_deg: float = 0.0
+    lateral_zero_source: str = "skeleton"
 
     def zero_dict(self) -> dict[str, Any]:
-        """The zero alone, JSON-ready (the same in whatever segment frames the capture uses)."""
+        """The zeros alone, JSON-ready (the same in whatever segment frames the capture uses)."""
         return {"zero_deg": self.zero_deg, "zero_source": self.zero_source,
-                "zero_reason": self.zero_reason}
+                "zero_reason": self.zero_reason, "lateral_zero_deg": self.lateral_zero_deg,
+                "lateral_zero_source": self.lateral_zero_source}
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready; ``axis`` and ``data_axis`` are coordinates in the parent's frame."""
@@ -196,6 +218,8 @@ class HingeEstimate:
             "zero_deg": self.zero_deg,
             "zero_source": self.zero_source,
             "zero_reason": self.zero_reason,
+            "lateral_zero_deg": self.lateral_zero_deg,
+            "lateral_zero_source": self.lateral_zero_source,
             "frames_used": self.frames_used,
         }
 
@@ -384,6 +408,21 @@ def _zero(phi: np.ndarray) -> tuple[float, str, str]:
     return 0.0, "skeleton", "consistent with the data (no frame beyond it)"
 
 
+def _lateral_zero(w: np.ndarray, d0: np.ndarray, h: np.ndarray, n: np.ndarray,
+                  given: float | None) -> tuple[float, str]:
+    """(δ degrees, source): the median lateral swing of the straight frames (module docstring)."""
+    if given is not None:
+        return float(np.rad2deg(given)), "profile"
+    phi0, _phi1 = DEFAULT_CONDITIONING
+    near = np.arctan2(w @ n, w @ d0) < phi0
+    if int(near.sum()) < ZERO_MIN_FRAMES:
+        return 0.0, "skeleton"
+    beta = float(np.median(np.arcsin(np.clip(w[near] @ h, -1.0, 1.0))))
+    beta = float(np.clip(beta, -DEFAULT_LAXITY, DEFAULT_LAXITY))
+    step = LATERAL_ZERO_STEP_DEG
+    return round(round(float(np.rad2deg(beta)) / step) * step, 6) + 0.0, "data"
+
+
 def estimate_hinges(
     motion: Motion,
     pairs: Sequence[tuple[str, str]] | None = None,
@@ -426,6 +465,7 @@ def estimate_hinges(
         n_new = np.cross(chosen, d0)
         phi = np.arctan2(data.w @ n_new, data.w @ d0)
         zero, source, reason = _zero(phi)
+        lat, lat_source = _lateral_zero(data.w, d0, chosen, n_new, skeleton[child].lateral_zero)
         out[child] = HingeEstimate(
             child=child, axis=chosen, data_axis=axis, frame_axis=frame,
             axis_source="data" if axes else "skeleton",
@@ -433,6 +473,7 @@ def estimate_hinges(
             flipped=bool(np.dot(chosen, h_skel) < 0), lateral_rms_deg=lateral_rms,
             zero_deg=float(np.rad2deg(zero)), zero_source=source, zero_reason=reason,
             frames_used=int(data.flexed.sum()),
+            lateral_zero_deg=lat, lateral_zero_source=lat_source,
         )
     return out
 
@@ -442,7 +483,8 @@ def apply_hinges(skeleton: Skeleton, estimates: Mapping[str, HingeEstimate]) -> 
 
     Where the zero was estimated from the data, the flexion range's lower end becomes
     ``min(lower end, zero)``, so a straight limb beyond the skeleton's zero is no longer
-    clamped; everything else (a profile's flexion range too) is kept.
+    clamped; each child's ``lateral_zero`` becomes the estimate's δ; everything else (a
+    profile's flexion range too) is kept.
     """
     updates = []
     for child, est in estimates.items():
@@ -452,7 +494,9 @@ def apply_hinges(skeleton: Skeleton, estimates: Mapping[str, HingeEstimate]) -> 
             lo = min(lo, float(np.deg2rad(est.zero_deg)))
         axis = seg.hinge_axis if est.axis_source == "skeleton" else tuple(
             float(x) for x in est.axis)
-        updates.append(replace(seg, hinge_axis=axis, flexion_range=(lo, hi)))
+        updates.append(replace(seg, hinge_axis=axis, flexion_range=(lo, hi),
+                               lateral_zero=seg.lateral_zero if est.lateral_zero_source
+                               == "skeleton" else float(np.deg2rad(est.lateral_zero_deg))))
     return skeleton.with_segments(updates)
 
 
@@ -492,7 +536,8 @@ def _fit(
     data: Mapping[str, _PairData] | None,
 ) -> tuple[Motion, ConstraintSet | None, dict[str, HingeEstimate]]:
     estimates = estimate_hinges(motion, axes=axes, _data=data)
-    if not axes and all(e.zero_source == "skeleton" for e in estimates.values()):
+    if not axes and all(e.zero_source == "skeleton" and e.lateral_zero_source != "data"
+                        for e in estimates.values()):
         return motion, constraints, estimates
     if not estimates:
         return motion, constraints, estimates

@@ -79,6 +79,10 @@ class Segment:
         the parent's distal end (``length_p · v̂_p``), so it follows length changes.
     hinge_axis : ĥ in the parent's frame (hinge joints only).
     flexion_range : allowed flexion (radians) for hinge joints.
+    lateral_zero : δ, the lateral swing (radians) of the person's own straight limb about the
+        hinge plane (hinge joints only), around which the edit keeps the laxity near full
+        extension and the default KCA band is centred; None where not given (0 is used; the
+        hinge fit estimates it from the data), a number where a profile or the fit set it.
     twist_range : allowed twist about the own bone axis (radians), e.g. pronation/supination.
     contacts : named points in the segment frame (metres), e.g. heel and toe of a foot.
     """
@@ -92,6 +96,7 @@ class Segment:
     offset: tuple[float, float, float] | None = None
     hinge_axis: tuple[float, float, float] | None = None
     flexion_range: tuple[float, float] = (0.0, np.deg2rad(150.0))
+    lateral_zero: float | None = None
     twist_range: tuple[float, float] = (0.0, 0.0)
     contacts: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
 

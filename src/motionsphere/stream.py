@@ -48,6 +48,7 @@ from .edit import (
     _checked_conditioning,
     _checked_hinge_frame,
     edit_orientations,
+    skeleton_lateral_zero,
     zero_share,
 )
 from .kinematics import (
@@ -162,9 +163,11 @@ class PairKernel:
         alpha: float = 1.0,
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
         laxity: float = DEFAULT_LAXITY,
-        lateral_zero: float = 0.0,
+        lateral_zero: float | None = None,
     ) -> None:
         seg_c = skeleton[child]
+        if lateral_zero is None:  # the skeleton's (the hinge fit's or a profile's)
+            lateral_zero = skeleton_lateral_zero(skeleton, child)
         self.parent, self.child = skeleton.resolve(parent), skeleton.resolve(child)
         self.i_p, self.i_c = skeleton.index(parent), skeleton.index(child)
         self.v_p = tuple(float(x) for x in skeleton.bone_axes[self.i_p])

@@ -82,6 +82,8 @@ LABELS: dict[str, str] = {
     "zero_deg": "zero °",
     "zero_source": "zero from",
     "zero_reason": "zero because",
+    "lateral_zero_deg": "lateral zero °",
+    "lateral_zero_source": "lateral zero from",
     "data_axis": "data's axis",
     "frame_axis": "a frame axis",
     "axis_source": "axis from",
@@ -228,10 +230,11 @@ def print_edit(edit: Mapping[str, Any], out=None) -> None:
 
 
 _FIT_ROWS = ("fits", "checked", "flexed_frames", "wrong_side_fraction", "kua_fraction",
-             "data_axis_angle_deg", "zero_deg", "zero_source")
+             "data_axis_angle_deg", "zero_deg", "zero_source", "lateral_zero_deg",
+             "lateral_zero_source")
 _AXIS_ROWS = ("axis", "data_axis", "axis_source", "frame_axis", "flipped",
               "angle_to_defined_deg", "lateral_rms_deg", "frames_used", "zero_deg",
-              "zero_source")
+              "zero_source", "lateral_zero_deg", "lateral_zero_source")
 
 
 def _cell(value: Any, key: str) -> str:
