@@ -345,8 +345,17 @@ def test_stream_warmup_passes_through_then_equals_the_batch_edit(captures):
     out = np.array([editor.push(t, t / 60.0, q[t]).orientations for t in range(len(q))])
     assert np.array_equal(out[:300], q[:300])  # the warm-up passes through untouched
     assert editor.misfit is None
-    batch, _ = edit_orientations(q, skeleton)
+    # then about the zeros the warm-up shows, as the batch commands fit them on a capture
+    fitted, _c, est = fit_hinges(Motion(q[:300], skeleton=skeleton), axes=False)
+    assert {c: e.zero_dict() for c, e in editor.hinges.items()} == {
+        c: e.zero_dict() for c, e in est.items()}
+    assert any(e.lateral_zero_deg != 0.0 for e in est.values())
+    assert editor.skeleton["right_lower_leg"].lateral_zero == fitted.skeleton[
+        "right_lower_leg"].lateral_zero
+    batch, _ = edit_orientations(q, fitted.skeleton)
     assert np.max(np.abs(out[300:] - batch[300:])) < 1e-12
+    plain, _ = edit_orientations(q, skeleton)  # the skeleton's zeros would edit differently
+    assert np.max(np.abs(out[300:] - plain[300:])) > 1e-6
 
 
 def test_stream_misfit_stops_editing(captures):

@@ -639,8 +639,11 @@ class StreamEditor:
         pass through unedited and are kept; then the skeleton's hinges are checked against
         them (:func:`motionsphere.hinge_fit.check_hinge_fit`).  If a hinge does not fit, the
         editor stops editing for good — every later frame passes through untouched —,
-        :attr:`misfit` says why and ``on_misfit`` is called with it; otherwise every later
-        frame is edited exactly as the batch edit.
+        :attr:`misfit` says why and ``on_misfit`` is called with it; otherwise the hinges'
+        zeros (flexion zero and lateral zero δ) are estimated from the warm-up window as the
+        batch commands do on a whole capture (:func:`motionsphere.hinge_fit.fit_hinges`,
+        ``axes=False``; a profile's lateral zero wins), :attr:`hinges` holds the estimates
+        and every later frame is edited exactly as the batch edit with that skeleton.
     """
 
     def __init__(
@@ -680,6 +683,8 @@ class StreamEditor:
         self.on_misfit = on_misfit
         #: why editing stopped after the warm-up (a hinge that does not fit), else None
         self.misfit: str | None = None
+        #: the zeros estimated from the warm-up window, ``{child: HingeEstimate}`` ({} before)
+        self.hinges: dict[str, Any] = {}
         self._warm: list[list[Quat]] | None = [] if self.warmup else None
 
     def reset(self) -> None:
@@ -780,7 +785,7 @@ class StreamEditor:
         self._warm.append(list(quats))
         if len(self._warm) < self.warmup:
             return True
-        from .hinge_fit import check_hinge_fit, misfits
+        from .hinge_fit import check_hinge_fit, fit_hinges, misfits
 
         window = Motion(np.array(self._warm, dtype=np.float64), skeleton=self.skeleton)
         self._warm = None  # judged once; memory freed
@@ -790,6 +795,14 @@ class StreamEditor:
                            + "; ".join(f"{c}: {w}" for c, w in bad))
             if self.on_misfit is not None:
                 self.on_misfit(self.misfit)
+            return True
+        fitted, self.constraints, self.hinges = fit_hinges(window, self.constraints, axes=False)
+        if fitted.skeleton is not self.skeleton:  # a zero moved: edit about the fitted hinges
+            self.skeleton = fitted.skeleton
+            self.kernels = [
+                PairKernel(self.skeleton, p, c, alpha=self.alpha, conditioning=self.conditioning)
+                for p, c in self.skeleton.limb_pairs
+            ]
         return True  # the last warm-up frame is not edited either
 
     def _edit_reference(

@@ -154,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
             for s, h in previous.items():
                 signal.signal(s, h)
         summary = stats.as_dict(editor)
-        summary["hinge_fit"] = {"warmup_frames": args.warmup, "misfit": editor.misfit}
+        summary["hinge_fit"] = {"warmup_frames": args.warmup, "misfit": editor.misfit,
+                                "pairs": {c: e.zero_dict() for c, e in editor.hinges.items()}}
         if args.stats_json is not None:
             from ..io.atomic import atomic_write
 
