@@ -297,6 +297,52 @@ def test_zero_estimated_by_default_on_the_command_line(walk_dir, tmp_path, capsy
     assert edit["hinge_fit"]["right_lower_leg"]["zero_source"] == "data"
 
 
+@pytest.mark.parametrize("overshoot_deg", [0.0, 7.0])
+@pytest.mark.parametrize("suffix", [".npz", ".sensors"])
+def test_edit_of_an_edited_capture_changes_nothing(walk_dir, tmp_path, capsys, overshoot_deg,
+                                                   suffix):
+    """The zeros are re-estimated from the edited data (the command line always fits), and
+    come out the same: the lateral zero is a median the edit keeps, rounded to 0.1°.  So a
+    second ``edit`` changes nothing beyond the writer's round trip (exact for .npz; 2e-6 rad
+    for the six decimals of .sensors).  With the knees straightening 7° beyond the hinge zero
+    the flexion zero is estimated too."""
+    source = walk_dir / "s1_walk_Xsens.sensors"
+    if overshoot_deg:
+        motion = io.read(source)
+        local = motion.local()
+        for child in ("right_lower_leg", "left_lower_leg"):
+            _d0, h, _n = motion.skeleton.hinge_frame(child)
+            i = motion.skeleton.index(child)
+            local[:, i] = qt.multiply(qt.from_axis_angle(h, np.deg2rad(-overshoot_deg)),
+                                      local[:, i])
+        source = tmp_path / "overshoot.npz"
+        io.write(Motion.from_local(local, motion.skeleton, fps=motion.fps), source)
+    once, twice = tmp_path / f"once{suffix}", tmp_path / f"twice{suffix}"
+    capsys.readouterr()
+    assert main(["edit", str(source), "-o", str(once), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert main(["edit", str(once), "-o", str(twice), "--json"]) == 0
+    second = json.loads(capsys.readouterr().out)
+    for child in ("right_lower_leg", "left_lower_leg"):
+        fit = first["hinge_fit"][child]
+        assert fit["lateral_zero_source"] == "data" and abs(fit["lateral_zero_deg"]) >= 1.0
+        assert fit["zero_source"] == ("data" if overshoot_deg else "skeleton")
+    for child, fit in first["hinge_fit"].items():
+        for key in ("lateral_zero_deg", "lateral_zero_source", "zero_source"):
+            assert second["hinge_fit"][child][key] == fit[key], (child, key)
+        # the flexion zero: the lowest running median of flexions the edit keeps (to rounding)
+        assert second["hinge_fit"][child]["zero_deg"] == pytest.approx(
+            fit["zero_deg"], abs=1e-9 if suffix == ".npz" else 2e-4)  # 2e-6 rad ≈ 1.1e-4°
+    a, b = io.read(once).orientations, io.read(twice).orientations
+    err = qt.angle_between(a, b)
+    # .sensors: the six decimals move a rotation by ≤ 2e-6 rad (docs/formats.md); a shank the
+    # first edit left on the edge of its band may so land up to that outside it, which the
+    # second edit removes by a parent twist of at most 7.5× it near extension (edit module
+    # docstring: w/k ≤ 7.5), then rounded again: ≤ (7.5 + 1) · 2e-6 rad (measured 1.02e-5)
+    bound = 1e-12 if suffix == ".npz" else 8.5 * 2e-6
+    assert np.all(np.isfinite(err)) and np.max(err) <= bound
+
+
 def test_inspect_warns_plot_refuses(walk_dir, tmp_path, capsys):
     source = walk_dir / "s1_walk_Xsens.sensors"
     profile = str(_profile(tmp_path / "flipped.toml", 180.0))

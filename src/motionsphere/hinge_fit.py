@@ -61,10 +61,11 @@ The estimate (:func:`estimate_hinges`) replaces, per pair, what the data can tel
   the estimate (``"profile"``).  Why the rounding: the estimate on an edited capture must give
   the same δ, so that a second edit changes nothing.  The edit leaves every frame within the
   band δ ± κ₀ as it is and puts the others on the band's edge on their own side of δ, which
-  keeps the median; only the few frames whose flexion the parent twist carries past φ₀ leave
-  the set, which moves the median by far less than the step (measured ≤ 0.002° on the
-  synthetic walks), so the rounded δ is the same unless the median lies that close to a
-  rounding boundary.
+  keeps the median as long as the set of frames stays the same — a frame leaves it only where
+  the parent twist raises its flexion past φ₀.  On the synthetic walks (seeds 0–4, 30 s) the
+  set stays the same and the median moves by < 1e-13° (rounding); the step absorbs such
+  noise (and a rare frame crossing φ₀), so the rounded δ is the same unless the median lies
+  that close to a rounding boundary.
 
 :func:`apply_hinges` returns the adjusted skeleton: each child's ``hinge_axis`` replaced and
 its flexion range starting at the estimated zero (the edit measures flexion from the parent's
