@@ -6,7 +6,10 @@ For a synthetic capture (``synthesize(motion, seconds, seed=s, error_source=...)
 
 * the truth's own orientations (the estimator's floor with perfect orientations),
 * SHMD (the simulated IMUs),
-* EHMD, the edit at α ∈ {0, 0.25, 0.5, 0.75, 1},
+* EHMD, the edit at α ∈ {0, 0.25, 0.5, 0.75, 1} as the command line makes it: after the hinge
+  fit (:func:`motionsphere.hinge_fit.fit_hinges`, ``axes=False``: each hinge's flexion zero and
+  lateral zero δ from the data, which the edit keeps its laxity about),
+* for comparison, the edit at α = 1 about the hinge plane (δ = 0: the skeleton alone),
 
 beside the *ideal anchor* (the lower of the two true ankles held fixed: the floor of any
 foot-anchored estimate on this take), and the horizontal drift after aligning the start
@@ -17,10 +20,11 @@ with the α of the smallest mean drift.
 ``--figures`` also prints, per seed and knee, what decides what the edit does to positions:
 the sensor-derived knee flexion histogram (shares below 10°, 10°–30°, above 30°), the
 lateral swing of the sensors and of the truth (median / p95, degrees), how far the edit
-at α = 1 moves the ankle relative to the hip (median / p95 / max, cm; and its max where the
-flexion is 30° or more, with the lateral swing left there), and the parent twist it adds
-(max size, rate p99 / max in °/s, and the largest change between frames per degree of the
-shank's own motion relative to the thigh).
+at α = 1 about the hinge plane (δ = 0) moves the ankle relative to the hip (median / p95 /
+max, cm; and its max where the flexion is 30° or more, with the lateral swing left there),
+the parent twist it adds (max size, rate p99 / max in °/s, and the largest change between
+frames per degree of the shank's own motion relative to the thigh), and the ankle
+displacement and twist of the command line's edit (about the fitted δ).
 
 Run:  .venv/bin/python benchmarks/alpha_study.py [--motion walk] [--seconds 30]
       [--seeds 0 1 2 3 4] [--error-source thigh|shank] [--figures]
@@ -34,7 +38,8 @@ import time
 import numpy as np
 
 from motionsphere import kinematics as k
-from motionsphere.edit import edit_motion, estimate_lateral_zero
+from motionsphere.edit import edit_motion
+from motionsphere.hinge_fit import fit_hinges
 from motionsphere.metrics import distal_displacement
 from motionsphere.sphere import segment_angles
 from motionsphere.synth import ERROR_SOURCES, MOTIONS, synthesize
@@ -92,13 +97,14 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
         fitted = k.skeleton_from_truth(truth, cap.sensors.skeleton)
         variants = {"truth orientations": truth.motion.orientations,
                     "SHMD": cap.sensors.orientations}
-        edits = {a: edit_motion(cap.sensors, alpha=a) for a in ALPHAS}
+        # the command line's edit: the zeros (flexion and lateral) fitted to the data first
+        zeroed, _c, hinges = fit_hinges(cap.sensors, axes=False)
+        zero = {c: np.deg2rad(e.lateral_zero_deg) for c, e in hinges.items()}
+        edits = {a: edit_motion(zeroed, alpha=a) for a in ALPHAS}
         for a, r in edits.items():
             variants[f"EHMD α={a:g}"] = r.motion.orientations
-        # the laxity kept about the knee's own straight direction (estimated from the data)
-        zero = estimate_lateral_zero(cap.sensors)
-        own = edit_motion(cap.sensors, lateral_zero=zero)
-        variants["EHMD α=1, own zero"] = own.motion.orientations
+        plane = edit_motion(cap.sensors)  # the skeleton's hinge plane (δ = 0)
+        variants["EHMD α=1, δ = 0"] = plane.motion.orientations
         roots = {label: k.estimate_positions(ori, fitted, fps, initial_root=root[0]).root
                  for label, ori in variants.items()}
         ankles = np.stack([truth.joints[:, fitted.index(f"{s}_foot")] for s in SIDES], axis=1)
@@ -108,15 +114,16 @@ def study(motion: str, seconds: float, seeds: list[int], error_source: str,
             drift["per_metre_pct"] = drift["mean"] / path if path > 0 else float("nan")
             rows.setdefault(label, []).append(drift)
         if figures:
+            own = edits[1.0]
             shifted = distal_displacement(cap.sensors, own.motion)
-            for side, f in knee_figures(cap, edits[1.0]).items():
+            for side, f in knee_figures(cap, plane).items():
                 knee = f"{side}_lower_leg"
                 moved = 100 * shifted[knee]
                 print(f"seed {seed} {side:5} flexion <10° {f['below_10']:.0%} "
                       f"10–30° {f['10_to_30']:.0%} >30° {f['above_30']:.0%} | lateral "
                       f"sensors {f['lateral_median']:.1f}/{f['lateral_p95']:.1f}° truth "
                       f"{f['truth_lateral_median']:.1f}/{f['truth_lateral_p95']:.1f}° "
-                      f"(median/p95) | ankle moved by the edit (α=1) "
+                      f"(median/p95) | ankle moved by the edit (α=1, δ = 0) "
                       f"{f['ankle_moved_median']:.1f}/{f['ankle_moved_p95']:.1f}/"
                       f"{f['ankle_moved_max']:.1f} cm (median/p95/max), "
                       f"{f['ankle_moved_flexed_max']:.3f} cm max where flexion ≥ 30° (lateral "
@@ -150,12 +157,12 @@ def main() -> None:
                         for key in ("mean", "max", "rmse", "per_metre_pct"))
         per = " ".join(f"{d['mean']:6.1f}" for d in ds)
         print(f"{label:<20} {m:7.1f} {mx:7.1f} {r:7.1f} {pm:6.2f}   {per}")
-    for label in ("EHMD α=1", "EHMD α=1, own zero"):
+    for label in ("EHMD α=1", "EHMD α=1, δ = 0"):
         diff = [e["mean"] - d["mean"] for e, d in zip(rows[label], rows["SHMD"], strict=True)]
         print(f"{label} − SHMD, per seed (cm): " + " ".join(f"{x:+.4f}" for x in diff)
               + f"; EHMD ≤ SHMD on {sum(x <= 0.0 for x in diff)} of {len(diff)}, within "
               f"0.001 cm on {sum(abs(x) < 1e-3 for x in diff)}")
-    best = min((lbl for lbl in rows if lbl.startswith("EHMD α=") and "zero" not in lbl),
+    best = min((lbl for lbl in rows if lbl.startswith("EHMD α=") and "δ" not in lbl),
                key=lambda lbl: np.mean([d["mean"] for d in rows[lbl]]))
     print(f"smallest mean drift among the edits: {best}")
     print(f"({time.perf_counter() - t0:.1f} s)")

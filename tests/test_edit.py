@@ -297,17 +297,20 @@ def test_laxity_about_the_knee_own_lateral_zero_keeps_the_walk_pelvis_estimate()
     stay where the sensors put them and the drift is SHMD's; beyond 30° of flexion the knee
     still ends in the hinge plane."""
     from motionsphere import kinematics as k
-    from motionsphere.edit import estimate_lateral_zero
+    from motionsphere.hinge_fit import fit_hinges
     from motionsphere.metrics import distal_displacement
     from motionsphere.synth import synthesize
 
     cap = synthesize("walk", seconds=30.0, seed=1)
     sensors, truth = cap.sensors, cap.truth
-    zero = estimate_lateral_zero(sensors)
+    own, _c, hinges = fit_hinges(sensors, axes=False)  # what every command does first
+    zero = {c: np.deg2rad(e.lateral_zero_deg) for c, e in hinges.items()}
     for child in KNEES:  # the person's valgus, outwards: right −, left + (3–7.5° in truth)
         assert 3.0 < abs(np.rad2deg(zero[child])) <= 7.0
     assert zero["right_lower_leg"] < 0.0 < zero["left_lower_leg"]
-    edited = edit_motion(sensors, lateral_zero=zero).motion
+    edited = edit_motion(own).motion  # about the skeleton's fitted δ
+    assert np.array_equal(edited.orientations,
+                          edit_motion(sensors, lateral_zero=zero).motion.orientations)
     moved = distal_displacement(sensors, edited)
     sk = sensors.skeleton
     for child in KNEES:
@@ -326,3 +329,29 @@ def test_laxity_about_the_knee_own_lateral_zero_keeps_the_walk_pelvis_estimate()
     shmd, ehmd = drift(sensors), drift(edited)
     assert plain > shmd + 0.1  # the edit about the hinge plane does worsen it here
     assert abs(ehmd - shmd) < 1e-3
+
+
+def test_default_eval_keeps_the_walk_pelvis_drift(tmp_path, capsys):
+    """The command line on the walk of seed 1: ``eval`` fits each knee's lateral zero (reported)
+    and its EHMD at α = 1 drifts no more than SHMD (within 0.001 cm), the edited knees lie in
+    the KCA centred on that zero, and the α sweep is made with the same δ (its α = 1 is the
+    EHMD figure)."""
+    import json
+
+    from motionsphere.cli import main
+
+    assert main(["synth", "-o", str(tmp_path), "--seed", "1", "--seconds", "30"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(tmp_path / "s1_walk_Xsens.sensors"), "--truth", str(tmp_path),
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    drift = report["pelvis_drift_cm"]
+    assert drift["ehmd"]["mean"] <= drift["shmd"]["mean"] + 1e-3
+    assert report["alpha_sweep"]["pelvis_drift_cm"]["1"]["mean"] == pytest.approx(
+        drift["ehmd"]["mean"], abs=1e-9)
+    for child in KNEES:
+        fit = report["hinge_fit"][child]
+        assert fit["lateral_zero_source"] == "data" and 3.0 < abs(fit["lateral_zero_deg"]) <= 7
+        assert report["segments"][child]["kua_fraction"]["ehmd"] == 0.0
+        # about the plane the person's own straight knee would count as outside half the time
+        assert report["segments"][child]["kua_fraction"]["shmd"] < 0.1

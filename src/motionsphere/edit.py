@@ -52,8 +52,9 @@ none).
 The band kept may be centred on the person's own straight limb instead of the hinge plane (a
 real knee's straight direction sits a few degrees off it, more under load): with ``lateral_zero``
 δ and ζ = clip(δ/κ₀, ±1) (:func:`zero_share`) it is ``κ(θ) [ζ − 1, ζ + 1]`` — δ ± κ₀ near full
-extension, the plane beyond φ₁ — in steps 2 and 3 in place of ±κ; δ = 0 by default,
-:func:`estimate_lateral_zero` estimates it from the data.
+extension, the plane beyond φ₁ — in steps 2 and 3 in place of ±κ.  δ is carried by the
+skeleton (``Segment.lateral_zero``, 0 where unset): :func:`motionsphere.hinge_fit.fit_hinges`
+estimates it from the data (every command does before editing) or a profile gives it.
 
 The excess ``e = |β| − κ`` (beyond the band) is shared between the parent twist and the
 child's motion by least squares.  A twist γ leaves ``e − k γ`` (linearized) to be projected
@@ -142,35 +143,6 @@ def zero_share(lateral_zero: float, laxity: float) -> float:
     if laxity <= 0.0:
         return 0.0
     return float(np.clip(float(lateral_zero) / float(laxity), -1.0, 1.0))
-
-
-def estimate_lateral_zero(
-    motion: Motion,
-    pairs: Sequence[tuple[str, str]] | None = None,
-    *,
-    conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
-    laxity: float = DEFAULT_LAXITY,
-) -> dict[str, float]:
-    """δ per child: the lateral swing of the straight limb in the data, ``{child: radians}``.
-
-    The median of β = asin(ŵ·ĥ) over the frames with sagittal flexion below φ₀ (a real knee's
-    straight direction is not the skeleton's: a real walk's optical truth sits about 4° off the
-    hinge plane there, more under load), limited to ±κ₀ (:func:`zero_share`); 0 where no such
-    frame is valid.  Pass it as ``lateral_zero`` to the edit.  An estimate from the data: a
-    second edit must be given the first one's δ to find nothing left to do.
-    """
-    from .sphere import segment_angles
-
-    skeleton = motion.skeleton
-    local = motion.local()
-    out: dict[str, float] = {}
-    for _parent, child in (skeleton.limb_pairs if pairs is None else pairs):
-        a = segment_angles(local, skeleton, child)
-        with np.errstate(invalid="ignore"):
-            near = np.isfinite(a.lateral) & (a.flexion < conditioning[0])
-        beta = float(np.median(a.lateral[near])) if near.any() else 0.0
-        out[child] = float(np.clip(beta, -laxity, laxity))
-    return out
 
 
 def skeleton_lateral_zero(skeleton: Skeleton, child: str) -> float:
@@ -365,7 +337,7 @@ def edit_pair_reference(
         (:func:`twist_share`), over φ₀–φ₁ the laxity fades out.
     laxity : κ₀, the lateral swing (radians) kept near full extension (module docstring).
     lateral_zero : δ, the lateral swing (radians) of the person's own straight limb
-        (:func:`estimate_lateral_zero`): the band kept is κ(θ) [ζ − 1, ζ + 1], ζ =
+        (``Segment.lateral_zero``): the band kept is κ(θ) [ζ − 1, ζ + 1], ζ =
         :func:`zero_share` (δ ± κ₀ near full extension); 0 centres it on the hinge plane.
 
     Returns
@@ -872,7 +844,7 @@ def edit_orientations(
     processed in blocks of ``block`` (copy, then edit every pair in cache); the edit is per
     frame, so the result does not depend on ``block``.  Extra memory: the output array, the
     report (29 bytes per frame and pair) and a few MB of temporaries.  ``lateral_zero``: δ per
-    child (radians, :func:`estimate_lateral_zero`; absent children: the skeleton's
+    child (radians; absent children: the skeleton's
     :func:`skeleton_lateral_zero`), see :func:`edit_pair_reference`.
     """
     if not 0.0 <= alpha <= 1.0:
@@ -962,8 +934,8 @@ def edit_motion(
         :func:`motionsphere.hinge_fit.fit_hinges` instead).
     lateral_zero : δ per child segment (radians): the lateral swing of the person's own
         straight limb, around which the laxity is kept near full extension
-        (:func:`estimate_lateral_zero` estimates it from the data); absent children take the
-        skeleton's (``Segment.lateral_zero``, which the hinge fit sets; 0 if unset).
+        absent children take the skeleton's (``Segment.lateral_zero``, which
+        :func:`motionsphere.hinge_fit.fit_hinges` estimates from the data; 0 if unset).
     check_fit : first check that the skeleton's hinges fit the data
         (:func:`motionsphere.hinge_fit.require_hinge_fit`); False skips the check.
 
