@@ -217,7 +217,7 @@ def region_parameters(region: Any) -> dict[str, float]:
 def with_region_parameters(base: Any, params: dict[str, float]) -> Any:
     """A new region from ``base`` with parameters (degrees) of :func:`region_parameters`.
 
-    Hinge bands keep their hinge frame; cap regions keep centres and basis, each radius grown
+    Hinge bands keep their hinge frame and lateral centre; cap regions keep centres and basis, each radius grown
     by ``cap_margin`` (limited to [1°, 180°]).
     """
     from ..constraints import CapRegion, HingeBand, SphericalCap
@@ -228,9 +228,11 @@ def with_region_parameters(base: Any, params: dict[str, float]) -> Any:
         hi = float(params.get("flexion_max", hi0))
         if hi <= lo:
             hi = lo + 1.0
+        mid = base.lateral_centre_deg  # the limb's own lateral zero stays the centre
         tol = float(np.clip(params.get("lateral_tolerance", base.lateral_tolerance_deg),
-                            0.0, 89.0))
-        return HingeBand((lo, hi), tol, frame=(base.d0, base.hinge, base.normal))
+                            0.0, 89.0 - abs(mid)))
+        return HingeBand((lo, hi), tol, frame=(base.d0, base.hinge, base.normal),
+                         lateral_centre_deg=mid)
     if isinstance(base, CapRegion):
         m = float(params.get("cap_margin", 0.0))
         caps = [SphericalCap(c.lat_deg, c.lon_deg, float(np.clip(c.radius_deg + m, 1.0, 180.0)))
