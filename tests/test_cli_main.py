@@ -64,9 +64,12 @@ def test_edit_then_inspect_shows_hinges(walk, tmp_path, capsys):
     # reads back within 2e-6 rad (docs/formats.md), so a knee's relative angles within
     # 2 × 2e-6 rad = 2.3e-4 degrees of the edit's zero.
     for name in ("right_lower_leg", "left_lower_leg"):
-        # near full extension the knee keeps up to the default 7° laxity (the KCA's band);
+        # near full extension the knee keeps up to the default 7° laxity (the KCA's band)
+        # about its own lateral zero δ (which inspect finds again on the edited data);
         # six decimals move a rotation by at most 2e-6 rad
-        assert report["segments"][name]["lateral_swing_deg"]["max"] <= 7.0 + 2.3e-4
+        delta = abs(report["hinge_fit"][name]["lateral_zero_deg"])
+        assert 0.0 < delta <= 7.0
+        assert report["segments"][name]["lateral_swing_deg"]["max"] <= delta + 7.0 + 2.3e-4
         assert report["segments"][name]["relative_twist_deg"]["max"] < 2.3e-4
         # Frames the edit left at the laxity's edge or clamped at full extension lie on the
         # KCA border; rounding to six decimals moves some of them up to 4e-6 rad past it (the
@@ -102,8 +105,11 @@ def test_eval_json_has_the_design_keys(walk, tmp_path, capsys):
         assert set(seg[key]) >= {"shmd", "ehmd"}
         assert set(seg[key]["shmd"]) == STATS
     assert set(seg["kua_fraction"]) >= {"shmd", "ehmd"}
-    # at most the 7° laxity kept near full extension, none where the knee is bent
-    assert seg["lateral_swing_deg"]["ehmd"]["max"] <= 7.0 + 1e-6
+    # at most the 7° laxity kept near full extension about the knee's own lateral zero δ,
+    # none where the knee is bent
+    delta = abs(report["hinge_fit"]["right_lower_leg"]["lateral_zero_deg"])
+    assert seg["lateral_swing_deg"]["ehmd"]["max"] <= delta + 7.0 + 1e-6
+    assert seg["kua_fraction"]["ehmd"] == 0.0  # the KCA band is centred on δ as well
     assert seg["lateral_swing_deg"]["ehmd"]["p95"] < seg["lateral_swing_deg"]["shmd"]["p95"]
     assert set(report["joint_position_error_cm"]) >= {"shmd", "ehmd"}
     assert set(report["joint_position_error_cm"]["ehmd"]) == STATS

@@ -217,8 +217,8 @@ def region_parameters(region: Any) -> dict[str, float]:
 def with_region_parameters(base: Any, params: dict[str, float]) -> Any:
     """A new region from ``base`` with parameters (degrees) of :func:`region_parameters`.
 
-    Hinge bands keep their hinge frame and lateral centre; cap regions keep centres and basis, each radius grown
-    by ``cap_margin`` (limited to [1°, 180°]).
+    Hinge bands keep their hinge frame and lateral centre; cap regions keep centres and basis,
+    each radius grown by ``cap_margin`` (limited to [1°, 180°]).
     """
     from ..constraints import CapRegion, HingeBand, SphericalCap
 
