@@ -215,6 +215,7 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
 
     from motionsphere import io as msio
     from motionsphere.edit import edit_motion
+    from motionsphere.hinge_fit import fit_hinges
 
     motion = constructed_capture()
     served = _Served(tmp_path, motion)
@@ -312,7 +313,9 @@ def test_view_in_real_browser(tmp_path: Path) -> None:
             frames = keyed_edit.meta["keyframes"]["frames"]
             assert len(frames) == 5 and 290 in frames and frames[0] == 0
             assert keyed_edit.meta["keyframes"]["interp"] == "slerp"
-            at_keys = edit_motion(motion.frames(np.asarray(frames)), alpha=0.5).motion
+            # (about the hinges `view` fits to the whole capture: zeros and lateral zeros)
+            fitted = fit_hinges(motion, axes=False)[0]
+            at_keys = edit_motion(fitted.frames(np.asarray(frames)), alpha=0.5).motion
             dots = np.abs(np.sum(keyed_edit.orientations[frames] * at_keys.orientations, -1))
             assert np.all(dots > 1 - 1e-9)
             between = np.setdiff1d(np.arange(motion.n_frames), frames)
