@@ -255,22 +255,103 @@ def test_laxity_equals_the_kca_band_half_width():
     assert DEFAULT_LAXITY == pytest.approx(np.deg2rad(DEFAULT_LATERAL_TOLERANCE_DEG))
 
 
-def test_near_extension_bound_on_the_realistic_walk():
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_near_extension_bound_on_the_realistic_walk(seed):
     """α = 1 on the synthetic walk (stance knee near extension, sensor lag, the person's own
     straight knee off the hinge zero): the ankles move relative to the hips by ≤ 2 cm at p95,
-    not at all (≤ 0.1 cm) wherever the knee flexes 30° or more, and the knee keeps ≤ 1° of
-    lateral swing there."""
+    not at all wherever the knee flexes φ₀ = 10° or more (≤ 0.1 cm asked where it flexes 30°),
+    and the knee keeps ≤ 1° of lateral swing beyond 30°.  The parent twist stays bounded
+    (|γ| < 45°) and changes by at most 8× the knee's own motion between frames (the
+    least-squares share's max w/k ≈ 7.5).  Seeds 3 and 4 are the walks whose right knees the
+    smoothstep fade moved by 3.0 and 2.2 cm (p95)."""
     from motionsphere.metrics import distal_displacement
     from motionsphere.synth import synthesize
 
-    sensors = synthesize("walk", seconds=30.0, seed=0).sensors
-    edited = edit_motion(sensors).motion
+    sensors = synthesize("walk", seconds=30.0, seed=seed).sensors
+    result = edit_motion(sensors)
+    edited = result.motion
     moved = {c: 100.0 * d for c, d in distal_displacement(sensors, edited).items()}  # cm
     sk = sensors.skeleton
     for child in KNEES:
-        flexed = np.rad2deg(segment_angles(sensors.local(), sk, child).flexion) >= 30.0
+        a = segment_angles(sensors.local(), sk, child)
+        flexion = np.rad2deg(a.flexion)
+        flexed = flexion >= 30.0
         assert flexed.sum() > 300
         assert np.percentile(moved[child], 95) <= 2.0, child
+        assert np.max(moved[child][flexion >= np.rad2deg(DEFAULT_CONDITIONING[0])]) < 1e-6
         assert np.max(moved[child][flexed]) <= 0.1, child
         lateral = np.rad2deg(np.abs(segment_angles(edited.local(), sk, child).lateral))
         assert np.max(lateral[flexed]) <= 1.0, child
+        gamma = np.rad2deg(result.report.pairs[child].parent_twist)
+        assert np.max(np.abs(gamma)) < 45.0, child
+        step = np.rad2deg(np.arccos(np.clip(np.sum(a.direction[1:] * a.direction[:-1], axis=1),
+                                            -1.0, 1.0)))
+        assert np.all(np.abs(np.diff(gamma)) <= 8.0 * step + 1e-9), child
+
+
+def test_laxity_about_the_knee_own_lateral_zero_keeps_the_walk_pelvis_estimate():
+    """The synthetic walk of seed 1, where the α = 1 edit about the hinge plane raises the
+    pelvis drift (+0.2 cm): the loaded straight knee's own valgus (the person's knee zero is not
+    the skeleton's) lies beyond κ₀ and is partly projected away, moving the landing ankle.
+    With the laxity kept about the knee's own lateral zero (estimated from the data) the ankles
+    stay where the sensors put them and the drift is SHMD's; beyond 30° of flexion the knee
+    still ends in the hinge plane."""
+    from motionsphere import kinematics as k
+    from motionsphere.hinge_fit import fit_hinges
+    from motionsphere.metrics import distal_displacement
+    from motionsphere.synth import synthesize
+
+    cap = synthesize("walk", seconds=30.0, seed=1)
+    sensors, truth = cap.sensors, cap.truth
+    own, _c, hinges = fit_hinges(sensors, axes=False)  # what every command does first
+    zero = {c: np.deg2rad(e.lateral_zero_deg) for c, e in hinges.items()}
+    for child in KNEES:  # the person's valgus, outwards: right −, left + (3–7.5° in truth)
+        assert 3.0 < abs(np.rad2deg(zero[child])) <= 7.0
+    assert zero["right_lower_leg"] < 0.0 < zero["left_lower_leg"]
+    edited = edit_motion(own).motion  # about the skeleton's fitted δ
+    assert np.array_equal(edited.orientations,
+                          edit_motion(sensors, lateral_zero=zero).motion.orientations)
+    moved = distal_displacement(sensors, edited)
+    sk = sensors.skeleton
+    for child in KNEES:
+        assert np.percentile(moved[child], 99) < 1e-4  # metres
+        flexed = segment_angles(sensors.local(), sk, child).flexion >= np.deg2rad(30.0)
+        lateral = segment_angles(edited.local(), sk, child).lateral
+        assert np.max(np.abs(lateral[flexed])) < 1e-9
+    fitted = k.skeleton_from_truth(truth, sk)
+    root = truth.motion.root_positions
+
+    def drift(motion):
+        est = k.estimate_positions(motion.orientations, fitted, motion.fps, initial_root=root[0])
+        return k.pelvis_drift(est.root, root, motion.fps)["horizontal"]["mean"]
+
+    plain = drift(edit_motion(sensors).motion)
+    shmd, ehmd = drift(sensors), drift(edited)
+    assert plain > shmd + 0.1  # the edit about the hinge plane does worsen it here
+    assert abs(ehmd - shmd) < 1e-3
+
+
+def test_default_eval_keeps_the_walk_pelvis_drift(tmp_path, capsys):
+    """The command line on the walk of seed 1: ``eval`` fits each knee's lateral zero (reported)
+    and its EHMD at α = 1 drifts no more than SHMD (within 0.001 cm), the edited knees lie in
+    the KCA centred on that zero, and the α sweep is made with the same δ (its α = 1 is the
+    EHMD figure)."""
+    import json
+
+    from motionsphere.cli import main
+
+    assert main(["synth", "-o", str(tmp_path), "--seed", "1", "--seconds", "30"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(tmp_path / "s1_walk_Xsens.sensors"), "--truth", str(tmp_path),
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    drift = report["pelvis_drift_cm"]
+    assert drift["ehmd"]["mean"] <= drift["shmd"]["mean"] + 1e-3
+    assert report["alpha_sweep"]["pelvis_drift_cm"]["1"]["mean"] == pytest.approx(
+        drift["ehmd"]["mean"], abs=1e-9)
+    for child in KNEES:
+        fit = report["hinge_fit"][child]
+        assert fit["lateral_zero_source"] == "data" and 3.0 < abs(fit["lateral_zero_deg"]) <= 7
+        assert report["segments"][child]["kua_fraction"]["ehmd"] == 0.0
+        # about the plane the person's own straight knee would count as outside half the time
+        assert report["segments"][child]["kua_fraction"]["shmd"] < 0.1

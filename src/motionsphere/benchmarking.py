@@ -37,14 +37,22 @@ import sys
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import quaternion as qt
-from .edit import DEFAULT_CONDITIONING, DEFAULT_LAXITY, TWIST_EPSILON, edit_orientations
+from .edit import (
+    DEFAULT_CONDITIONING,
+    DEFAULT_LAXITY,
+    TWIST_EPSILON,
+    _checked_conditioning,
+    edit_orientations,
+    skeleton_lateral_zero,
+    zero_share,
+)
 from .skeleton import JointKind, Skeleton, totalcapture_skeleton
 
 #: Tolerance of the baseline/fast agreement check (radians of quaternion difference).
@@ -68,6 +76,7 @@ def baseline_edit_orientations(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
 ) -> np.ndarray:
     """The edit written the straightforward way: a Python loop over frames and pairs, one
     scipy ``Rotation`` object per rotation (edit module docstring, steps 1–4).
@@ -80,7 +89,7 @@ def baseline_edit_orientations(
     from scipy.spatial.transform import Rotation as R
 
     out = np.array(orientations, dtype=np.float64, copy=True)
-    lo_c, hi_c = conditioning
+    lo_c, hi_c = _checked_conditioning(conditioning)
     pairs = []
     for parent, child in skeleton.limb_pairs:
         seg = skeleton[child]
@@ -90,9 +99,11 @@ def baseline_edit_orientations(
             i_p, i_c, skeleton.bone_axes[i_p], skeleton.bone_axes[i_c], d0, h, n,
             R.from_quat(skeleton.rest_relative(child), scalar_first=True), seg.flexion_range,
             seg.twist_range if seg.kind == JointKind.HINGE_TWIST else None,
+            zero_share((lateral_zero or {}).get(child, skeleton_lateral_zero(skeleton, child)),
+                       laxity),
         ))
     for t in range(out.shape[0]):
-        for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist in pairs:
+        for i_p, i_c, v_p, v_c, d0, h, n, q_rest, (lo, hi), twist, zeta in pairs:
             pq, cq = out[t, i_p], out[t, i_c]
             if not (np.all(np.isfinite(pq)) and pq.any() and np.all(np.isfinite(cq)) and cq.any()):
                 continue  # missing (NaN / all-zero) samples pass through
@@ -103,19 +114,25 @@ def baseline_edit_orientations(
             psi = math.atan2(wh, wn)
             theta = math.atan2(math.hypot(wh, wn), wd)
             sagittal = math.atan2(wn, wd)
-            x = min(max((sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+            # the twist's least-squares share k² / (k² + μ²), k = ŵ·n̂ ≥ 0, and its penalty
+            # μ = sin φ₀ (1 − S(φ_s/φ₀))
+            x = min(max(sagittal / lo_c, 0.0), 1.0)
+            mu = math.sin(lo_c) * (1.0 - x * x * (3.0 - 2.0 * x))
+            share = max(wn, 0.0) ** 2 / (max(wn, 0.0) ** 2 + mu * mu) if mu > 0.0 else 1.0
             z = min(max((math.pi - sagittal - lo_c) / (hi_c - lo_c), 0.0), 1.0)  # anti-pole
-            weight = alpha * x * x * (3.0 - 2.0 * x) * z * z * (3.0 - 2.0 * z)
+            weight = alpha * share * z * z * (3.0 - 2.0 * z)
             # the laxity κ(θ) kept near extension and the azimuth ψ* that keeps it
             u = min(max((theta - lo_c) / (hi_c - lo_c), 0.0), 1.0)
             kappa = laxity * (1.0 - u * u * (3.0 - 2.0 * u))
-            sb = min(max(wh, -math.sin(kappa)), math.sin(kappa))
+            k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band κ [ζ − 1, ζ + 1]
+            sb = min(max(wh, math.sin(k_lo)), math.sin(k_hi))
             psi_t = math.atan2(sb, math.sqrt(max(math.hypot(wh, wn) ** 2 - sb * sb, 0.0)))
-            gamma = 0.0 if abs(psi - psi_t) <= TWIST_EPSILON else weight * (psi - psi_t)
+            gamma = weight * (psi - psi_t)
+            gamma = 0.0 if abs(gamma) <= TWIST_EPSILON else gamma
             rp_new = rp * R.from_rotvec(gamma * v_p)
             flexion = math.atan2(math.sin(theta) * math.cos(psi - gamma), math.cos(theta))
             lateral = math.asin(min(max(math.sin(theta) * math.sin(psi - gamma), -1.0), 1.0))
-            kept = min(max(lateral, -kappa), kappa)
+            kept = min(max(lateral, k_lo), k_hi)
             flexion = min(max(flexion, lo), hi)
             u_dir = math.cos(kept) * (math.cos(flexion) * d0 + math.sin(flexion) * n)
             u_dir = u_dir + math.sin(kept) * h

@@ -36,32 +36,59 @@ keeping the child direction is the azimuth ψ of step 2 (β only equals ψ sin �
 so we use ψ, about the parent's bone axis, not the printed ``y`` axis.
 
 Conditioning near full extension.  At φ → 0 the azimuth ψ is undefined and jumps; twisting the
-parent by it would flip the upper segment between frames.  The correction is therefore faded with
-the (sagittal) flexion: ``α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀))``
-(S the smoothstep), φ_s = atan2(ŵ·n̂, ŵ·d0) — the second factor fades it out again where ŵ nears
-the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too,
-default φ₀ = 10°, φ₁ = 30°.  Between φ₁ and 180° − φ₁ (which contains the flexion ranges,
-0–150°) the edit is fully pose-preserving.  γ is continuous in time because ψ is discontinuous
-only where φ_s ≤ 0 or φ_s = 180° (the poles and the back of the hinge), where the weight is
-zero; the edit is per-frame (causal), so the streaming editor gives the same result.
+parent by it would flip the upper segment between frames.  More generally, rotating ŵ about d0
+by dγ changes its lateral part ŵ·ĥ by −(ŵ·n̂) dγ: a twist removes lateral swing at the rate
+``k = ŵ·n̂`` (≈ sin φ_s, φ_s = atan2(ŵ·n̂, ŵ·d0) the sagittal flexion), which vanishes as the
+limb straightens, so removing a lateral bend there takes a parent twist of about 1/k times the
+bend (ψ → 90° as φ_s → 0): part of it must either move the distal joint or stay.
 
-Near full extension a lateral bend can only become flexion by a large parent twist (ψ → 90° as
-φ_s → 0), so part of it must either move the distal joint or stay.  It stays, up to the joint's
-*laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))``, κ₀ = 7° by default (a straight knee has a
-few degrees of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the
-default half-width of the KCA's hinge band, so an edited frame lies in the KCA).  Only the
-lateral swing beyond κ is removed, by parent twist where the weight allows and by projection
-otherwise; a frame whose lateral swing is within κ is left as it is (parent bits untouched: a
-twist below 1e-12 rad counts as none), so the distal joint moves only by ``L sin(|β| − κ)`` at
-most, where |β| > κ and the weight is below 1.  κ is a function of θ, which neither the parent
-twist nor the kept swing changes (and projection only lowers), so a second edit finds nothing
-left to do.  ``laxity=0`` removes every lateral swing
-(the paper's strict hinge).  Bounds of the parent twist: |γ| ≤ |ψ − ψ*| < 90° (ŵ on the flexion
-side wherever the weight is non-zero); it is zero below φ₀ and grows smoothly (C¹) with φ_s
-through the band, so its rate is bounded by that of ψ there, ≈ |β̇| / sin φ₀.
+It stays up to the joint's *laxity*: ``κ(θ) = κ₀ (1 − S((θ − φ₀)/(φ₁ − φ₀)))`` (S the
+smoothstep, default φ₀ = 10°, φ₁ = 30°), κ₀ = 7° by default (a straight knee has a few degrees
+of varus–valgus laxity, p95 ≈ 7° in a real walk's optical truth; 7° is also the default
+half-width of the KCA's hinge band, so an edited frame lies in the KCA).  A frame whose lateral
+swing is within κ is left as it is (parent bits untouched: a twist below 1e-12 rad counts as
+none).
+
+The band kept may be centred on the person's own straight limb instead of the hinge plane (a
+real knee's straight direction sits a few degrees off it, more under load): with ``lateral_zero``
+δ and ζ = clip(δ/κ₀, ±1) (:func:`zero_share`) it is ``κ(θ) [ζ − 1, ζ + 1]`` — δ ± κ₀ near full
+extension, the plane beyond φ₁ — in steps 2 and 3 in place of ±κ.  δ is carried by the
+skeleton (``Segment.lateral_zero``, 0 where unset): :func:`motionsphere.hinge_fit.fit_hinges`
+estimates it from the data (every command does before editing) or a profile gives it.
+
+The excess ``e = |β| − κ`` (beyond the band) is shared between the parent twist and the
+child's motion by least squares.  A twist γ leaves ``e − k γ`` (linearized) to be projected
+away, which moves the distal joint by L (e − k γ); with the twist penalized by μ, minimizing
+``(e − k γ)² + μ² γ²`` gives ``γ = k e / (k² + μ²) = w · e/k``, ``w = k² / (k² + μ²)``
+(:func:`twist_share`), and e/k is, to
+first order, ψ − ψ*, the twist that removes the excess exactly (step 2).  So
+``α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀))`` — the last factor fades the twist out again where
+ŵ nears the anti-pole (φ_s → 180°, beyond any flexion range), where ψ is undefined too — with
+``k = max(ŵ·n̂, 0)`` and ``μ = sin φ₀ · (1 − S(φ_s/φ₀))``: zero twist on the back of the hinge
+and at the pole (k = 0), half of the correction where k = μ (φ_s ≈ φ₀/2), all of it from φ₀
+on (μ = 0, w = 1).  Between φ₀ and 180° − φ₁ (which contains the flexion ranges, 0–150°) the
+edit is therefore fully pose-preserving; below φ₀ the distal joint moves only where |β| > κ,
+by about ``L (1 − w)(|β| − κ)``.  Why this μ: the twist needed changes with ŵ at up to 1/k per
+radian (|∇ψ| = 1/sin θ, k ≤ sin θ); the share turns that into w/k = k/(k² + μ²), whose largest
+value over φ_s is 7.5 (at φ_s ≈ 7°) — about the 1/sin φ₀ = 5.8 of the full twist at φ₀ itself —
+so the twist changes at most about 7.5 times as fast as the shank moves relative to the thigh,
+however straight the limb (measured ≤ 7.4× on the synthetic walk).
+
+Bounds of the parent twist: |γ| ≤ w |ψ − ψ*| < 90° (where w > 0, ŵ is on the flexion side and
+ψ, ψ* lie on the same side of it), and near extension |γ| ≈ w e/k ≤ 7.5 e; its change
+between frames is at most ≈ 7.5 times the child's direction change relative to the parent (on
+the synthetic walk |γ| ≤ 30°, its rate ≤ 720°/s at p99, in the swing phase, where the knee
+itself turns at up to 740°/s).
+γ is continuous: wherever w > 0, ψ is continuous (|ψ| < 90°), ψ* is continuous in θ and β, and
+ψ − ψ* = 0 from both sides of |β| = κ; w → 0 as k → 0 (the pole and the back of the hinge,
+where ψ jumps) while |ψ − ψ*| stays below 90°, so γ → 0 there.  The edit is per-frame
+(causal), so the streaming editor gives the same result.  κ is a function of θ, which neither
+the parent twist nor the kept swing changes (and projection only lowers), so a second edit
+finds nothing left to do.  ``laxity=0`` removes every lateral swing (the paper's strict hinge;
+ψ* = 0, and γ ≈ w ψ → 0 at the pole since w ≤ sin²θ/μ²).
 Hyperextension (the child on the wrong side of the hinge, ŵ·n̂ < 0, |ψ| > 90°) is never "fixed"
-by a ±180° parent twist: the weight is zero there, flexion is clamped at 0 and the frame is
-reported.
+by a ±180° parent twist: the weight is zero there, flexion is clamped at the range's lower end
+and the frame is reported.
 
 The edit is idempotent (a second pass finds ψ = 0 and flexion in range) and touches only the
 edited segments; NaN samples pass through untouched.
@@ -82,15 +109,15 @@ from .skeleton import JointKind, Skeleton
 if TYPE_CHECKING:  # pragma: no cover
     from .constraints import ConstraintSet
 
-#: Default flexion band (radians) over which the pose-preserving correction fades in.
+#: Default conditioning band (φ₀, φ₁), radians: below φ₀ the parent twist is penalized (it takes
+#: its least-squares share, :func:`twist_share`), over φ₀–φ₁ the laxity fades out.
 DEFAULT_CONDITIONING = (np.deg2rad(10.0), np.deg2rad(30.0))
 
 #: Default lateral laxity κ₀ (radians) kept near full extension: the lateral swing a straight
 #: knee or elbow may keep (real knees have a few degrees of varus–valgus laxity there: the
 #: optical truth of a real level walk shows p95 ≈ 7°), equal to the default half-width of the
 #: hinge band of the KCA (``constraints.DEFAULT_LATERAL_TOLERANCE_DEG``), so an edited frame
-#: lies in the KCA.  On the synthetic walk it keeps the ankles within 2 cm (p95) of where the
-#: sensors put them relative to the hip; 5° gave 1.5–3.0 cm.
+#: lies in the KCA.
 DEFAULT_LAXITY = np.deg2rad(7.0)
 
 
@@ -105,15 +132,54 @@ def laxity_at(theta: np.ndarray, laxity: float, conditioning: tuple[float, float
     return float(laxity) * (1.0 - _smoothstep((theta - lo_c) / (hi_c - lo_c)))
 
 
-#: A parent twist below this (radians) is none: the lateral swing is already within κ, and the
-#: parent keeps its input bits (ψ and ψ* then differ by rounding only).
+def zero_share(lateral_zero: float, laxity: float) -> float:
+    """ζ = clip(δ/κ₀, −1, 1): where the laxity band sits about the hinge plane.
+
+    The band of lateral swing kept at θ is ``κ(θ) · [ζ − 1, ζ + 1]``: ``[δ − κ₀, δ + κ₀]`` near
+    full extension for a knee whose own straight direction lies δ off the hinge plane (|δ| ≤ κ₀),
+    shrinking to 0 with κ.  It always contains 0 and scales with κ(θ), so a frame that a second
+    edit sees (θ unchanged or lowered, κ unchanged or larger) lies in its band: idempotence.
+    """
+    if laxity <= 0.0:
+        return 0.0
+    return float(np.clip(float(lateral_zero) / float(laxity), -1.0, 1.0))
+
+
+def skeleton_lateral_zero(skeleton: Skeleton, child: str) -> float:
+    """δ of ``child`` that the skeleton carries (``Segment.lateral_zero``; 0 where unset)."""
+    delta = skeleton[child].lateral_zero
+    return 0.0 if delta is None else float(delta)
+
+
+def twist_share(wn: np.ndarray, sagittal: np.ndarray, phi0: float) -> np.ndarray:
+    """w = k² / (k² + μ²): the least-squares share of the correction given to the parent twist.
+
+    ``k = max(ŵ·n̂, 0)`` is the lateral swing a unit twist removes (∂(ŵ·ĥ)/∂γ = −ŵ·n̂) and
+    ``μ = sin φ₀ · (1 − S(φ_s/φ₀))`` (S the smoothstep, φ_s the sagittal flexion, φ₀ > 0) the
+    twist's penalty: minimizing ``(e − k γ)² + μ² γ²`` over the twist γ for an excess lateral
+    swing e gives ``γ = k e / (k² + μ²) = w · e / k``.  μ vanishes from φ₀ on (w = 1 exactly:
+    pose preserving); below, the twist takes half of the correction at about φ₀/2.  Zero on
+    the back of the hinge (ŵ·n̂ ≤ 0) and at the pole.
+    """
+    mu = np.sin(phi0) * (1.0 - _smoothstep(sagittal / phi0))
+    k = np.maximum(wn, 0.0)
+    kk = k * k
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(mu > 0.0, kk / (kk + mu * mu), 1.0)
+
+
+#: A parent twist below this (radians) is none, and the parent keeps its input bits: the lateral
+#: swing is already within κ (ψ and ψ* then differ by rounding only), or the twist's share
+#: vanishes (a straight limb, whose ψ is rounding noise).
 TWIST_EPSILON = 1e-12
 
 
-def _twist_needed(psi: np.ndarray, psi_target: np.ndarray) -> np.ndarray:
-    """ψ − ψ*, exactly 0 where it is below :data:`TWIST_EPSILON`."""
-    d = psi - psi_target
-    return np.where(np.abs(d) <= TWIST_EPSILON, 0.0, d)
+def _parent_twist(weight: np.ndarray, psi: np.ndarray, psi_target: np.ndarray | float
+                  ) -> np.ndarray:
+    """γ = α_eff (ψ − ψ*), exactly 0 where it is below :data:`TWIST_EPSILON` (a straight limb's
+    ψ is rounding noise, and its weight a vanishing share)."""
+    g = weight * (psi - psi_target)
+    return np.where(np.abs(g) <= TWIST_EPSILON, 0.0, g)
 
 
 def _hinge_swing(flexion: np.ndarray, kept: np.ndarray, h: np.ndarray, n: np.ndarray
@@ -129,14 +195,15 @@ def _hinge_swing(flexion: np.ndarray, kept: np.ndarray, h: np.ndarray, n: np.nda
     return qt.normalize(q)
 
 
-def _target_azimuth(sin_beta: np.ndarray, sin_theta: np.ndarray, kappa: np.ndarray
-                    ) -> np.ndarray:
-    """ψ*: the azimuth about d0 at which ŵ keeps the lateral swing λ* = clip(β, ±κ).
+def _target_azimuth(sin_beta: np.ndarray, sin_theta: np.ndarray, low: np.ndarray,
+                    high: np.ndarray) -> np.ndarray:
+    """ψ*: the azimuth about d0 at which ŵ keeps the lateral swing λ* = clip(β, low, high).
 
+    ``[low, high] = κ(θ) · [ζ − 1, ζ + 1]`` contains 0, so |sin λ*| ≤ |sin β| ≤ sin θ.
     sin λ* = sin θ sin ψ*, on the flexion side (cos ψ* ≥ 0): ψ* = atan2(sin λ*,
     √(sin²θ − sin²λ*)).  With κ = 0 it is 0 (the whole swing is removed).
     """
-    s = np.clip(sin_beta, -np.sin(kappa), np.sin(kappa))
+    s = np.clip(sin_beta, np.sin(low), np.sin(high))
     return np.arctan2(s, np.sqrt(np.maximum(sin_theta * sin_theta - s * s, 0.0)))
 
 
@@ -214,6 +281,15 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
+def _checked_conditioning(conditioning: tuple[float, float]) -> tuple[float, float]:
+    """(φ₀, φ₁) as floats, 0 < φ₀ < φ₁ (the twist's penalty fades out over [0, φ₀]), else
+    ValueError.  Shared by the implementations of the edit."""
+    lo_c, hi_c = (float(x) for x in conditioning)
+    if not 0.0 < lo_c < hi_c:
+        raise ValueError(f"conditioning band must satisfy 0 < φ₀ < φ₁, got {conditioning}")
+    return lo_c, hi_c
+
+
 def _checked_hinge_frame(
     skeleton: Skeleton, parent: str, child: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -241,6 +317,7 @@ def edit_pair_reference(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair: the readable definition of the edit (module docstring, steps 1–4).
 
@@ -256,9 +333,12 @@ def edit_pair_reference(
     parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
-    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in (and the laxity
-        fades out).
+    conditioning : (φ₀, φ₁) in radians, 0 < φ₀ < φ₁: below φ₀ the parent twist is penalized
+        (:func:`twist_share`), over φ₀–φ₁ the laxity fades out.
     laxity : κ₀, the lateral swing (radians) kept near full extension (module docstring).
+    lateral_zero : δ, the lateral swing (radians) of the person's own straight limb
+        (``Segment.lateral_zero``): the band kept is κ(θ) [ζ − 1, ζ + 1], ζ =
+        :func:`zero_share` (δ ± κ₀ near full extension); 0 centres it on the hinge plane.
 
     Returns
     -------
@@ -287,17 +367,20 @@ def edit_pair_reference(
     theta = np.arctan2(np.hypot(wh, wn), wd)  # angle of ŵ from the parent's bone axis
     sagittal = np.arctan2(wn, wd)
 
-    lo_c, hi_c = conditioning
-    # fade in leaving full extension, and out again approaching the anti-pole (φ_s → 180°)
+    lo_c, hi_c = _checked_conditioning(conditioning)
+    # the least-squares share of the twist near extension, and the fade-out approaching the
+    # anti-pole (φ_s → 180°)
     weight = (
         float(alpha)
-        * _smoothstep((sagittal - lo_c) / (hi_c - lo_c))
+        * twist_share(wn, sagittal, lo_c)
         * _smoothstep((np.pi - sagittal - lo_c) / (hi_c - lo_c))
     )
     # step 2: twist the parent towards ψ*, where ŵ keeps only the lateral swing allowed at θ
     kappa = laxity_at(theta, laxity, conditioning)
-    psi_target = _target_azimuth(wh, np.hypot(wh, wn), kappa)
-    gamma = weight * _twist_needed(psi, psi_target)
+    zeta = zero_share(lateral_zero, laxity)
+    k_lo, k_hi = kappa * (zeta - 1.0), kappa * (zeta + 1.0)  # the band kept: κ [ζ − 1, ζ + 1]
+    psi_target = _target_azimuth(wh, np.hypot(wh, wn), k_lo, k_hi)
+    gamma = _parent_twist(weight, psi, psi_target)
     p_new = qt.multiply(p, qt.from_axis_angle(v_p, gamma))
 
     # step 3: flexion and lateral swing of ŵ seen from the twisted parent; the lateral swing
@@ -305,7 +388,7 @@ def edit_pair_reference(
     remainder = psi - gamma
     flexion = np.arctan2(np.sin(theta) * np.cos(remainder), np.cos(theta))
     kept = np.clip(np.arcsin(np.clip(np.sin(theta) * np.sin(remainder), -1.0, 1.0)),
-                   -kappa, kappa)
+                   k_lo, k_hi)
     hyperextended = flexion < lo
     flexion_clamped = flexion > hi
     flexion = np.clip(flexion, lo, hi)
@@ -476,6 +559,7 @@ class _Hinge:
     c_hi: float
     c_scale: float
     laxity: float
+    zeta: float
     alpha: float
     twist: bool
     t_lo: float
@@ -483,7 +567,8 @@ class _Hinge:
 
     @classmethod
     def of(cls, skeleton: Skeleton, parent: str, child: str, alpha: float,
-           conditioning: tuple[float, float], laxity: float = DEFAULT_LAXITY) -> _Hinge:
+           conditioning: tuple[float, float], laxity: float = DEFAULT_LAXITY,
+           lateral_zero: float = 0.0) -> _Hinge:
         seg_c = skeleton[child]
         i_p, i_c = skeleton.index(parent), skeleton.index(child)
         v_p, v_c = skeleton.bone_axes[i_p], skeleton.bone_axes[i_c]
@@ -492,14 +577,14 @@ class _Hinge:
         w_terms = tuple(
             tuple((m, c) for m, c in enumerate(_consts(row)) if c != 0.0) for row in coef
         )
-        lo_c, hi_c = conditioning
+        lo_c, hi_c = _checked_conditioning(conditioning)
         t_lo, t_hi = seg_c.twist_range
         return cls(
             v_p=_consts(v_p), v_c=_consts(v_c), h=_consts(h), minus_n=_consts(-n),
             q_rest=_consts(skeleton.rest_relative(child)), w_terms=w_terms,
             lo=float(seg_c.flexion_range[0]), hi=float(seg_c.flexion_range[1]),
             c_lo=float(lo_c), c_hi=float(hi_c), c_scale=1.0 / (hi_c - lo_c),
-            laxity=float(laxity),
+            laxity=float(laxity), zeta=zero_share(lateral_zero, laxity),
             alpha=float(alpha),
             twist=seg_c.kind == JointKind.HINGE_TWIST, t_lo=float(t_lo), t_hi=float(t_hi),
         )
@@ -543,14 +628,12 @@ def _edit_block(
     )
     np.arcsin(np.clip(wh / k2, -1.0, 1.0), out=rep["lateral_before"])  # β
     rperp = np.sqrt(wh * wh + wn * wn)  # sin θ (times |q_rel|²)
-    # step 1 and the conditioning weight α_eff = α smoothstep((φ_s − φ₀)/(φ₁ − φ₀))
+    # step 1 and the conditioning weight α_eff = α w, w the least-squares share of the twist
+    # (twist_share: k = ŵ·n̂ ≥ 0, its penalty faded out by φ₀)
     psi = np.arctan2(wh, wn)
     sagittal = np.arctan2(wn, wd)
-    x = sagittal - g.c_lo
-    x *= g.c_scale
-    np.clip(x, 0.0, 1.0, out=x)
     weight = rep["weight"]
-    np.multiply(x * x, 3.0 - (x + x), out=weight)
+    weight[...] = twist_share(wn / k2, sagittal, g.c_lo)
     # ... and the fade-out towards the anti-pole: smoothstep((π − φ_s − φ₀)/(φ₁ − φ₀))
     z = np.subtract(np.pi - g.c_lo, sagittal, out=sagittal)
     z *= g.c_scale
@@ -563,18 +646,19 @@ def _edit_block(
     kept = rep["lateral_kept"]
     if g.laxity > 0.0:
         kappa = laxity_at(np.arctan2(rperp, wd), g.laxity, (g.c_lo, g.c_hi))
+        k_lo, k_hi = kappa * (g.zeta - 1.0), kappa * (g.zeta + 1.0)  # κ [ζ − 1, ζ + 1]
         inv_k2 = 1.0 / k2
-        np.multiply(weight, _twist_needed(psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
-                                                                kappa)), out=gamma)
+        gamma[...] = _parent_twist(weight, psi, _target_azimuth(wh * inv_k2, rperp * inv_k2,
+                                                                 k_lo, k_hi))
     else:  # ψ* = 0: the whole swing goes (a twist below TWIST_EPSILON still counts as none)
-        np.multiply(weight, _twist_needed(psi, 0.0), out=gamma)
+        gamma[...] = _parent_twist(weight, psi, 0.0)
     cg, sg = _half_angle(np.tan(0.25 * gamma))
     # step 3: φ' = atan2(sin θ cos(ψ − γ), cos θ), clamped to the flexion range; the lateral
     # swing λ = clip(asin(sin θ sin(ψ − γ)), ±κ) is kept
     cr, sr = _half_angle(np.tan(0.5 * (psi - gamma)))
     y = rperp * cr  # sin θ cos(ψ − γ)
     if g.laxity > 0.0:
-        np.clip(np.arcsin(np.clip(rperp * sr * inv_k2, -1.0, 1.0)), -kappa, kappa, out=kept)
+        np.clip(np.arcsin(np.clip(rperp * sr * inv_k2, -1.0, 1.0)), k_lo, k_hi, out=kept)
     else:
         kept[...] = 0.0
     flexion = np.arctan2(y, wd)
@@ -708,6 +792,7 @@ def edit_pair(
     alpha: float = 1.0,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, PairReport]:
     """Edit one limb pair; global orientations ``(..., 4)`` in, edited ones out.
 
@@ -718,8 +803,9 @@ def edit_pair(
     parent_q, child_q : global orientations R_p, R_c, shape (T, 4) (any leading shape).
     alpha : split of the correction between parent twist (1: pose preserving) and negation of
         the child's lateral swing (0), see the module docstring.
-    conditioning : flexion band (φ₀, φ₁) in radians over which α fades in.
+    conditioning : (φ₀, φ₁) in radians, as in :func:`edit_pair_reference`.
     laxity : κ₀, the lateral swing kept near full extension (radians; 0 removes it all).
+    lateral_zero : δ of the person's straight limb (radians), as in :func:`edit_pair_reference`.
 
     Returns
     -------
@@ -729,7 +815,7 @@ def edit_pair(
     child_q = np.asarray(child_q, dtype=np.float64)
     shape = np.broadcast_shapes(parent_q.shape, child_q.shape)
     both = np.stack(np.broadcast_arrays(parent_q, child_q), axis=-2).reshape(-1, 2, 4)
-    g = _Hinge.of(skeleton, parent, child, alpha, conditioning, laxity)
+    g = _Hinge.of(skeleton, parent, child, alpha, conditioning, laxity, lateral_zero)
     rep = _new_report_arrays(both.shape[0])
     for start in range(0, both.shape[0], BLOCK):
         _edit_columns(both, [(0, 1, g)], [rep], start, start + BLOCK)
@@ -748,6 +834,7 @@ def edit_orientations(
     clamp_rom: bool = False,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
     block: int = BLOCK,
 ) -> tuple[np.ndarray, EditReport]:
     """Edit global orientations (T, S, 4); returns a new array and the report.
@@ -756,7 +843,9 @@ def edit_orientations(
     clamped into their KCA) change; every other column is returned bit-identical.  Frames are
     processed in blocks of ``block`` (copy, then edit every pair in cache); the edit is per
     frame, so the result does not depend on ``block``.  Extra memory: the output array, the
-    report (29 bytes per frame and pair) and a few MB of temporaries.
+    report (29 bytes per frame and pair) and a few MB of temporaries.  ``lateral_zero``: δ per
+    child (radians; absent children: the skeleton's
+    :func:`skeleton_lateral_zero`), see :func:`edit_pair_reference`.
     """
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
@@ -767,7 +856,8 @@ def edit_orientations(
     pairs = list(skeleton.limb_pairs if pairs is None else pairs)
     hinges = [
         (skeleton.index(p), skeleton.index(c),
-         _Hinge.of(skeleton, p, c, alpha, conditioning, laxity))
+         _Hinge.of(skeleton, p, c, alpha, conditioning, laxity,
+                   (lateral_zero or {}).get(c, skeleton_lateral_zero(skeleton, c))))
         for p, c in pairs
     ]
     n = src.shape[0]
@@ -825,6 +915,7 @@ def edit_motion(
     pairs: Sequence[tuple[str, str]] | None = None,
     conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
     laxity: float = DEFAULT_LAXITY,
+    lateral_zero: Mapping[str, float] | None = None,
     hinge_axes: Mapping[str, np.ndarray] | None = None,
     check_fit: bool = True,
 ) -> EditResult:
@@ -841,6 +932,10 @@ def edit_motion(
     hinge_axes : optional ĥ per child segment (parent frame), replacing the skeleton's (to
         use the whole hinge the data shows — axis, side and zero — pass the motion of
         :func:`motionsphere.hinge_fit.fit_hinges` instead).
+    lateral_zero : δ per child segment (radians): the lateral swing of the person's own
+        straight limb, around which the laxity is kept near full extension
+        absent children take the skeleton's (``Segment.lateral_zero``, which
+        :func:`motionsphere.hinge_fit.fit_hinges` estimates from the data; 0 if unset).
     check_fit : first check that the skeleton's hinges fit the data
         (:func:`motionsphere.hinge_fit.require_hinge_fit`); False skips the check.
 
@@ -869,7 +964,7 @@ def edit_motion(
     orientations, report = edit_orientations(
         motion.orientations, skeleton, alpha=alpha, pairs=pairs,
         constraints=constraints, clamp_rom=clamp_rom, conditioning=conditioning,
-        laxity=laxity,
+        laxity=laxity, lateral_zero=lateral_zero,
     )
     edited = replace(motion, orientations=orientations)
     return EditResult(motion=edited, report=report)

@@ -45,8 +45,11 @@ from .edit import (
     DEFAULT_CONDITIONING,
     DEFAULT_LAXITY,
     TWIST_EPSILON,
+    _checked_conditioning,
     _checked_hinge_frame,
     edit_orientations,
+    skeleton_lateral_zero,
+    zero_share,
 )
 from .kinematics import (
     _DEFAULT,
@@ -130,10 +133,14 @@ class PairKernel:
     :func:`motionsphere.edit._edit_block`):
     ŵ = q_rel v̂_c q_rel⁻¹ with q_rel = R_p⁻¹ R_c (eq. 1); ψ = atan2(ŵ·ĥ, ŵ·n̂);
     θ = atan2(|ŵ − (ŵ·d0) d0|, ŵ·d0);
-    α_eff = α · S((φ_s − φ₀)/(φ₁ − φ₀)) · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with
-    φ_s = atan2(ŵ·n̂, ŵ·d0); κ = κ(θ) the laxity kept near extension, ψ* the azimuth that keeps
-    it; R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
-    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range), λ = clip(asin(sin θ sin(ψ − γ)), ±κ);
+    α_eff = α · w · S((π − φ_s − φ₀)/(φ₁ − φ₀)) (S the smoothstep) with w = k²/(k² + μ²),
+    k = max(ŵ·n̂, 0), μ = sin φ₀ (1 − S(φ_s/φ₀)), φ_s = atan2(ŵ·n̂, ŵ·d0);
+    κ = κ(θ) the laxity kept near extension, the band κ [ζ − 1, ζ + 1] about the limb's own
+    lateral zero (``lateral_zero``, ζ = :func:`~motionsphere.edit.zero_share`), ψ* the azimuth
+    that keeps λ* = clip(β, band);
+    R_p' = R_p · rot(v̂_p, γ), γ = α_eff (ψ − ψ*);
+    φ' = clip(atan2(sin θ cos(ψ − γ), cos θ), flexion range),
+    λ = clip(asin(sin θ sin(ψ − γ)), band);
     R_c' = R_p' · S · Q_rest · rot(v̂_c, τ'), S the shortest swing from d0 to
     cos λ (cos φ' d0 + sin φ' n̂) + sin λ ĥ (rot(ĥ, φ') for λ = 0), τ' the limited forearm twist
     (elbow) or 0
@@ -144,7 +151,7 @@ class PairKernel:
 
     __slots__ = (
         "parent", "child", "i_p", "i_c", "v_p", "v_c", "d0", "h", "n", "q_rest",
-        "lo", "hi", "c_lo", "c_span", "laxity", "alpha", "twist", "t_lo", "t_hi",
+        "lo", "hi", "c_lo", "c_span", "mu0", "laxity", "zeta", "alpha", "twist", "t_lo", "t_hi",
     )
 
     def __init__(
@@ -156,8 +163,11 @@ class PairKernel:
         alpha: float = 1.0,
         conditioning: tuple[float, float] = DEFAULT_CONDITIONING,
         laxity: float = DEFAULT_LAXITY,
+        lateral_zero: float | None = None,
     ) -> None:
         seg_c = skeleton[child]
+        if lateral_zero is None:  # the skeleton's (the hinge fit's or a profile's)
+            lateral_zero = skeleton_lateral_zero(skeleton, child)
         self.parent, self.child = skeleton.resolve(parent), skeleton.resolve(child)
         self.i_p, self.i_c = skeleton.index(parent), skeleton.index(child)
         self.v_p = tuple(float(x) for x in skeleton.bone_axes[self.i_p])
@@ -168,9 +178,11 @@ class PairKernel:
         self.n = tuple(float(x) for x in n)
         self.q_rest = tuple(float(x) for x in skeleton.rest_relative(child))
         self.lo, self.hi = (float(x) for x in seg_c.flexion_range)
-        self.c_lo = float(conditioning[0])
-        self.c_span = float(conditioning[1] - conditioning[0])
+        self.c_lo, c_hi = _checked_conditioning(conditioning)
+        self.c_span = c_hi - self.c_lo
+        self.mu0 = math.sin(self.c_lo)
         self.laxity = float(laxity)
+        self.zeta = zero_share(lateral_zero, laxity)
         self.alpha = float(alpha)
         self.twist = seg_c.kind == JointKind.HINGE_TWIST
         self.t_lo, self.t_hi = (float(x) for x in seg_c.twist_range)
@@ -194,28 +206,36 @@ class PairKernel:
         psi = atan2(wh, wn)
         theta = atan2(math.hypot(wh, wn), wd)
         sagittal = atan2(wn, wd)
-        x = (sagittal - self.c_lo) / self.c_span
+        # the least-squares share of the twist, k² / (k² + μ²) with k = max(ŵ·n̂, 0) and the
+        # penalty μ = sin φ₀ (1 − S(φ_s/φ₀)) (edit.twist_share)
+        x = sagittal / self.c_lo
         x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+        mu = self.mu0 * (1.0 - x * x * (3.0 - 2.0 * x))
+        k = wn if wn > 0.0 else 0.0
+        share = k * k / (k * k + mu * mu) if mu > 0.0 else 1.0
         z = (math.pi - sagittal - self.c_lo) / self.c_span  # fade-out near the anti-pole
         z = 0.0 if z < 0.0 else (1.0 if z > 1.0 else z)
-        weight = self.alpha * (x * x * (3.0 - 2.0 * x)) * (z * z * (3.0 - 2.0 * z))
+        weight = self.alpha * share * (z * z * (3.0 - 2.0 * z))
         # the lateral swing κ(θ) kept near extension, and the azimuth ψ* that keeps it
         u = (theta - self.c_lo) / self.c_span
         u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
         kappa = self.laxity * (1.0 - u * u * (3.0 - 2.0 * u))
+        k_lo, k_hi = kappa * (self.zeta - 1.0), kappa * (self.zeta + 1.0)  # κ [ζ − 1, ζ + 1]
         sin_theta = math.hypot(wh, wn)
-        sk = sin(kappa)
-        sb = -sk if wh < -sk else (sk if wh > sk else wh)
+        s_lo, s_hi = sin(k_lo), sin(k_hi)
+        sb = s_lo if wh < s_lo else (s_hi if wh > s_hi else wh)
         psi_target = atan2(sb, sqrt(max(sin_theta * sin_theta - sb * sb, 0.0)))
         need = psi - psi_target
-        gamma = 0.0 if abs(need) <= TWIST_EPSILON else weight * need
+        gamma = weight * need
+        if abs(gamma) <= TWIST_EPSILON:  # none: a straight limb's rounding, or no share
+            gamma = 0.0
         half = 0.5 * gamma
         sh = sin(half)
         vp = self.v_p
         pn = _qmul((pw, px, py, pz), (cos(half), sh * vp[0], sh * vp[1], sh * vp[2]))
         flexion = atan2(sin(theta) * cos(psi - gamma), cos(theta))
         lateral = math.asin(max(-1.0, min(1.0, sin(theta) * sin(psi - gamma))))
-        kept = -kappa if lateral < -kappa else (kappa if lateral > kappa else lateral)
+        kept = k_lo if lateral < k_lo else (k_hi if lateral > k_hi else lateral)
         hyper = flexion < self.lo and theta > 1e-9
         flexion = self.lo if flexion < self.lo else (self.hi if flexion > self.hi else flexion)
         half = 0.5 * flexion
@@ -611,7 +631,7 @@ class StreamEditor:
     constraints : KCA regions for ``clamp_rom``.
     clamp_rom : clamp ball joints into their KCA, as the batch option (slow path: every frame
         goes through ``edit_orientations``).
-    conditioning : the flexion band of the near-extension fade.
+    conditioning : (φ₀, φ₁) of the edit near full extension (:func:`motionsphere.edit.twist_share`).
     positions : estimate pelvis/foot positions (:class:`LivePositionEstimator`).
     fps : nominal frame rate, for the estimator's parameters given in seconds (frame
         numbers are its clock).
@@ -619,8 +639,11 @@ class StreamEditor:
         pass through unedited and are kept; then the skeleton's hinges are checked against
         them (:func:`motionsphere.hinge_fit.check_hinge_fit`).  If a hinge does not fit, the
         editor stops editing for good — every later frame passes through untouched —,
-        :attr:`misfit` says why and ``on_misfit`` is called with it; otherwise every later
-        frame is edited exactly as the batch edit.
+        :attr:`misfit` says why and ``on_misfit`` is called with it; otherwise the hinges'
+        zeros (flexion zero and lateral zero δ) are estimated from the warm-up window as the
+        batch commands do on a whole capture (:func:`motionsphere.hinge_fit.fit_hinges`,
+        ``axes=False``; a profile's lateral zero wins), :attr:`hinges` holds the estimates
+        and every later frame is edited exactly as the batch edit with that skeleton.
     """
 
     def __init__(
@@ -660,6 +683,8 @@ class StreamEditor:
         self.on_misfit = on_misfit
         #: why editing stopped after the warm-up (a hinge that does not fit), else None
         self.misfit: str | None = None
+        #: the zeros estimated from the warm-up window, ``{child: HingeEstimate}`` ({} before)
+        self.hinges: dict[str, Any] = {}
         self._warm: list[list[Quat]] | None = [] if self.warmup else None
 
     def reset(self) -> None:
@@ -760,7 +785,7 @@ class StreamEditor:
         self._warm.append(list(quats))
         if len(self._warm) < self.warmup:
             return True
-        from .hinge_fit import check_hinge_fit, misfits
+        from .hinge_fit import check_hinge_fit, fit_hinges, misfits
 
         window = Motion(np.array(self._warm, dtype=np.float64), skeleton=self.skeleton)
         self._warm = None  # judged once; memory freed
@@ -770,6 +795,14 @@ class StreamEditor:
                            + "; ".join(f"{c}: {w}" for c, w in bad))
             if self.on_misfit is not None:
                 self.on_misfit(self.misfit)
+            return True
+        fitted, self.constraints, self.hinges = fit_hinges(window, self.constraints, axes=False)
+        if fitted.skeleton is not self.skeleton:  # a zero moved: edit about the fitted hinges
+            self.skeleton = fitted.skeleton
+            self.kernels = [
+                PairKernel(self.skeleton, p, c, alpha=self.alpha, conditioning=self.conditioning)
+                for p, c in self.skeleton.limb_pairs
+            ]
         return True  # the last warm-up frame is not edited either
 
     def _edit_reference(
