@@ -514,10 +514,11 @@ def test_edit_of_an_edited_file_changes_nothing_beyond_the_bound(tmp_path):
     read_once = io.read(once[0])
     twice = io.write(edit_motion(read_once).motion, tmp_path / "twice_Xsens.sensors")
     read_twice = io.read(twice[0])
-    # Editing the rounded rotations again moves them by no more than a few times what writing
-    # six decimals can explain (docs/formats.md: 1e-5 rad).
+    # Editing the rounded rotations again moves them by no more than the documented bound:
+    # the rounding plus the near-extension twist's largest gain on it, (7.5 + 1) x 2e-6 rad
+    # (docs/formats.md).
     angles = _rotation_angles(read_twice.orientations, read_once.orientations)
-    assert angles.max() <= 5 * SENSORS_ROUND_TRIP_RAD
+    assert angles.max() <= 8.5 * SENSORS_ROUND_TRIP_RAD
     a = once[0].read_text().splitlines()
     b = twice[0].read_text().splitlines()
     assert len(a) == len(b) and a[:2] == b[:2]
