@@ -747,3 +747,28 @@ def test_fuzz_ground_truth(tmp_path, which, data):
         io.read_truth(tmp_path)
     except InputError as exc:
         assert str(exc).startswith(str(tmp_path)) and "\n" not in str(exc)
+
+
+def test_ctrl_c_inside_the_npz_archive_is_an_interrupt_and_leaves_nothing(tmp_path, monkeypatch):
+    """A real SIGINT delivered while numpy's zip archive closes an entry (the window where
+    zipfile's own clean-up used to raise ValueError over the interrupt, and a traceback on the
+    closed file at garbage collection): the write raises KeyboardInterrupt, nothing is left."""
+    import gc
+    import zipfile
+
+    from motionsphere.io import npz
+
+    close = zipfile._ZipWriteFile.close
+    sent = []
+
+    def close_with_ctrl_c(self):
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGINT)
+        return close(self)
+
+    monkeypatch.setattr(zipfile._ZipWriteFile, "close", close_with_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        npz._save(tmp_path / "out.npz", {"a": np.zeros(10), "b": np.ones(5)})
+    gc.collect()
+    assert sent and os.listdir(tmp_path) == []

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_bytes"]
+__all__ = ["atomic_write", "atomic_write_bytes", "sigint_deferred"]
 
 
 def _umask() -> int:
@@ -94,6 +94,23 @@ def atomic_write(
             tmp.unlink()
         raise
     _fsync_directory(directory)
+
+
+@contextlib.contextmanager
+def sigint_deferred() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) back in this thread for the block; one that came in the meantime
+    raises ``KeyboardInterrupt`` as soon as the block ends.
+
+    For writers that cannot be interrupted halfway: numpy's zip archive, interrupted inside
+    an entry, raises ``ValueError`` from its own clean-up in place of the interrupt and, once
+    garbage-collected, a traceback on the closed file.  Inside :func:`atomic_write` the
+    deferred interrupt then removes the temporary file as any other would.
+    """
+    blocked = _block_sigint()
+    try:
+        yield
+    finally:
+        _restore_signals(blocked)
 
 
 def _block_sigint() -> set[int] | None:

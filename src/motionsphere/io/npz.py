@@ -39,7 +39,7 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import JointKind, Segment, Skeleton
-from .atomic import atomic_write
+from .atomic import atomic_write, sigint_deferred
 
 __all__ = [
     "FORMAT_MOTION",
@@ -217,7 +217,7 @@ def _motion_entries(motion: Motion) -> dict[str, np.ndarray]:
 
 
 def _save(path: str | os.PathLike[str], entries: dict[str, np.ndarray]) -> list[Path]:
-    with atomic_write(path, "wb") as f:
+    with atomic_write(path, "wb") as f, sigint_deferred():
         np.savez(f, **entries)
     return [Path(path)]
 
