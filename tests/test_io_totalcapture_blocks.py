@@ -1,4 +1,4 @@
-"""The ``.sensors`` fast path in pieces: blocks parsed on threads, edits written frames at a
+"""The ``.sensors`` fast path in pieces: many small blocks, edits written frames at a
 time; either way the bits of the one-block, general-path results."""
 
 from __future__ import annotations
@@ -15,21 +15,18 @@ FIELDS = ("quaternions", "acc", "gyro", "mag", "frame_numbers")
 
 
 @pytest.mark.parametrize("aux", [False, True])
-def test_blocks_on_threads_give_the_serial_bits(tmp_path, monkeypatch, aux):
+def test_many_small_blocks_give_the_one_block_bits(tmp_path, monkeypatch, aux):
     data = make_capture(tmp_path, n_frames=40, seed=2, fixed=True, aux=aux).read_bytes()
-    monkeypatch.setattr(tc, "_busy", lambda: False)
+    one = tc._parse_sensors_fast(data)
     monkeypatch.setattr(tc, "_PARSE_ROWS", 64)  # 40 · 13 lines → dozens of blocks
-    runs = {}
-    for threads in (1, 2):
-        monkeypatch.setattr(tc, "PARSE_THREADS", threads)
-        runs[threads] = tc._parse_sensors_fast(data)
-    assert runs[1] is not None and runs[2] is not None
+    many = tc._parse_sensors_fast(data)
+    assert one is not None and many is not None
     for name in FIELDS:
-        a, b = getattr(runs[1], name), getattr(runs[2], name)
+        a, b = getattr(one, name), getattr(many, name)
         assert (a is None) == (b is None)
         if a is not None:
             assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
-    # a bad block on a thread still sends the file to the general parser
+    # a bad block in the middle still sends the file to the general parser
     bad = data.replace(b"\t0.", b"\t0x", 1)
     assert tc._parse_sensors_fast(bad) is None
 

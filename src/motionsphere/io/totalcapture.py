@@ -22,10 +22,10 @@ Bone orientation in the Vicon world::
 
 Parsing is vectorized over the whole file: the layout the dataset writes (tabs, ``\n``, one
 count of decimals) takes a fast path that checks and converts every number, a block of sensor
-lines at a time (:func:`~.text.fixed_block`; two blocks at once on two threads when a core is
-free); any other layout, and every bad input, goes to the general tokenizer
-(:class:`~.text.TextTokens`), which names the offending line.  Python loops run only over
-sensors/joints (≤ 21), blocks of numbers, or, on the error path, the tokens.
+lines at a time (:func:`~.text.fixed_block`); any other layout, and every bad input, goes to
+the general tokenizer (:class:`~.text.TextTokens`), which names the offending line.  Python
+loops run only over sensors/joints (≤ 21), blocks of numbers, or, on the error path, the
+tokens.
 
 Nothing is lost: accelerations, gyro and magnetometer go to ``Motion.channels`` and the
 original bytes go to ``meta["totalcapture"]``, so writing an unedited capture back reproduces
@@ -342,7 +342,7 @@ def _parse_canonical(data: bytes) -> SensorsFile:
         channels[a:b] = block[:, 4:]
         return True
 
-    if not all(_map_blocks(parse_rows, range(0, rows_total, step))):
+    if not all(parse_rows(a) for a in range(0, rows_total, step)):
         raise _NotCanonical
     line_start = line_end = None  # parsed: the line offsets need not live on
     frame_line = 1 + np.arange(n_frames) * per_frame
@@ -377,35 +377,6 @@ def _parse_canonical(data: bytes) -> SensorsFile:
 
 #: Numbers the fast ``.sensors`` path parses per block.
 _PARSE_ROWS = 1 << 14
-
-#: Threads the fast path parses blocks on (numpy releases the GIL inside its array
-#: operations, so two blocks are parsed at once on two cores); 1 parses them in order.
-PARSE_THREADS = min(2, os.cpu_count() or 1)
-
-
-def _map_blocks(work, starts: range) -> list:
-    """``[work(a) for a in starts]``, on :data:`PARSE_THREADS` threads when there are
-    several blocks and a core to spare (each block writes only its own rows, so the result
-    is the same either way).
-
-    On a machine whose cores are all busy (load average above cores − 1) a second thread only
-    waits for a core and adds its memory, so the blocks are then parsed in order.
-    """
-    if PARSE_THREADS < 2 or len(starts) < 2 or _busy():
-        return [work(a) for a in starts]
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(PARSE_THREADS) as pool:
-        return list(pool.map(work, starts))
-
-
-def _busy() -> bool:
-    """Every core is taken: the 1-minute load average exceeds the cores less one."""
-    try:
-        return os.getloadavg()[0] > (os.cpu_count() or 1) - 1
-    except (AttributeError, OSError):  # no load average (Windows)
-        return False
-
 
 def _parse_sensors_tokens(
     path: str | os.PathLike[str], data: bytes
