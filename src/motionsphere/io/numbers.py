@@ -21,13 +21,11 @@ import numpy as np
 from .text import (
     _BOM,
     _EXACT_INT,
-    _HIGH_NIBBLES,
-    _LOW_NIBBLES,
     _NUMBER_RE,
-    _ONES,
     _PARSE_BLOCK,
     _SCAN_BYTES,
     byte_windows,
+    digit_values,
     printed_decimals,
 )
 
@@ -63,26 +61,6 @@ def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None =
         block = arr[a : min(a + _SCAN_BYTES, stop)]
         parts.append(np.flatnonzero(block < limit).astype(dtype) + dtype(a))
     return np.concatenate(parts)
-
-
-def _digit_values(windows: np.ndarray, count: np.ndarray, *, at_end: bool
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`digit_runs` for runs of 0–8 digits each: (values, ok), ``ok`` False where a byte
-    of the run is not a digit; a run of 0 digits is 0 (numpy shifts a 64-bit word by 64 to
-    0)."""
-    if count.min(initial=8) == 8:  # whole windows (most decimals): nothing to shift
-        x, zeros = windows, np.uint64(0x3030303030303030)
-    else:
-        gap = ((8 - count) * 8).astype(np.uint64)
-        x = (windows >> gap) << gap if at_end else windows << gap
-        zeros = (np.uint64(0x3030303030303030) >> gap) << gap
-    ok = ((x & _HIGH_NIBBLES) == zeros) & (
-        (((x & _LOW_NIBBLES) + _ONES * np.uint64(6)) & _HIGH_NIBBLES) == 0)
-    x = x - zeros
-    x = (x * np.uint64(10) + (x >> np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
-    x = (x * np.uint64(100) + (x >> np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
-    x = (x * np.uint64(10000) + (x >> np.uint64(32))) & np.uint64(0xFFFFFFFF)
-    return x, ok
 
 
 def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -151,10 +129,10 @@ def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndar
     if other.any():
         n_int = np.where(other, 1, n_int)  # garbage counts would shift by more than 64 bits
         n_frac = np.where(other, 0, n_frac)
-    low, ok = _digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True)
+    low, ok = digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True)
     ok &= ~other
     if n_int.max(initial=0) > 8:
-        high, good = _digit_values(byte_windows(data, point - 16),
+        high, good = digit_values(byte_windows(data, point - 16),
                                    np.minimum(np.maximum(n_int - 8, 0), 8), at_end=True)
         ok &= good
         low += high * np.uint64(10**8)
@@ -166,7 +144,7 @@ def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndar
     for g in range(-(-most // 8)):
         rest = n_frac - 8 * g
         count = np.minimum(np.maximum(rest, 0), 8) if g or most > 8 else rest
-        part, good = _digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False)
+        part, good = digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False)
         ok &= good
         mantissa += part * _POW10U.take(np.maximum(rest - count, 0)) if most > 8 else part
     if long or n_int.max(initial=0) > 8:
@@ -190,7 +168,7 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
 
     Tokens of the form ``[-]digits[.digits]`` with at most :data:`_MAX_PLAIN_DIGITS`
     significant digits (every number ``repr`` or ``%.17g`` prints without an exponent) are
-    read as an integer mantissa ``M`` (eight digits per SWAR step, :func:`_digit_values`) and
+    read as an integer mantissa ``M`` (eight digits per SWAR step, :func:`~.text.digit_values`) and
     divided by ``10**k``: one correctly rounded division while ``M < 2**53`` (Clinger), else
     :func:`_divide_exactly`.  The tokens of every other form (an exponent, ``nan``, ``+1``, a
     near tie) are parsed together by :func:`_parse_others`; ``None`` when any token is not a

@@ -348,11 +348,12 @@ _LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
 _SIXES = _ONES * np.uint64(6)
 
 
-def digit_runs(
+def digit_values(
     windows: np.ndarray, count: np.ndarray | int, *, at_end: bool
-) -> np.ndarray | None:
-    """Values of runs of 1–8 ASCII digits held in 8-byte windows (:func:`byte_windows`), or
-    ``None`` if any byte of a run is not a digit.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Values (uint64) of runs of 0–8 ASCII digits held in 8-byte windows
+    (:func:`byte_windows`), and ``ok`` (bool), False where a byte of the run is not a digit
+    (the value there is meaningless); a run of 0 digits is 0.
 
     ``at_end``: each run is the last ``count`` bytes of its window, else the first.  SWAR: the
     digits are moved to the top bytes, checked (high nibble 3, low nibble ≤ 9) and combined
@@ -360,25 +361,21 @@ def digit_runs(
     of whole 64-bit words — every number of a file in about fifteen array operations.
     """
     if np.ndim(count) == 0:
-        if not 1 <= int(count) <= 8:
-            return None
         gap = np.uint64(8 * (8 - int(count)))
+        whole = int(count) == 8
     else:
         count = np.asarray(count, dtype=np.int64)
-        if count.size and (count.min() < 1 or count.max() > 8):
-            return None
         gap = ((8 - count) * 8).astype(np.uint64)
-    if at_end:
-        x = (windows >> gap) << gap  # bytes before the run cleared
+        whole = count.min(initial=8) == 8
+    if whole:  # whole windows (most decimals): nothing to shift
+        x, zeros = windows, np.uint64(0x3030303030303030)
     else:
-        x = windows << gap  # the run moved to the top; bytes after it shifted out
-    zeros = (np.uint64(0x3030303030303030) >> gap) << gap
+        # at the end: the bytes before the run cleared; else the run moved to the top and the
+        # bytes after it shifted out (numpy shifts a 64-bit word by 64 to 0: an empty run)
+        x = (windows >> gap) << gap if at_end else windows << gap
+        zeros = (np.uint64(0x3030303030303030) >> gap) << gap
     low = x & _LOW_NIBBLES  # byte i: the digit value, most significant digit in the lowest
-    if not np.all((x & _HIGH_NIBBLES) == zeros):
-        return None
-    x = low + _SIXES
-    if np.any(x & _HIGH_NIBBLES):  # a low nibble above 9
-        return None
+    ok = ((x & _HIGH_NIBBLES) == zeros) & (((low + _SIXES) & _HIGH_NIBBLES) == 0)
     # Pairs, quads, then all eight: each step one multiply by (10^m · 2^b + 1), which adds
     # every lane times 10^m to the lane above it, and a shift down (Lemire's unrolled parse).
     x = (low * np.uint64(2561)) >> np.uint64(8)
@@ -388,7 +385,24 @@ def digit_runs(
     x &= np.uint64(0x0000FFFF0000FFFF)
     x *= np.uint64(42949672960001)
     x >>= np.uint64(32)
-    return x.astype(np.int64)
+    return x, ok
+
+
+def digit_runs(
+    windows: np.ndarray, count: np.ndarray | int, *, at_end: bool
+) -> np.ndarray | None:
+    """Values (int64) of runs of 1–8 ASCII digits held in 8-byte windows
+    (:func:`digit_values`), or ``None`` if any byte of a run is not a digit or a count is
+    outside 1–8."""
+    if np.ndim(count) == 0:
+        if not 1 <= int(count) <= 8:
+            return None
+    else:
+        count = np.asarray(count, dtype=np.int64)
+        if count.size and (count.min() < 1 or count.max() > 8):
+            return None
+    values, ok = digit_values(windows, count, at_end=at_end)
+    return values.astype(np.int64) if ok.all() else None
 
 
 def fixed_decimals_to_float(
