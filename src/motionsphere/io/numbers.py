@@ -23,10 +23,10 @@ from .text import (
     _EXACT_INT,
     _NUMBER_RE,
     _PARSE_BLOCK,
-    _SCAN_BYTES,
     byte_windows,
     digit_values,
     printed_decimals,
+    scan_bytes,
 )
 
 __all__ = ["decimals_to_float", "plain_head", "plain_rows", "separators_below",
@@ -53,14 +53,7 @@ def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None =
     the blanks and line ends of a file and ``limit=45`` the commas as well: one comparison
     per byte, a few MB at a time (int32 offsets for files under 2 GB).
     """
-    arr = np.frombuffer(data, np.uint8)
-    dtype = np.int32 if len(data) < 2**31 else np.int64
-    parts = [np.zeros(0, dtype=dtype)]
-    stop = arr.size if stop is None else stop
-    for a in range(start, stop, _SCAN_BYTES):
-        block = arr[a : min(a + _SCAN_BYTES, stop)]
-        parts.append(np.flatnonzero(block < limit).astype(dtype) + dtype(a))
-    return np.concatenate(parts)
+    return scan_bytes(data, lambda block: block < limit, start, stop)
 
 
 def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -183,11 +176,7 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
     # Every point of the span, a few MB at a time: when each token holds exactly one (the
     # usual case) they are the tokens' points.  Offsets stay in the callers' dtype (int32
     # for files under 2 GB) and are widened a block at a time.
-    lo, hi = int(starts[0]), int(ends[-1])
-    dtype = np.int32 if len(data) < 2**31 else np.int64
-    point = np.concatenate([np.zeros(0, dtype=dtype)] + [
-        (np.flatnonzero(arr[a : min(a + _SCAN_BYTES, hi)] == 46) + a).astype(dtype)
-        for a in range(lo, hi, _SCAN_BYTES)])
+    point = scan_bytes(data, lambda block: block == 46, int(starts[0]), int(ends[-1]))
     if not (point.size == n and np.all(point >= starts) and np.all(point < ends)):
         # Not one per token: each token takes the first at or after its start, if inside it.
         j = np.searchsorted(point, starts)

@@ -305,15 +305,25 @@ _SCAN_BYTES = 1 << 22
 def find_bytes(data: bytes, values: bytes) -> np.ndarray:
     """(N,) offsets, in order, of every byte of ``data`` that is one of ``values`` (int32 for
     files under 2 GB, else int64), found a few MB at a time so no file-sized mask is made."""
-    arr = np.frombuffer(data, np.uint8)
-    dtype = np.int32 if len(data) < 2**31 else np.int64  # half the memory for every file < 2 GB
-    parts = []
-    for a in range(0, arr.size, _SCAN_BYTES):
-        block = arr[a : a + _SCAN_BYTES]
+
+    def match(block: np.ndarray) -> np.ndarray:
         mask = block == values[0]  # comparisons: faster than a table look-up per byte
         for v in values[1:]:
             mask |= block == v
-        parts.append(np.flatnonzero(mask).astype(dtype) + dtype(a))
+        return mask
+
+    return scan_bytes(data, match)
+
+
+def scan_bytes(data: bytes, match, start: int = 0, stop: int | None = None) -> np.ndarray:
+    """(N,) offsets in ``start:stop``, in order, of the bytes of ``data`` where ``match`` (a
+    uint8 block → bool mask) holds; a few MB at a time, int32 offsets for files under 2 GB
+    (half the memory), int64 beyond."""
+    arr = np.frombuffer(data, np.uint8)
+    dtype = np.int32 if len(data) < 2**31 else np.int64
+    stop = arr.size if stop is None else stop
+    parts = [np.flatnonzero(match(arr[a : min(a + _SCAN_BYTES, stop)])).astype(dtype) + dtype(a)
+             for a in range(start, stop, _SCAN_BYTES)]
     if len(parts) == 1:  # a short buffer (a block of a file): no copy
         return parts[0]
     return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
