@@ -1,5 +1,6 @@
 """The whole-buffer parsers give the bits of the paths they replace: ``float()`` for every
-decimal token (or None for a non-number), scipy's ``from_euler`` for BVH rotations."""
+decimal token (or None for a non-number), scipy's ``from_euler`` for BVH rotations; the
+compiled scan and splice give numpy's offsets and the vectorised formatter's text."""
 
 from __future__ import annotations
 
@@ -7,13 +8,15 @@ from decimal import Decimal, getcontext
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from motionsphere.io.numbers import (
     decimals_to_float,
     separators_below,
     token_decimals,
 )
-from motionsphere.io.text import printed_decimals
+from motionsphere.io.text import find_bytes, number_cells, printed_decimals, splice_numbers
 
 
 def _spans(data: bytes, limit: int = 33) -> tuple[np.ndarray, np.ndarray]:
@@ -91,3 +94,37 @@ def test_bvh_euler_conversion_has_scipys_bits(axes: str) -> None:
     want = Rotation.from_euler(axes, angles[ok], degrees=True).as_quat(scalar_first=True)
     assert np.isnan(got[~ok]).all()
     assert np.array_equal(got[ok].view(np.int64), want.view(np.int64))
+
+
+def test_find_bytes_is_numpys_scan() -> None:
+    rng = np.random.default_rng(11)
+    data = rng.choice(np.frombuffer(b"\t\n ,0123456789.-abc", np.uint8), 100_000).tobytes()
+    arr = np.frombuffer(data, np.uint8)
+    assert np.array_equal(find_bytes(data, b"\t"), np.flatnonzero(arr == 9))
+    assert np.array_equal(find_bytes(data, b"\t,", 17, 90_001),
+                          17 + np.flatnonzero(np.isin(arr[17:90_001], [9, 44])))
+    assert np.array_equal(separators_below(data, 45, 5), 5 + np.flatnonzero(arr[5:] < 45))
+    assert find_bytes(data, b"\t").dtype == np.int32
+    assert find_bytes(b"", b"\n").size == 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
+                          st.floats(-2.0, 2.0), st.sampled_from([0.0, -0.0, -1e-9, 5e-7,
+                                                                 -4.9999999e-7, 2.5e-6])),
+                min_size=1, max_size=300),
+       st.integers(0, 8))
+def test_splice_numbers_writes_what_the_vectorised_formatter_writes(values, decimals) -> None:
+    """Spans of a source replaced by numbers: the text is number_cells' (rint of the scaled
+    magnitude, the sign of any negative value, nan, inf; printf's %f beyond 2**53), and the
+    bytes between spans are kept."""
+    x = np.array(values, dtype=np.float64)
+    src = b"|".join(b"<%d>" % i for i in range(x.size))
+    starts = np.array([src.index(b"<%d>" % i) for i in range(x.size)], dtype=np.int64)
+    ends = starts + np.array([len(b"<%d>" % i) for i in range(x.size)])
+    out = b"".join(splice_numbers(src, starts, ends, x, decimals))
+    cells = number_cells(x, decimals=decimals)
+    assert out == b"|".join(row[row != 0].tobytes() for row in cells)
+    for v, text in zip(x.tolist(), out.split(b"|"), strict=True):
+        if np.isfinite(v) and abs(v) * 10.0**decimals >= 2**53:
+            assert text == f"{v:.{decimals}f}".encode()

@@ -14,21 +14,35 @@ from test_io_totalcapture import make_capture
 FIELDS = ("quaternions", "acc", "gyro", "mag", "frame_numbers")
 
 
-@pytest.mark.parametrize("aux", [False, True])
-def test_many_small_blocks_give_the_one_block_bits(tmp_path, monkeypatch, aux):
-    data = make_capture(tmp_path, n_frames=40, seed=2, fixed=True, aux=aux).read_bytes()
-    one = tc._parse_sensors_fast(data)
-    monkeypatch.setattr(tc, "_PARSE_ROWS", 64)  # 40 · 13 lines → dozens of blocks
-    many = tc._parse_sensors_fast(data)
-    assert one is not None and many is not None
+def _same(one, other) -> None:
     for name in FIELDS:
-        a, b = getattr(one, name), getattr(many, name)
+        a, b = getattr(one, name), getattr(other, name)
         assert (a is None) == (b is None)
         if a is not None:
             assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
-    # a bad block in the middle still sends the file to the general parser
-    bad = data.replace(b"\t0.", b"\t0x", 1)
-    assert tc._parse_sensors_fast(bad) is None
+
+
+@pytest.mark.parametrize("aux", [False, True])
+def test_compiled_fast_path_gives_the_general_parsers_bits_or_declines(tmp_path, aux):
+    """The compiled loop parses the whole body; any byte out of the layout — in the middle,
+    on the last line, at the very end — sends the file to the general parser, and whatever it
+    does parse has the general parser's bits."""
+    data = make_capture(tmp_path, n_frames=40, seed=2, fixed=True, aux=aux).read_bytes()
+    fast = tc._parse_sensors_fast(data)
+    assert fast is not None
+    _same(fast, tc._parse_sensors_tokens("<x>", data)[0])
+    assert tc._parse_sensors_fast(data.rstrip(b"\n")) is not None  # no final line end: same
+    last = data.rstrip(b"\n").rsplit(b"\t", 1)[0]
+    middle = len(data) // 2 + data[len(data) // 2 :].index(b"\t0.")
+    for bad in (data.replace(b"\t0.", b"\t0x", 1),  # a letter in a number
+                data[:middle] + b"\t-.5" + data[middle + 3 :],  # no integer digit: general
+                data[:middle] + b"\t 0." + data[middle + 3 :],  # a space
+                data[:middle] + b"\t0.1234567" + data[middle + 3 :],  # another count of decimals
+                last + b"\t1.0000000\n",  # the last number with too many decimals
+                last + b"\n",  # a field short on the last line
+                data + b"1\n",  # a line too many
+                data.replace(b"\nHead\t", b"\nHeed\t", 1)):  # a name not frame 1's
+        assert tc._parse_sensors_fast(bad) is None, bad[-60:]
 
 
 @pytest.mark.parametrize("aux", [False, True])
@@ -93,8 +107,7 @@ def _later(text: str, old: str, new: str) -> str:
         lambda t: _later(t, "\nPelvis\t", "\n\tPelvis\t"),     # an empty name
     ],
 )
-def test_every_block_checks_its_lines(tmp_path, monkeypatch, mutate):
-    monkeypatch.setattr(tc, "_PARSE_ROWS", 64)
+def test_every_line_is_checked(tmp_path, mutate):
     text = make_capture(tmp_path, n_frames=30, fixed=True).read_text()
     assert tc._parse_sensors_fast(text.encode("ascii")) is not None
     assert tc._parse_sensors_fast(mutate(text).encode("ascii")) is None

@@ -1,10 +1,10 @@
 """Numbers of text files parsed on the whole buffer: any plain decimal, with ``float()``'s bits.
 
 :func:`decimals_to_float` parses every number token of a file at once — ``[-]digits[.digits]``
-read as integer mantissas by SWAR on 8-byte words and divided by a power of ten, correctly
-rounded (Clinger's fast path below 2**53, an exact Dekker residual above) — and leaves tokens
-of other forms (exponents, names, near ties) to one ``np.fromstring``.  :func:`separators_below`
-finds the blanks, commas and line ends between tokens in one comparison per byte,
+read as integer mantissas by a compiled loop (:func:`plain_decimals`) and divided by a power
+of ten, correctly rounded (Clinger's fast path below 2**53, an exact residual above) — and
+leaves tokens of other forms (exponents, names, near ties) to one ``np.fromstring``.
+:func:`separators_below` finds the blanks, commas and line ends between tokens in one pass,
 :func:`plain_rows` checks that rows follow a writer's separator pattern and returns their cell
 spans, :func:`plain_head` reads only the head lines of a plain file.  Readers use these on the
 layouts writers produce and keep a line-by-line path for everything else and for naming the
@@ -18,31 +18,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .text import (
-    _BOM,
-    _EXACT_INT,
-    _NUMBER_RE,
-    _PARSE_BLOCK,
-    byte_windows,
-    digit_values,
-    printed_decimals,
-    scan_bytes,
-)
+from . import _ctext
+from .text import _BOM, _NUMBER_RE, byte_windows, find_bytes, printed_decimals
 
-__all__ = ["decimals_to_float", "plain_head", "plain_rows", "separators_below",
-           "token_decimals"]
-
-#: Most significant digits a plain decimal may have on the vectorised path (``M < 2**62``).
-_MAX_PLAIN_DIGITS = 18
-
-#: 10**k as exact doubles, k = 0 … 22 (beyond 22 a power of ten is no longer exact).
-_POW10F = 10.0 ** np.arange(23)
-
-#: 10**k as uint64, k = 0 … 19.
-_POW10U = 10 ** np.arange(20, dtype=np.uint64)
-
-#: Veltkamp's splitter for doubles: ``2**27 + 1``.
-_SPLITTER = 134217729.0
+__all__ = ["decimals_to_float", "plain_decimals", "plain_head", "plain_rows",
+           "separators_below", "token_decimals"]
 
 
 def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None = None
@@ -50,152 +30,49 @@ def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None =
     """(N,) offsets in ``start:stop``, in order, of every byte of ``data`` below ``limit``.
 
     A number's bytes (digits, ``-``, ``.``, ``e``) are all ``>= 45``, so ``limit=33`` finds
-    the blanks and line ends of a file and ``limit=45`` the commas as well: one comparison
-    per byte, a few MB at a time (int32 offsets for files under 2 GB).
+    the blanks and line ends of a file and ``limit=45`` the commas as well: one compiled pass
+    (:func:`~.text.find_bytes`; int32 offsets for files under 2 GB).
     """
-    return scan_bytes(data, lambda block: block < limit, start, stop)
-
-
-def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Veltkamp: ``a = hi + lo`` exactly, each with at most 26 significant bits."""
-    c = _SPLITTER * a
-    hi = c - (c - a)
-    return hi, a - hi
-
-
-def _divide_exactly(m: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The doubles nearest ``m / 10**k`` (m int64 below 2**62, k 0 … 22), and where that
-    could not be decided (a near tie: the caller parses those another way).
-
-    ``q = fl(fl(m) / 10**k)`` is within two units in the last place of ``x = m / 10**k``.  The
-    residual ``m − q·10**k`` is computed without rounding — ``q·10**k = p + e`` by Dekker's
-    product, ``fl(m) − p`` exact by Sterbenz's lemma, ``m − fl(m)`` an exact small integer —
-    so ``t = (x − q) / ulp(q)`` is known to ~1e-15, and the nearest double is
-    ``q + round(t)·ulp(q)``, unless t is within 1e-6 of a half (a tie) or the step leaves q's
-    binade (where ulp changes): those are returned as undecided.
-    """
-    mh = m.astype(np.float64)
-    ml = (m - mh.astype(np.int64)).astype(np.float64)
-    scale = _POW10F[k]
-    q = mh / scale
-    p = q * scale
-    qh, ql = _split(q)
-    sh, sl = _split(scale)
-    e = ((qh * sh - p) + qh * sl + ql * sh) + ql * sl
-    ulp = np.spacing(q)
-    t = ((mh - p) + (ml - e)) / (ulp * scale)
-    j = np.rint(t)
-    out = q + j * ulp
-    undecided = (np.abs(np.abs(t - j) - 0.5) < 1e-6) | (np.spacing(out) != ulp)
-    undecided |= (t < 0) & (np.frexp(q)[0] == 0.5)  # below a power of two ulp halves
-    return out, undecided
-
-
-def _find_points(arr: np.ndarray, first: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Offset of the point of each token (its end when it has none; only the first 18 bytes
-    are looked at), one place further at a time among the tokens not yet resolved: most
-    numbers have one integer digit, so two steps resolve nearly all."""
-    point = ends.copy()
-    todo = np.arange(first.size)
-    for k in range(18):
-        at = first[todo] + k
-        inside = at < ends[todo]
-        hit = inside & (arr[np.minimum(at, arr.size - 1)] == 46)
-        point[todo[hit]] = at[hit]
-        todo = todo[inside & ~hit]
-        if todo.size == 0:
-            break
-    return point
-
-
-def _plain_block(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
-                 point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Values of one block of tokens ``[-]digits[.digits]`` and the tokens of another form,
-    given each token's first point (its end when it has none).  Steps no token of the block
-    needs (a second integer window, digit counts near the limits) are skipped."""
-    negative = arr[starts] == 45
-    first = starts + negative
-    n_int = point - first
-    n_frac = np.maximum(ends - point - 1, 0)
-    digits = n_int + n_frac
-    other = (digits == 0) | (n_int > 16) | (n_frac > 19)
-    if other.any():
-        n_int = np.where(other, 1, n_int)  # garbage counts would shift by more than 64 bits
-        n_frac = np.where(other, 0, n_frac)
-    low, ok = digit_values(byte_windows(data, point - 8), np.minimum(n_int, 8), at_end=True)
-    ok &= ~other
-    if n_int.max(initial=0) > 8:
-        high, good = digit_values(byte_windows(data, point - 16),
-                                   np.minimum(np.maximum(n_int - 8, 0), 8), at_end=True)
-        ok &= good
-        low += high * np.uint64(10**8)
-    long = digits.max(initial=0) > _MAX_PLAIN_DIGITS
-    if long:  # more than 18 digits fit (below 10**19) only behind a zero integer part
-        ok &= (digits <= _MAX_PLAIN_DIGITS) | (low == 0)
-    most = int(n_frac.max(initial=0))
-    mantissa = low * _POW10U.take(n_frac) if most else low
-    for g in range(-(-most // 8)):
-        rest = n_frac - 8 * g
-        count = np.minimum(np.maximum(rest, 0), 8) if g or most > 8 else rest
-        part, good = digit_values(byte_windows(data, point + 1 + 8 * g), count, at_end=False)
-        ok &= good
-        mantissa += part * _POW10U.take(np.maximum(rest - count, 0)) if most > 8 else part
-    if long or n_int.max(initial=0) > 8:
-        ok &= mantissa < np.uint64(2**62)
-    m = mantissa.view(np.int64)
-    m[~ok] = 0
-    values = m / _POW10F[n_frac]  # exact operands: correctly rounded (Clinger's fast path)
-    big = np.flatnonzero(m >= _EXACT_INT)
-    if big.size:
-        values[big], undecided = _divide_exactly(m[big], n_frac[big])
-        ok[big[undecided]] = False
-    np.negative(values, out=values, where=negative)
-    return values, ~ok
+    return find_bytes(data, b"", start, stop, below=limit)
 
 
 def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
     """Values of the number tokens ``data[starts[i]:ends[i]]``, as ``float()`` gives them.
 
-    Tokens are in file order and hold no byte below 33 (as :func:`separators_below` finds
-    them).
-
-    Tokens of the form ``[-]digits[.digits]`` with at most :data:`_MAX_PLAIN_DIGITS`
-    significant digits (every number ``repr`` or ``%.17g`` prints without an exponent) are
-    read as an integer mantissa ``M`` (eight digits per SWAR step, :func:`~.text.digit_values`) and
-    divided by ``10**k``: one correctly rounded division while ``M < 2**53`` (Clinger), else
-    :func:`_divide_exactly`.  The tokens of every other form (an exponent, ``nan``, ``+1``, a
-    near tie) are parsed together by :func:`_parse_others`; ``None`` when any token is not a
-    number (the caller's general path then names it).  Either way the result has
-    the bits of a correctly rounded parse: those of Python's ``float()`` and numpy's parsers.
+    Tokens hold no byte below 33 (as :func:`separators_below` finds them).  Tokens of the
+    form ``[-]digits[.digits]`` with up to 19 significant digits (every number ``repr`` or
+    ``%.17g`` prints without an exponent) are parsed by the compiled loop
+    :func:`plain_decimals`; the tokens of every other form (an exponent, ``nan``, ``+1``, a
+    near tie) are parsed together by :func:`_parse_others`.  ``None`` when any token is not a
+    number (the caller's general path then names it).  Either way the result has the bits of
+    a correctly rounded parse: those of Python's ``float()`` and numpy's parsers.
     """
-    n = int(starts.size)
-    values = np.empty(n)
-    if n == 0:
-        return values
-    arr = np.frombuffer(data, np.uint8)
-    # Every point of the span, a few MB at a time: when each token holds exactly one (the
-    # usual case) they are the tokens' points.  Offsets stay in the callers' dtype (int32
-    # for files under 2 GB) and are widened a block at a time.
-    point = scan_bytes(data, lambda block: block == 46, int(starts[0]), int(ends[-1]))
-    if not (point.size == n and np.all(point >= starts) and np.all(point < ends)):
-        # Not one per token: each token takes the first at or after its start, if inside it.
-        j = np.searchsorted(point, starts)
-        first = point[np.minimum(j, point.size - 1)] if point.size else ends
-        point = np.where((j < point.size) & (first < ends), first, ends)
-    others = []
-    for a in range(0, n, _PARSE_BLOCK):
-        b = a + _PARSE_BLOCK
-        values[a:b], other = _plain_block(data, arr, starts[a:b].astype(np.int64),
-                                          ends[a:b].astype(np.int64),
-                                          point[a:b].astype(np.int64))
-        if other.any():
-            others.append(np.flatnonzero(other) + a)
-    if others:
-        idx = np.concatenate(others)
-        if not _parse_others(data, arr, starts[idx].astype(np.int64),
-                             ends[idx].astype(np.int64), values, idx):
+    values, others = plain_decimals(data, starts, ends)
+    if others.size:
+        arr = np.frombuffer(data, np.uint8)
+        if not _parse_others(data, arr, np.asarray(starts, dtype=np.int64)[others],
+                             np.asarray(ends, dtype=np.int64)[others], values, others):
             return None
     return values
+
+
+def plain_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(values, others): the tokens ``[-]digits[.digits]`` parsed, and the indices of the
+    tokens of any other form (their values are NaN), by one compiled pass.
+
+    A token's digits are read as an integer mantissa ``M`` (up to 19 significant digits) and
+    divided by ``10**k``, k its decimals (at most 22): ``M < 2**53`` and ``10**k`` are exact
+    doubles, so one IEEE division rounds once (Clinger's fast path).  A larger ``M`` gets
+    ``q = fl(fl(M) / 10**k)`` corrected by its exact residual ``M − q·10**k`` (a fused
+    multiply-add gives ``q·10**k`` exactly, Sterbenz's lemma the difference), which decides
+    the nearest double unless the decimal is within 10⁻⁶ ulp of a tie: such near ties are
+    listed in ``others``, like every token of another form, for a slower exact parser.
+    """
+    values = np.empty(np.size(starts))
+    others = _ctext.decimals(data, np.ascontiguousarray(starts), np.ascontiguousarray(ends),
+                             values)
+    return values, np.frombuffer(others, np.int64)
 
 
 def _parse_others(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.ndarray,
@@ -228,6 +105,23 @@ def _parse_others(data: bytes, arr: np.ndarray, starts: np.ndarray, ends: np.nda
             return False
         values[i] = float(token)
     return True
+
+
+def _find_points(arr: np.ndarray, first: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Offset of the point of each token (its end when it has none; only the first 18 bytes
+    are looked at), one place further at a time among the tokens not yet resolved: most
+    numbers have one integer digit, so two steps resolve nearly all."""
+    point = ends.copy()
+    todo = np.arange(first.size)
+    for k in range(18):
+        at = first[todo] + k
+        inside = at < ends[todo]
+        hit = inside & (arr[np.minimum(at, arr.size - 1)] == 46)
+        point[todo[hit]] = at[hit]
+        todo = todo[inside & ~hit]
+        if todo.size == 0:
+            break
+    return point
 
 
 def token_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:

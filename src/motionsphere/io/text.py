@@ -3,15 +3,13 @@
 Two ways in.  :class:`TextTokens` finds every whitespace-separated token of any text file with
 numpy and parses them with one ``np.fromstring``; it accepts every layout the formats allow
 (tabs or spaces, CRLF, a BOM, blank lines) and finds the line of any bad token.
-:func:`fixed_decimals_to_float` is the fast path for the layout datasets write themselves: numbers
-``[-]digits.dddd`` at known places.  It reads integer part and decimals as integers, eight
-digits at a time with SWAR arithmetic on 64-bit words (:func:`digit_runs`), and divides by
-``10**k``: an integer below 2**53 and ``10**k`` are exact doubles, so one IEEE division gives
-the correctly rounded value of the printed decimal, the same bits a float parser gives.
+:func:`find_bytes` is the scan the fast paths for the layouts datasets write themselves start
+from (a compiled loop, :mod:`._ctext`), and :mod:`.numbers` parses their numbers.
 
 Out, :func:`number_cells` formats many numbers at once to a fixed count of decimals or of
 significant digits (C's ``%.6f`` and ``%#.6g``, without exponents) into NUL-padded byte rows,
-and :func:`join_cells` / :func:`splice_pieces` assemble a file from such rows.
+and :func:`join_cells` assembles a file from such rows; :func:`splice_numbers` writes new values
+into the text of a file, keeping the rest.
 """
 
 from __future__ import annotations
@@ -25,6 +23,7 @@ import numpy as np
 
 from .. import quaternion as qt
 from ..errors import InputError
+from . import _ctext
 
 _BOM = b"\xef\xbb\xbf"
 _WS_TABLE = np.zeros(256, dtype=bool)
@@ -294,39 +293,14 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # ============================================================ fast path: fixed decimals
-#: Largest integer whose every neighbour is an exact double: below it, int / 10**k rounds once.
-_EXACT_INT = 2**53
-
-
-#: Bytes of a file one whole-buffer scan looks at per step (bounds its temporary masks).
-_SCAN_BYTES = 1 << 22
-
-
-def find_bytes(data: bytes, values: bytes) -> np.ndarray:
-    """(N,) offsets, in order, of every byte of ``data`` that is one of ``values`` (int32 for
-    files under 2 GB, else int64), found a few MB at a time so no file-sized mask is made."""
-
-    def match(block: np.ndarray) -> np.ndarray:
-        mask = block == values[0]  # comparisons: faster than a table look-up per byte
-        for v in values[1:]:
-            mask |= block == v
-        return mask
-
-    return scan_bytes(data, match)
-
-
-def scan_bytes(data: bytes, match, start: int = 0, stop: int | None = None) -> np.ndarray:
-    """(N,) offsets in ``start:stop``, in order, of the bytes of ``data`` where ``match`` (a
-    uint8 block → bool mask) holds; a few MB at a time, int32 offsets for files under 2 GB
-    (half the memory), int64 beyond."""
-    arr = np.frombuffer(data, np.uint8)
-    dtype = np.int32 if len(data) < 2**31 else np.int64
-    stop = arr.size if stop is None else stop
-    parts = [np.flatnonzero(match(arr[a : min(a + _SCAN_BYTES, stop)])).astype(dtype) + dtype(a)
-             for a in range(start, stop, _SCAN_BYTES)]
-    if len(parts) == 1:  # a short buffer (a block of a file): no copy
-        return parts[0]
-    return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+def find_bytes(data: bytes, values: bytes, start: int = 0, stop: int | None = None, *,
+               below: int = 0) -> np.ndarray:
+    """(N,) offsets in ``start:stop``, in order, of every byte of ``data`` that is one of
+    ``values`` or below ``below``: one compiled pass (``memchr`` for a single value), int32
+    offsets for data under 2 GB (half the memory), int64 beyond."""
+    stop = len(data) if stop is None else stop
+    found = _ctext.find(data, below, start, stop, values)
+    return np.frombuffer(found, np.int32 if len(data) < 2**31 else np.int64)
 
 
 def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
@@ -352,148 +326,6 @@ def byte_windows(data: bytes, at: np.ndarray) -> np.ndarray:
     return out
 
 
-_ONES = np.uint64(0x0101010101010101)
-_HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
-_LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
-_SIXES = _ONES * np.uint64(6)
-
-
-def digit_values(
-    windows: np.ndarray, count: np.ndarray | int, *, at_end: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """Values (uint64) of runs of 0–8 ASCII digits held in 8-byte windows
-    (:func:`byte_windows`), and ``ok`` (bool), False where a byte of the run is not a digit
-    (the value there is meaningless); a run of 0 digits is 0.
-
-    ``at_end``: each run is the last ``count`` bytes of its window, else the first.  SWAR: the
-    digits are moved to the top bytes, checked (high nibble 3, low nibble ≤ 9) and combined
-    pairwise, ``d·10 + d'``, ``dd·100 + dd'``, ``dddd·10⁴ + dddd'``, with three multiplications
-    of whole 64-bit words — every number of a file in about fifteen array operations.
-    """
-    if np.ndim(count) == 0:
-        gap = np.uint64(8 * (8 - int(count)))
-        whole = int(count) == 8
-    else:
-        count = np.asarray(count, dtype=np.int64)
-        gap = ((8 - count) * 8).astype(np.uint64)
-        whole = count.min(initial=8) == 8
-    if whole:  # whole windows (most decimals): nothing to shift
-        x, zeros = windows, np.uint64(0x3030303030303030)
-    else:
-        # at the end: the bytes before the run cleared; else the run moved to the top and the
-        # bytes after it shifted out (numpy shifts a 64-bit word by 64 to 0: an empty run)
-        x = (windows >> gap) << gap if at_end else windows << gap
-        zeros = (np.uint64(0x3030303030303030) >> gap) << gap
-    low = x & _LOW_NIBBLES  # byte i: the digit value, most significant digit in the lowest
-    ok = ((x & _HIGH_NIBBLES) == zeros) & (((low + _SIXES) & _HIGH_NIBBLES) == 0)
-    # Pairs, quads, then all eight: each step one multiply by (10^m · 2^b + 1), which adds
-    # every lane times 10^m to the lane above it, and a shift down (Lemire's unrolled parse).
-    x = (low * np.uint64(2561)) >> np.uint64(8)
-    x &= np.uint64(0x00FF00FF00FF00FF)
-    x *= np.uint64(6553601)
-    x >>= np.uint64(16)
-    x &= np.uint64(0x0000FFFF0000FFFF)
-    x *= np.uint64(42949672960001)
-    x >>= np.uint64(32)
-    return x, ok
-
-
-def digit_runs(
-    windows: np.ndarray, count: np.ndarray | int, *, at_end: bool
-) -> np.ndarray | None:
-    """Values (int64) of runs of 1–8 ASCII digits held in 8-byte windows
-    (:func:`digit_values`), or ``None`` if any byte of a run is not a digit or a count is
-    outside 1–8."""
-    if np.ndim(count) == 0:
-        if not 1 <= int(count) <= 8:
-            return None
-    else:
-        count = np.asarray(count, dtype=np.int64)
-        if count.size and (count.min() < 1 or count.max() > 8):
-            return None
-    values, ok = digit_values(windows, count, at_end=at_end)
-    return values.astype(np.int64) if ok.all() else None
-
-
-def fixed_decimals_to_float(
-    data: bytes, before: np.ndarray, points: np.ndarray, decimals: int | np.ndarray
-) -> np.ndarray | None:
-    """Values of numbers ``[-]digits.dddd`` given where they start and where their point is.
-
-    Parameters
-    ----------
-    data : the file's bytes.
-    before, points : (N,) byte offsets of the separator before each number (its first byte is
-        the next) and of its point.
-    decimals : k, 1 … 8, for all numbers or (N,) each; the byte after the k-th decimal must be
-        a tab, a space, a line end or the end of the data.
-
-    Returns
-    -------
-    (N,) float64, each the correctly rounded value of its text: integer part (1–8 digits) and
-    decimals are read as integers by :func:`digit_runs`, N = int·10**k + frac, and N / 10**k is
-    one IEEE division, exact to the last bit as N < 2**53 (Clinger's fast path) — the bits a
-    float parser gives, ``-0.000`` included.  ``None`` when any number does not have that form;
-    the caller then parses with :class:`TextTokens`, which names the offending line.
-    """
-    k = np.asarray(decimals)
-    if k.size and (k.min() < 1 or k.max() > 8):
-        return None
-    values = np.empty(points.size)
-    # A block at a time: the dozen array operations per number then run in cache.
-    for a in range(0, points.size, _PARSE_BLOCK):
-        b = a + _PARSE_BLOCK
-        block = fixed_block(data, before[a:b] + 1, points[a:b], k if k.ndim == 0 else k[a:b])
-        if block is None:
-            return None
-        values[a:b] = block
-    return values
-
-
-#: Numbers :func:`fixed_decimals_to_float` parses per step (its arrays stay in cache).
-_PARSE_BLOCK = 1 << 16
-
-#: Bytes that may follow a number's last decimal: tab, line end, space.
-_AFTER_NUMBER = np.zeros(256, dtype=bool)
-_AFTER_NUMBER[[9, 10, 32]] = True
-
-
-def fixed_block(
-    data: bytes, starts: np.ndarray, points: np.ndarray, k: np.ndarray | int,
-    separated: bool = False,
-) -> np.ndarray | None:
-    """:func:`fixed_decimals_to_float` of one block, given each number's first byte.
-
-    ``separated``: the caller found each number's end, ``points + k + 1``, as a separator (a
-    tab or a line end of the data), so that byte is not looked at again.
-    """
-    k = np.asarray(k)
-    arr = np.frombuffer(data, np.uint8)
-    if not separated:
-        ends = points + k + 1
-        if points.size and ends.max() > len(data):
-            return None
-        after = arr[np.minimum(ends, len(data) - 1)]
-        if not np.all(_AFTER_NUMBER[after] | (ends == len(data))):
-            return None
-    negative = arr[starts] == 45
-    frac = digit_runs(byte_windows(data, points + 1), int(k) if k.ndim == 0 else k,
-                      at_end=False)
-    whole = digit_runs(byte_windows(data, points - 8), points - starts - negative, at_end=True)
-    if frac is None or whole is None:
-        return None
-    scale = _POW10[int(k)] if k.ndim == 0 else _POW10.take(k)
-    mantissa = whole * scale + frac
-    # whole < 10^8, so with k ≤ 7 decimals the mantissa is below 10^15 < 2^53 already
-    if (k.ndim or int(k) > 7) and mantissa.size and mantissa.max() >= _EXACT_INT:
-        return None
-    values = mantissa / (float(scale) if k.ndim == 0 else scale.astype(np.float64))
-    # the sign: values are ≥ +0 here, so setting the sign bit negates them exactly (−0.0
-    # included), ~5x faster than a masked np.negative
-    values.view(np.uint64)[...] |= negative.view(np.uint8).astype(np.uint64) << np.uint64(63)
-    return values
-
-
 # ============================================================ vectorised number formatting
 def _digit_table(keep_last: bool) -> np.ndarray:
     """(4, 1000) uint32: "000"…"999" packed little-endian, keeping u = 0…3 of the 3 digits.
@@ -513,6 +345,9 @@ def _digit_table(keep_last: bool) -> np.ndarray:
 
 _INT_DIGITS = _digit_table(keep_last=True)
 _FRAC_DIGITS = _digit_table(keep_last=False)
+
+#: Largest integer whose every neighbour is an exact double (beyond it Python formats).
+_EXACT_INT = 2**53
 
 #: 10**k as int64, k = 0 … 18.
 _POW10 = 10 ** np.arange(19, dtype=np.int64)
@@ -653,58 +488,35 @@ def join_cells(cells: list[np.ndarray]) -> bytes:
     return words[words != 0].tobytes()
 
 
-#: Bytes of source text one vectorised splice step covers at most (bounds its index arrays).
+#: Bytes of source text one splice step covers at most (the new text is made per step).
 _SPLICE_BYTES = 1 << 22
 
 
-def splice(src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray) -> bytes:
-    """``src`` with each span ``src[starts[i]:ends[i]]`` replaced by the text of cell row i."""
-    return b"".join(splice_pieces(src, starts, ends, cells))
-
-
-def splice_pieces(
-    src: bytes, starts: np.ndarray, ends: np.ndarray, cells: np.ndarray
+def splice_numbers(
+    src: bytes | memoryview, starts: np.ndarray, ends: np.ndarray, values: np.ndarray,
+    decimals: int,
 ) -> Iterator[bytes | memoryview]:
-    """:func:`splice` as consecutive pieces, made as they are consumed (a writer writes each
-    and drops it: the new file is never held in memory whole; kept text is a view of ``src``).
+    """``src`` with each span ``src[starts[i]:ends[i]]`` replaced by ``values[i]`` written with
+    ``decimals`` decimals, as consecutive pieces made as they are consumed (a writer writes
+    each and drops it: the new file is never held whole; kept text is a view of ``src``).
 
-    Spans are sorted, disjoint and not adjacent (a separator between any two); everything
-    between them is kept byte for byte.  Built with byte masks a few MB at a time: the kept
-    source bytes are compressed out of the source and scattered, with the new text, into the
-    output, so no Python object per span is made.
+    Spans are sorted and disjoint; everything between them is kept byte for byte.  A number
+    is written as :func:`number_cells` writes it (``rint(|x|·10**d) / 10**d``, the sign of a
+    negative value, ``nan``, ``inf``), a few MB of source at a time by one compiled loop.
     """
-    n = int(starts.size)
-    if n == 0:
-        yield src
-        return
     view = memoryview(src)
-    src_arr = np.frombuffer(src, np.uint8)
-    pos = 0
-    a = 0
+    starts = np.ascontiguousarray(starts)
+    ends = np.ascontiguousarray(ends)
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    n = int(starts.size)
+    pos = a = 0
     while a < n:
         lo = int(starts[a])
         b = int(np.searchsorted(ends, lo + _SPLICE_BYTES, side="right"))
         b = min(max(b, a + 1), n)
+        hi = int(ends[b - 1])
         yield view[pos:lo]
-        s, e = starts[a:b] - lo, ends[a:b] - lo
-        used = cells[a:b] != 0
-        ln = used.sum(axis=1)
-        new_text = cells[a:b][used]
-        del used
-        hi = lo + int(e[-1])
-        gaps = s - np.concatenate([[0], e[:-1]])  # kept bytes before each span
-        # Source: keep gap i, drop span i, ...; output: gap i, new text i, ... — both masks
-        # are runs of alternating values, made by one np.repeat each.
-        runs = np.empty(2 * (b - a), dtype=np.int64)
-        runs[0::2], runs[1::2] = gaps, e - s
-        alternate = np.tile(np.array([True, False]), b - a)
-        kept = src_arr[lo:hi][np.repeat(alternate, runs)]
-        runs[1::2] = ln
-        is_new = np.repeat(~alternate, runs)
-        out = np.empty(is_new.size, dtype=np.uint8)
-        out[is_new] = new_text
-        out[~is_new] = kept
-        yield memoryview(out)  # no copy: the writer writes it and drops it
-        pos = hi
-        a = b
+        yield _ctext.splice(view[lo:hi], starts[a:b] - lo, ends[a:b] - lo, values[a:b],
+                            decimals)
+        pos, a = hi, b
     yield view[pos:]

@@ -49,21 +49,19 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
+from . import _ctext
 from .atomic import atomic_write_bytes
 from .text import (
     _BOM,
     TextTokens,
-    byte_windows,
     check_quaternion_norms,
-    digit_runs,
     find_bytes,
-    fixed_block,
     format_floats,
     join_cells,
     number_cells,
     read_input_bytes,
     same_bits,
-    splice_pieces,
+    splice_numbers,
     text_cells,
 )
 
@@ -251,108 +249,63 @@ def _parse_sensors_fast(data: bytes) -> SensorsFile | None:
 
 def _canonical_lines(data: bytes) -> tuple[np.ndarray, int, int, int]:
     """(line ends, sensors, frames, fields per sensor line) of a canonical ``.sensors`` file."""
-    if not data or data.startswith(_BOM) or b"\r" in data or b" " in data:
-        raise _NotCanonical
-    head = data[: data.find(b"\n")].split(b"\t")
-    if len(head) != 2 or not all(h.isdigit() and 0 < len(h) <= 9 for h in head):
-        raise _NotCanonical
-    n_sensors, n_frames = int(head[0]), int(head[1])
+    n_sensors, n_frames, body = _canonical_header(data)
     ends = find_bytes(data, b"\n")
     if not data.endswith(b"\n"):
         ends = np.append(ends, len(data))
-    if n_sensors < 1 or n_frames < 1 or ends.size != 1 + n_frames * (1 + n_sensors):
+    if ends.size != 1 + n_frames * (1 + n_sensors):
         raise _NotCanonical
-    line2 = data[ends[1] + 1 : ends[2]]
-    width = line2.count(b"\t") + 1
+    width = data.count(b"\t", int(ends[1]) + 1, int(ends[2])) + 1
     if width not in (8, 14):
         raise _NotCanonical
     return ends, n_sensors, n_frames, width
 
 
+def _canonical_header(data: bytes) -> tuple[int, int, int]:
+    """(sensors, frames, offset of the first frame line) of a canonical header line."""
+    if not data or data.startswith(_BOM) or b"\r" in data or b" " in data:
+        raise _NotCanonical
+    head_end = data.find(b"\n")
+    head = data[:head_end].split(b"\t")
+    if head_end < 0 or len(head) != 2 or not all(h.isdigit() and 0 < len(h) <= 9 for h in head):
+        raise _NotCanonical
+    n_sensors, n_frames = int(head[0]), int(head[1])
+    if n_sensors < 1 or n_frames < 1:
+        raise _NotCanonical
+    return n_sensors, n_frames, head_end + 1
+
+
 def _parse_canonical(data: bytes) -> SensorsFile:
-    ends, n_sensors, n_frames, width = _canonical_lines(data)
-    n_fields = width - 1
-    per_frame = 1 + n_sensors
-    # sensor s of frame f is line 2 + f·(1 + S) + s (line 0: the header, then per frame the
-    # frame number and S sensor lines)
-    sensor_line = (np.arange(n_frames)[:, None] * per_frame + np.arange(2, 2 + n_sensors)).ravel()
-    line_start, line_end = ends[sensor_line - 1] + 1, ends[sensor_line]
-    del sensor_line
-    # Frame 1's names (known, unique) and the decimals k of its first number; every other
-    # line must repeat them (checked block by block below).
-    names, name_len, name_word = [], [], []
-    for a, b in zip(line_start[:n_sensors].tolist(), line_end[:n_sensors].tolist(),
-                    strict=True):
-        tab = data.find(b"\t", a, b)
-        name = data[a:tab].decode("ascii", "replace") if tab > a else ""
-        if name not in IMU_TO_SEGMENT or name in names or len(name) > 8:
+    n_sensors, n_frames, body = _canonical_header(data)
+    # Frame 1's sensor lines give the names (known, unique), the fields per line and the
+    # decimals k of its first number; every other line must repeat them, which the compiled
+    # loop checks as it parses every number (:func:`~._ctext.sensors`).
+    lines, at = [], data.find(b"\n", body) + 1  # frame 1's number, then its sensor lines
+    for _ in range(n_sensors):
+        stop = data.find(b"\n", at)
+        if at == 0 or stop < 0:
             raise _NotCanonical
-        names.append(name)
-        name_len.append(len(name))
-        name_word.append(int.from_bytes(name.encode("ascii"), "little"))
-    first = data[line_start[0] : line_end[0]].split(b"\t")[1]
+        lines.append(data[at:stop])
+        at = stop + 1
+    cells = [line.split(b"\t") for line in lines]
+    names = tuple(c[0].decode("ascii", "replace") for c in cells)
+    width = len(cells[0])
+    if (width not in (8, 14) or len(set(names)) != n_sensors
+            or not all(n in IMU_TO_SEGMENT for n in names)):
+        raise _NotCanonical
+    first = cells[0][1]
     k = len(first) - first.find(b".") - 1 if b"." in first else 0
     if k not in _FAST_DECIMALS:
         raise _NotCanonical
-    # per sensor line of a block starting at frame-1 slot s: these[s : s + lines]
-    step = max(1, _PARSE_ROWS // n_fields)
-    tiles = -(-(step + n_sensors) // n_sensors)
-    name_len = np.tile(np.array(name_len, dtype=np.int64), tiles)
-    name_word = np.tile(np.array(name_word, dtype=np.uint64), tiles)
-    name_shift = (8 * (8 - name_len)).astype(np.uint64)
-    view = memoryview(data)
-    arr = np.frombuffer(data, np.uint8)
-    rows_total = n_frames * n_sensors
-    quats = np.empty((rows_total, 4))
-    channels = np.empty((rows_total, n_fields - 4))
-
-    def parse_rows(a: int) -> bool:
-        """Sensor lines a … a + step into quats/channels; False if one is not canonical.
-
-        The block's tabs are found in its own bytes (just before they are parsed, so they are
-        in cache): exactly width − 1 per line, all inside their line, the frame-number lines
-        between them without any; the name before the first tab is frame 1's.
-        """
-        b = min(a + step, rows_total)
-        lo, hi = int(line_start[a]), int(line_end[b - 1])
-        starts, ends_ = line_start[a:b], line_end[a:b]
-        tabs = find_bytes(view[lo:hi], b"\t")
-        if tabs.size != (b - a) * n_fields:
-            return False
-        rows = tabs.reshape(b - a, n_fields) + lo
-        if not (np.all(rows[:, 0] >= starts) and np.all(rows[:, -1] < ends_)):
-            return False
-        slot = slice(a % n_sensors, a % n_sensors + b - a)
-        shift = name_shift[slot]
-        words = (byte_windows(data, starts) << shift) >> shift
-        if not (np.all(rows[:, 0] - starts == name_len[slot])
-                and np.all(words == name_word[slot])):
-            return False
-        stop = np.empty_like(rows)  # each field ends at the next tab or at its line's end
-        stop[:, :-1] = rows[:, 1:]
-        stop[:, -1] = ends_
-        points = stop - (k + 1)
-        if not np.all(arr[points] == 46):
-            return False
-        block = fixed_block(data, (rows + 1).ravel(), points.ravel(), k, separated=True)
-        if block is None:
-            return False
-        block = block.reshape(-1, n_fields)
-        quats[a:b] = block[:, :4]
-        channels[a:b] = block[:, 4:]
-        return True
-
-    if not all(parse_rows(a) for a in range(0, rows_total, step)):
+    n_fields = width - 1
+    values = np.empty((n_frames, n_sensors, n_fields))
+    frame_numbers = np.empty(n_frames, dtype=np.int64)
+    if not _ctext.sensors(data, body, n_frames, tuple(n.encode("ascii") for n in names),
+                          n_fields, k, values, frame_numbers):
         raise _NotCanonical
-    line_start = line_end = None  # parsed: the line offsets need not live on
-    frame_line = 1 + np.arange(n_frames) * per_frame
-    frame_start, frame_end = ends[frame_line - 1] + 1, ends[frame_line]
-    frame_numbers = digit_runs(byte_windows(data, frame_end - 8), frame_end - frame_start,
-                               at_end=True)
-    if frame_numbers is None:
-        raise _NotCanonical
-    quats = quats.reshape(n_frames, n_sensors, 4)
-    channels = channels.reshape(n_frames, n_sensors, n_fields - 4)
+    quats = np.ascontiguousarray(values[..., :4])
+    channels = np.ascontiguousarray(values[..., 4:])
+    del values
     if np.abs(channels).max(initial=0.0) > MAX_CHANNEL:
         raise _NotCanonical  # the general path names the line
 
@@ -374,9 +327,6 @@ def _parse_canonical(data: bytes) -> SensorsFile:
         source_text=data,
     )
 
-
-#: Numbers the fast ``.sensors`` path parses per block.
-_PARSE_ROWS = 1 << 14
 
 def _parse_sensors_tokens(
     path: str | os.PathLike[str], data: bytes
@@ -675,13 +625,10 @@ def _field_spans(
 
 def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | memoryview]:
     """The new text of a file in the fast path's layout, :data:`WRITE_FRAMES` frames at a
-    time: each span of frames has its tabs found, its changed fields formatted and spliced in
-    (:func:`~.text.splice_pieces`) only when the writer gets to it, so neither the file's
-    tabs nor the new text of all its changed fields is ever held at once.
-
-    A changed quaternion is one span, ``w\tx\ty\tz`` from its first tab to its fifth (the
-    layout has one tab between fields, so that is the text the file would have); a changed
-    channel value is a span of its own.
+    time: each span of frames has its tabs found and its changed fields written
+    (:func:`~.text.splice_numbers`) only when the writer gets to it, so neither the file's
+    tabs nor the new text of all its changed fields is ever held at once.  A changed field is
+    the text from the tab before it to the tab (or line end) after it.
     """
     data = sf.source_text
     width = _sensor_line_width(sf)
@@ -689,43 +636,24 @@ def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | 
     per_frame = 1 + n_sensors
     ends, _, _, _ = _canonical_lines(data)
     view = memoryview(data)
-    channels = [p for p in (sf.acc, sf.gyro, sf.mag) if p is not None]
-    quats = sf.quaternions
+    fields = [sf.quaternions, *(p for p in (sf.acc, sf.gyro, sf.mag) if p is not None)]
     pos = 0
     for a in range(0, n_frames, WRITE_FRAMES):
         b = min(a + WRITE_FRAMES, n_frames)
-        part = changed[a:b]
-        if not part.any():
+        which = np.flatnonzero(changed[a:b].ravel())  # (sensor line, field) of frames a … b − 1
+        if which.size == 0:
             continue
-        lo, hi = int(ends[a * per_frame]) + 1, int(ends[b * per_frame])  # frames a … b − 1
-        tabs = find_bytes(view[lo:hi], b"\t").reshape(-1, width - 1) + lo
+        lo, hi = int(ends[a * per_frame]) + 1, int(ends[b * per_frame])
+        tabs = find_bytes(data, b"\t", lo, hi).reshape(-1, width - 1)
         line_ends = ends[1 + a * per_frame : 1 + b * per_frame].reshape(b - a, per_frame)
-        line_ends = line_ends[:, 1:].ravel()
-        q_rows = np.flatnonzero(part[..., 0].ravel())
-        q = quats[a:b].reshape(-1, 4)[q_rows]
-        starts, stops, cells = [tabs[q_rows, 0] + 1], [tabs[q_rows, 4]], []
-        if q_rows.size:
-            cells.append(np.concatenate([number_cells(q[:, c], decimals=SENSORS_DECIMALS,
-                                                      prefix=b"\t" if c else b"")
-                                         for c in range(4)], axis=1))
-        else:
-            starts, stops = [], []
-        other = np.flatnonzero(part[..., 4:].ravel())
-        if other.size:
-            row, field = np.divmod(other, width - 5)
-            starts.append(tabs[row, field + 4] + 1)
-            stops.append(np.where(field + 4 == width - 2, line_ends[row],
-                                  tabs[row, np.minimum(field + 5, width - 2)]))
-            values = np.concatenate([p[a:b].reshape(-1, 3) for p in channels], axis=1)
-            cells.append(number_cells(values[row, field], decimals=SENSORS_DECIMALS))
-            w = max(c.shape[1] for c in cells)
-            cells = [np.pad(c, ((0, 0), (0, w - c.shape[1]))) for c in cells]
-            order = np.argsort(np.concatenate(starts), kind="stable")
-            starts, stops, cells = (np.concatenate(x)[order] for x in (starts, stops, cells))
-        else:  # only quaternions changed (an edit): already in file order
-            starts, stops, cells = starts[0], stops[0], cells[0]
+        # each sensor line's field separators and its end: field f spans stops[f] + 1 … stops[f + 1]
+        stops = np.concatenate([tabs, line_ends[:, 1:].reshape(-1, 1)], axis=1)
+        row, field = np.divmod(which, width - 1)
+        values = np.concatenate([f[a:b].reshape((b - a) * n_sensors, -1) for f in fields],
+                                axis=1)[row, field]
         yield view[pos:lo]
-        yield from splice_pieces(view[lo:hi], starts - lo, stops - lo, cells)
+        yield from splice_numbers(view[lo:hi], stops[row, field] + 1 - lo,
+                                  stops[row, field + 1] - lo, values, SENSORS_DECIMALS)
         pos = hi
     yield view[pos:]
 
@@ -749,18 +677,8 @@ def _splice(
         return iter([sf.source_text])
     if tok is None:
         return _canonical_pieces(sf, changed)
-    else:
-        starts, ends = _field_spans(sf, tok, changed)
-        values = sf.fields()[changed]
-        cells = np.concatenate([
-            number_cells(values[a : a + _FORMAT_BLOCK], decimals=SENSORS_DECIMALS)
-            for a in range(0, values.size, _FORMAT_BLOCK)])
-        del values
-    return splice_pieces(sf.source_text, starts, ends, cells)
-
-
-#: Numbers formatted per call of :func:`~.text.number_cells` (bounds its temporaries).
-_FORMAT_BLOCK = 1 << 16
+    starts, ends = _field_spans(sf, tok, changed)
+    return splice_numbers(sf.source_text, starts, ends, sf.fields()[changed], SENSORS_DECIMALS)
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
