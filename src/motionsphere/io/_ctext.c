@@ -224,16 +224,17 @@ f0:
  * its number (1-8 digits) alone on a line, then one line per sensor, its name (frame 1's, in
  * frame 1's order), then `fields` numbers [-]digits.dddd (1-9 integer digits, exactly k decimals,
  * k <= 8), each after a
- * tab, the line ended by \n (the very last line may end the data).  Values go to out
- * (frames · sensors · fields), frame numbers to numbers.  False at the first byte out of that
+ * tab, the line ended by \n (the very last line may end the data).  Each line's first four
+ * values go to quats (frames · sensors · 4), the rest to channels (frames · sensors ·
+ * (fields - 4)), frame numbers to numbers.  False at the first byte out of that
  * layout, for the caller's general parser to read (and name what is wrong). */
 static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer data, out, numbers;
+    Py_buffer data, quats, channels, numbers;
     Py_ssize_t at, n_frames;
     PyObject *names;
     int fields, k;
-    if (!PyArg_ParseTuple(args, "y*nnO!iiw*w*", &data, &at, &n_frames, &PyTuple_Type, &names,
-                          &fields, &k, &out, &numbers))
+    if (!PyArg_ParseTuple(args, "y*nnO!iiw*w*w*", &data, &at, &n_frames, &PyTuple_Type, &names,
+                          &fields, &k, &quats, &channels, &numbers))
         return NULL;
     Py_ssize_t n_sensors = PyTuple_GET_SIZE(names);
     int ok = 0;
@@ -241,8 +242,9 @@ static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "decimals must be 1 ... 8");
         goto done;
     }
-    if (out.len != n_frames * n_sensors * fields * 8 || numbers.len != n_frames * 8) {
-        PyErr_SetString(PyExc_ValueError, "out or numbers has the wrong size");
+    if (fields < 4 || quats.len != n_frames * n_sensors * 4 * 8 ||
+        channels.len != n_frames * n_sensors * (fields - 4) * 8 || numbers.len != n_frames * 8) {
+        PyErr_SetString(PyExc_ValueError, "quats, channels or numbers has the wrong size");
         goto done;
     }
     for (Py_ssize_t s = 0; s < n_sensors; s++) {
@@ -253,7 +255,7 @@ static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
     }
     const unsigned char *p = (const unsigned char *)data.buf;
     const Py_ssize_t len = data.len;
-    double *v = (double *)out.buf;
+    double *q = (double *)quats.buf, *ch = (double *)channels.buf;
     int64_t *frame = (int64_t *)numbers.buf;
     Py_ssize_t i = at;
     for (Py_ssize_t f = 0; f < n_frames; f++) {
@@ -289,7 +291,8 @@ static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
                 }
                 if (m >= ((uint64_t)1 << 53)) goto done;
                 double x = (double)m / POW10[k];
-                *v++ = negative ? -x : x;
+                if (c < 4) *q++ = negative ? -x : x;
+                else *ch++ = negative ? -x : x;
             }
             int last = f == n_frames - 1 && s == n_sensors - 1;
             if (i < len && p[i] == '\n') i++;
@@ -299,7 +302,8 @@ static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
     ok = i == len;
 done:
     PyBuffer_Release(&numbers);
-    PyBuffer_Release(&out);
+    PyBuffer_Release(&channels);
+    PyBuffer_Release(&quats);
     PyBuffer_Release(&data);
     if (PyErr_Occurred()) return NULL;
     return PyBool_FromLong(ok);
@@ -419,9 +423,9 @@ static PyMethodDef methods[] = {
      "out[i] = float(data[starts[i]:ends[i]]) for tokens [-]digits[.digits] of up to 19\n"
      "significant digits; the others (other forms, near ties) are left NaN and listed."},
     {"sensors", ctext_sensors, METH_VARARGS,
-     "sensors(data, at, frames, names, fields, decimals, out, numbers) -> bool: the body of a\n"
-     ".sensors file in TotalCapture's own layout parsed into out and numbers; False if the\n"
-     "text leaves that layout anywhere."},
+     "sensors(data, at, frames, names, fields, decimals, quats, channels, numbers) -> bool:\n"
+     "the body of a .sensors file in TotalCapture's own layout parsed into quats, channels\n"
+     "and numbers; False if the text leaves that layout anywhere."},
     {"splice", ctext_splice, METH_VARARGS,
      "splice(src, starts, stops, values, decimals) -> bytes: src with src[starts[i]:stops[i]]\n"
      "replaced by values[i] printed with that many decimals."},

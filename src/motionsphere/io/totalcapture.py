@@ -298,14 +298,12 @@ def _parse_canonical(data: bytes) -> SensorsFile:
     if k not in _FAST_DECIMALS:
         raise _NotCanonical
     n_fields = width - 1
-    values = np.empty((n_frames, n_sensors, n_fields))
+    quats = np.empty((n_frames, n_sensors, 4))
+    channels = np.empty((n_frames, n_sensors, n_fields - 4))
     frame_numbers = np.empty(n_frames, dtype=np.int64)
     if not _ctext.sensors(data, body, n_frames, tuple(n.encode("ascii") for n in names),
-                          n_fields, k, values, frame_numbers):
+                          n_fields, k, quats, channels, frame_numbers):
         raise _NotCanonical
-    quats = np.ascontiguousarray(values[..., :4])
-    channels = np.ascontiguousarray(values[..., 4:])
-    del values
     if np.abs(channels).max(initial=0.0) > MAX_CHANNEL:
         raise _NotCanonical  # the general path names the line
 
