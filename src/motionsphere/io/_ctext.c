@@ -2,6 +2,7 @@
  *
  *   find(data, limit, start, stop, values)  offsets of bytes below `limit` (or in `values`)
  *   decimals(data, starts, ends, out)       [-]digits[.digits] tokens -> doubles, float()'s bits
+ *   table(data, at, columns, seps, out)     rows of plain decimals -> doubles
  *   sensors(data, at, frames, names, ...)   a .sensors body in TotalCapture's layout -> doubles
  *   splice(src, starts, stops, values, d)   src with each span replaced by a value, d decimals
  *
@@ -219,6 +220,49 @@ f0:
 }
 
 /* ---------------------------------------------------------------------------------- splice */
+/* ----------------------------------------------------------------------------------- table */
+/* Rows of `columns` plain decimals from byte `at` on, the numbers of a row separated by one
+ * byte of `separators`, each row ended by \n (the last may end the data instead), into out
+ * (row-major, room for out.len / (8 · columns) rows).  Returns the rows read, or -1 at the
+ * first byte out of that layout, a token plain_decimal does not decide, or too many rows. */
+static PyObject *ctext_table(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer data, out;
+    Py_ssize_t at;
+    int columns;
+    const char *separators;
+    Py_ssize_t n_separators;
+    if (!PyArg_ParseTuple(args, "y*niy#w*", &data, &at, &columns, &separators, &n_separators,
+                          &out))
+        return NULL;
+    unsigned char is_separator[256];
+    memset(is_separator, 0, sizeof is_separator);
+    for (Py_ssize_t j = 0; j < n_separators; j++) is_separator[(unsigned char)separators[j]] = 1;
+    const unsigned char *p = (const unsigned char *)data.buf;
+    const Py_ssize_t len = data.len;
+    double *v = (double *)out.buf;
+    const Py_ssize_t room = columns > 0 ? out.len / (8 * (Py_ssize_t)columns) : 0;
+    Py_ssize_t rows = 0, i = at;
+    while (i < len) {
+        if (rows == room) { rows = -1; break; }
+        for (int c = 0; c < columns; c++) {
+            Py_ssize_t a = i;
+            while (i < len && p[i] > ' ') i++;  /* a token ends at a blank, line end or EOF */
+            if (!plain_decimal(p + a, i - a, v++)) { rows = -1; goto done; }
+            if (c < columns - 1) {
+                if (i >= len || !is_separator[p[i]]) { rows = -1; goto done; }
+                i++;
+            }
+        }
+        if (i < len && p[i] != '\n') { rows = -1; break; }
+        i++;  /* the line end (or one past the data's end) */
+        rows++;
+    }
+done:
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&data);
+    return PyLong_FromSsize_t(rows);
+}
+
 /* --------------------------------------------------------------------------------- sensors */
 /* The body of a .sensors file in the layout TotalCapture writes, from byte `at` on: per frame
  * its number (1-8 digits) alone on a line, then one line per sensor, its name (frame 1's, in
@@ -422,6 +466,9 @@ static PyMethodDef methods[] = {
      "decimals(data, starts, ends, out) -> bytearray of int64 indices of the tokens not parsed.\n"
      "out[i] = float(data[starts[i]:ends[i]]) for tokens [-]digits[.digits] of up to 19\n"
      "significant digits; the others (other forms, near ties) are left NaN and listed."},
+    {"table", ctext_table, METH_VARARGS,
+     "table(data, at, columns, separators, out) -> rows read, or -1: rows of columns plain\n"
+     "decimals from byte at on, one separator byte between numbers, \\n after each row."},
     {"sensors", ctext_sensors, METH_VARARGS,
      "sensors(data, at, frames, names, fields, decimals, quats, channels, numbers) -> bool:\n"
      "the body of a .sensors file in TotalCapture's own layout parsed into quats, channels\n"

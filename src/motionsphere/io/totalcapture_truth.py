@@ -6,7 +6,7 @@ frame with a tab-separated group per joint: ``x y z w`` (orientation, scalar las
 of its proximal joint (:data:`~.totalcapture.SEGMENT_TO_VICON`) and the position of its distal
 one (:data:`~.totalcapture.SEGMENT_END_VICON`); the other joints are kept too.  Numbers are
 written with six significant digits, as the dataset's; files in that layout are parsed on the
-whole buffer (:func:`.numbers.decimals_to_float`), any other by the general tokenizer.
+whole buffer by one compiled pass, any other by the general tokenizer.
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ from .. import quaternion as qt
 from ..errors import InputError
 from ..motion import GroundTruth, Motion
 from ..skeleton import Skeleton, totalcapture_skeleton
+from . import _ctext
 from .atomic import atomic_write_bytes
-from .numbers import decimals_to_float, separators_below, token_decimals
+from .numbers import separators_below, token_decimals
 from .text import (
     _BOM,
     TextTokens,
@@ -86,9 +87,10 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
 
     That layout: the joint names on the first line, then one line per frame of numbers
-    separated by one space or tab, ``\n`` line ends.  Values come from
-    :func:`~.numbers.decimals_to_float`; orientation files are checked against the printed
-    precision here.  Anything else, or any check failing, returns ``None``: the general
+    separated by one space or tab, ``\n`` line ends, every number a plain decimal.  One
+    compiled pass (:func:`~._ctext.table`) checks the layout and parses the numbers with
+    ``float()``'s bits; orientation files are checked against the printed precision here.
+    Anything else, or any check failing, returns ``None``: the general
     tokenizer parses and names the error.
     """
     if not data or data.startswith(_BOM) or b"\r" in data:
@@ -99,33 +101,23 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
     names = [n.decode("ascii", "replace") for n in data[:head_end].split(b"\t")]
     if sorted(names) != sorted(VICON_JOINTS):
         return None
-    arr = np.frombuffer(data, np.uint8)
-    seps = separators_below(data, 33, head_end + 1)  # blanks and line ends
-    if not data.endswith(b"\n"):
-        seps = np.append(seps, np.array([len(data)], dtype=seps.dtype))
     per_line = len(names) * group
-    if seps.size == 0 or seps.size % per_line:
-        return None
-    n_frames = seps.size // per_line
-    kind = arr[seps[:-1]]
-    newline = kind == 10
-    if not (np.all(newline | (kind == 9) | (kind == 32))
-            and np.count_nonzero(newline) == n_frames - 1
-            and np.all(newline[per_line - 1 :: per_line])):
-        return None  # the line ends are exactly every per_line-th separator
-    starts = np.concatenate([np.array([head_end + 1], dtype=seps.dtype), seps[:-1] + 1])
-    if not np.all(seps > starts):
-        return None  # an empty field: two separators in a row
-    values = decimals_to_float(data, starts, seps)
-    if values is None:
-        return None
-    values = values.reshape(n_frames, len(names), group)
+    # room for every line after the header: a final line end, or none
+    out = np.empty((data.count(b"\n", head_end + 1) + 1, per_line))
+    n_frames = _ctext.table(data, head_end + 1, per_line, b" \t", out)
+    if n_frames <= 0:
+        return None  # another layout, a token of another form, or no frame
+    values = out[:n_frames].reshape(n_frames, len(names), group)
     if group == 4:
         q = qt.from_xyzw(values)
-        xyzw = np.arange(starts.size).reshape(-1, 4)  # the tokens of each quaternion
 
         def decimals_of(idx: np.ndarray) -> np.ndarray:
-            order = xyzw[idx][:, [3, 0, 1, 2]].ravel()  # as (w, x, y, z)
+            # the tokens' spans, found only when a norm needs the printed precision
+            seps = separators_below(data, 33, head_end + 1)
+            if seps.size < values.size:
+                seps = np.append(seps, np.array([len(data)], dtype=seps.dtype))
+            starts = np.concatenate([np.array([head_end + 1], dtype=seps.dtype), seps[:-1] + 1])
+            order = (4 * np.asarray(idx)[:, None] + [3, 0, 1, 2]).ravel()  # as (w, x, y, z)
             return token_decimals(data, starts[order], seps[order]).reshape(-1, 4)
 
         def fail(*_args) -> None:
