@@ -39,7 +39,11 @@ def test_bits_of_float_on_repr_fixed_and_hard_cases() -> None:
               + [f"{v:.6f}" for v in values[:5000]] + [f"{v:.17f}" for v in values[:5000]]
               + ["007", "1.", ".5", "-.5", "9007199254740993", "9007199254740993.0",
                  "0.30000000000000001665", "1.50000000000000000001", "123456789012345678",
-                 "0.9999999999999999444888487687159014", "4.35", "-12.5e-3", "nan"])
+                 "0.9999999999999999444888487687159014", "4.35", "-12.5e-3", "nan",
+                 # exponents beyond 10**±22, denormals, over- and underflow, long mantissas
+                 "1.2345678901234567e-25", "2.2250738585072011e-308", "4.9e-324", "1e-400",
+                 "1.7976931348623157e308", "1e309", "-3e+40", "12345678901234567890123e-3",
+                 "0.000000000000000000000000001", "1E5", "7e0000001"])
     # '+' sorts below '-': split at commas, "1e+18" is two tokens (the CSV reader's structure
     # check then sends the file to the line-by-line path).
     for sep, these in ((" ", [*tokens, "+1.5", "inf"]), (",", [t for t in tokens if "+" not in t])):

@@ -132,9 +132,40 @@ static int divide_exactly(uint64_t m, int k, double *out) {
     return 1;
 }
 
-/* The value of the plain decimal p[0:len] ([-]digits[.digits], at least one digit), correctly
- * rounded, in *out; 0 if the token has another form or its value is not decided here (more
- * than 19 significant digits, a near tie: the caller parses those). */
+/* A decimal the fast paths below do not decide is parsed by the C library's strtod in the
+ * "C" locale (correctly rounded in glibc, musl and macOS, like Python's float()); elsewhere it
+ * is left to the caller. */
+#if defined(__GLIBC__) || defined(__APPLE__) || defined(__linux__)
+#include <locale.h>
+#include <stdlib.h>
+#ifdef __APPLE__
+#include <xlocale.h>
+#endif
+static locale_t c_locale = (locale_t)0;
+static int exact_strtod(const unsigned char *p, Py_ssize_t len, double *out) {
+    char text[128];
+    if (len >= (Py_ssize_t)sizeof text) return 0;
+    if (c_locale == (locale_t)0) {
+        c_locale = newlocale(LC_ALL_MASK, "C", (locale_t)0);
+        if (c_locale == (locale_t)0) return 0;
+    }
+    memcpy(text, p, (size_t)len);
+    text[len] = 0;
+    char *end;
+    *out = strtod_l(text, &end, c_locale);
+    return end == text + len;
+}
+#else
+static int exact_strtod(const unsigned char *p, Py_ssize_t len, double *out) {
+    (void)p; (void)len; (void)out;
+    return 0;
+}
+#endif
+
+/* The value of the decimal p[0:len] — [-]digits[.digits][(e|E)[+|-]digits], at least one
+ * mantissa digit — correctly rounded (float()'s bits), in *out; 0 if the token has another
+ * form (nan, inf, a plus sign, a name: the caller parses those).  Up to 19 significant digits
+ * times 10**±22 are decided here exactly; any other such decimal by exact_strtod. */
 static int plain_decimal(const unsigned char *p, Py_ssize_t len, double *out) {
     Py_ssize_t i = 0;
     int negative = 0;
@@ -147,20 +178,39 @@ static int plain_decimal(const unsigned char *p, Py_ssize_t len, double *out) {
             digits++;
             if (point) frac++;
             if (m == 0 && d == 0) continue;  /* a leading zero: no significant digit */
-            if (++significant > 19) return 0;
-            m = m * 10 + d;
+            if (++significant <= 19) m = m * 10 + d;
         } else if (p[i] == '.' && !point) {
             point = 1;
         } else {
-            return 0;
+            break;
         }
     }
-    if (digits == 0 || frac > 22) return 0;
+    if (digits == 0) return 0;
+    int exponent = 0;
+    if (i < len) {  /* only an exponent may follow: e, a sign, digits */
+        if ((p[i] | 0x20) != 'e' || ++i == len) return 0;
+        int minus = p[i] == '-';
+        if (p[i] == '-' || p[i] == '+') i++;
+        Py_ssize_t first = i;
+        for (; i < len; i++) {
+            unsigned d = (unsigned)p[i] - '0';
+            if (d > 9) return 0;
+            if (exponent < 100000) exponent = exponent * 10 + (int)d;
+        }
+        if (i == first) return 0;
+        if (minus) exponent = -exponent;
+    }
+    const int scale = exponent - frac;  /* the value is m · 10**scale */
     double v;
-    if (m < ((uint64_t)1 << 53)) {
-        v = (double)m / POW10[frac];  /* exact operands: one rounding (Clinger's fast path) */
-    } else if (!divide_exactly(m, frac, &v)) {
-        return 0;
+    if (m == 0) {
+        v = 0.0;
+    } else if (significant <= 19 && scale >= -22 && scale <= 22 && m < ((uint64_t)1 << 53)) {
+        /* exact operands: one IEEE operation rounds once (Clinger's fast path) */
+        v = scale < 0 ? (double)m / POW10[-scale] : (double)m * POW10[scale];
+    } else if (significant <= 19 && scale >= -22 && scale <= 0 && divide_exactly(m, -scale, &v)) {
+        /* decided by the exact residual */
+    } else {
+        return exact_strtod(p, len, out);
     }
     *out = negative ? -v : v;
     return 1;
@@ -464,8 +514,8 @@ static PyMethodDef methods[] = {
      "data[start:stop] below limit or among values."},
     {"decimals", ctext_decimals, METH_VARARGS,
      "decimals(data, starts, ends, out) -> bytearray of int64 indices of the tokens not parsed.\n"
-     "out[i] = float(data[starts[i]:ends[i]]) for tokens [-]digits[.digits] of up to 19\n"
-     "significant digits; the others (other forms, near ties) are left NaN and listed."},
+     "out[i] = float(data[starts[i]:ends[i]]) for tokens [-]digits[.digits][e[+-]digits]; the\n"
+     "others (nan, inf, a plus sign, names) are left NaN and listed."},
     {"table", ctext_table, METH_VARARGS,
      "table(data, at, columns, separators, out) -> rows read, or -1: rows of columns plain\n"
      "decimals from byte at on, one separator byte between numbers, \\n after each row."},

@@ -113,20 +113,47 @@ def sigint_deferred() -> Iterator[None]:
         _restore_signals(blocked)
 
 
-def _block_sigint() -> set[int] | None:
-    """Hold SIGINT back in this thread; the previous mask, or None where that is not possible."""
-    import signal
+class _HeldSigint:
+    """A Ctrl-C caught and kept while held back, for :func:`_restore_signals` to deliver."""
 
-    if not hasattr(signal, "pthread_sigmask"):
+    def __init__(self, previous) -> None:
+        self.previous = previous
+        self.frame = None
+        self.received = False
+
+    def __call__(self, signum, frame) -> None:
+        self.received, self.frame = True, frame
+
+
+def _block_sigint() -> _HeldSigint | None:
+    """Hold SIGINT back: Python's handler is swapped for one that only notes it.
+
+    Python runs signal handlers in the main thread whichever OS thread the kernel picked
+    (numpy's BLAS threads take signals too, so blocking SIGINT in this thread's mask alone
+    let some through); ``None`` outside the main thread, where handlers cannot be set.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
         return None
-    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    held = _HeldSigint(signal.getsignal(signal.SIGINT))
+    signal.signal(signal.SIGINT, held)
+    return held
 
 
-def _restore_signals(previous: set[int] | None) -> None:
+def _restore_signals(held: _HeldSigint | None) -> None:
+    """Put the previous SIGINT handler back and deliver a Ctrl-C that came meanwhile."""
     import signal
 
-    if previous is not None:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    if held is None:
+        return
+    signal.signal(signal.SIGINT, held.previous)
+    if held.received:
+        if callable(held.previous):
+            held.previous(signal.SIGINT, held.frame)
+        elif held.previous == signal.SIG_DFL:
+            raise KeyboardInterrupt
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[bytes]) -> Path:

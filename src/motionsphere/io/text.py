@@ -408,7 +408,8 @@ def number_cells(
         m[carry] = np.rint(ax[carry] * _POW10.take(d[carry]))
     else:
         d = None
-        m = np.rint(ax * float(_POW10[decimals]))
+        with np.errstate(over="ignore"):  # beyond 2**53 anyway: formatted by Python below
+            m = np.rint(ax * float(_POW10[decimals]))
     fallback = np.flatnonzero(m >= _EXACT_INT)  # beyond exact integers: formatted by Python
     m[fallback] = 0
     mi = m.astype(np.int64)
