@@ -207,21 +207,24 @@ def read_ground_truth(
         frame = int(np.argmax(np.isinf(quats).any(axis=(1, 2))))
         raise InputError(ori_path, "infinite quaternion",
                          line=ori_tok.line(len(ori_names) + frame * len(ori_names) * 4))
-    qtok = (len(ori_names) + np.arange(quats.shape[0] * len(ori_names))[:, None] * 4
-            + np.array([3, 0, 1, 2]))
+
+    def qtok(idx: np.ndarray | int) -> np.ndarray:
+        """The tokens (w, x, y, z) of quaternions ``idx`` (frame-major, file joint order)."""
+        return len(ori_names) + 4 * np.asarray(idx)[..., None] + np.array([3, 0, 1, 2])
 
     def decimals_of(idx: np.ndarray) -> np.ndarray:
-        return ori_tok.decimals(qtok[idx].ravel()).reshape(-1, 4)
+        return ori_tok.decimals(qtok(idx).ravel()).reshape(-1, 4)
 
     def raise_norm(k: int, norm: float, tol: float) -> None:
         raise InputError(
             ori_path,
             f"joint {ori_names[k % len(ori_names)]}: quaternion norm {norm:.9g} is off by more "
             f"than its printed precision explains (tolerance {tol:.2g})",
-            line=ori_tok.line(int(qtok[k, 0])),
+            line=ori_tok.line(int(qtok(k)[0])),
         )
 
-    check_quaternion_norms(quats, decimals_of, raise_norm)
+    if not isinstance(ori_tok, _LazyTokens):  # the fast path has checked them already
+        check_quaternion_norms(quats, decimals_of, raise_norm)
     missing = qt.is_missing(quats)
     quats = qt.normalize(quats)
     quats[missing] = np.nan
