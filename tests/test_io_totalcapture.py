@@ -538,3 +538,28 @@ def test_synth_at_100_hz_stays_100_hz_through_edit(tmp_path):
         assert io.read(out).fps == 100.0
     assert main(["edit", str(src), "-o", str(tmp_path / "f.npz"), "--fps", "50"]) == 0
     assert io.read(tmp_path / "f.npz").fps == 50.0
+
+
+def test_ground_truth_fast_path_has_the_general_bits_or_declines(tmp_path):
+    """The one compiled pass over a truth file gives the general tokenizer's values; a byte out
+    of its layout anywhere (two blanks, a trailing blank, a blank line, a short last line, a
+    number it does not take) sends the file to the general path."""
+    from motionsphere.io import totalcapture_truth as tt
+
+    _write_gt(tmp_path)
+    io.write_truth(io.read_truth(tmp_path), tmp_path / "w")  # as the writer lays it out
+    for name, group in (("gt_skel_gbl_ori.txt", 4), ("gt_skel_gbl_pos.txt", 3)):
+        data = (tmp_path / "w" / name).read_bytes()
+        fast = tt._parse_gt_fast(data, group)
+        assert fast is not None
+        tok = tt.TextTokens(tmp_path / name, data)
+        general = tok.numbers(skip=np.arange(21), what="value").reshape(fast[1].shape)
+        assert np.array_equal(fast[1].view(np.int64), general.view(np.int64))
+        assert tt._parse_gt_fast(data.rstrip(b"\n"), group) is not None
+        last = data.rstrip(b"\n").rsplit(b" ", 1)[0]
+        body = data.index(b"\n") + 1
+        first = data.index(b" ", body)  # the first number of frame 1 is data[body:first]
+        for bad in (data.replace(b" ", b"  ", 1), data.replace(b"\n", b" \n", 2),
+                    data + b"\n", last + b"\n", data[:body] + b"+" + data[body:],
+                    data[:body] + b"nan" + data[first:]):
+            assert tt._parse_gt_fast(bad, group) is None, bad[-40:]
