@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionsphere import io
 from motionsphere.io import totalcapture as tc
 from motionsphere.io.text import TextTokens
 from test_io_totalcapture import make_capture
@@ -72,21 +71,6 @@ def test_edits_written_frames_at_a_time_are_the_general_writers_text(tmp_path, m
     assert np.array_equal(back.acc[7, 2], np.round(new.acc[7, 2], 6))
     # nothing changed: the source itself
     assert b"".join(tc._splice(old, old, None)) == data
-
-
-def test_the_write_takes_the_kept_parse(tmp_path):
-    tc.forget_parses()  # whatever earlier tests read
-    motion = io.read(make_capture(tmp_path, n_frames=3, fixed=True))
-    assert any(entry[0] is motion.meta["totalcapture"]["source_text"]
-               for entry in tc._PARSE_CACHE)
-    io.write(motion, tmp_path / "a_Xsens.sensors")
-    assert not tc._PARSE_CACHE  # taken by the write, not carried on
-    io.write(motion, tmp_path / "b_Xsens.sensors")  # parses again: the same text
-    a, b = (tmp_path / f"{x}_Xsens.sensors" for x in "ab")
-    assert a.read_bytes() == b.read_bytes()
-    io.read(tmp_path / "a_Xsens.sensors")
-    tc.forget_parses()
-    assert not tc._PARSE_CACHE
 
 
 def _later(text: str, old: str, new: str) -> str:

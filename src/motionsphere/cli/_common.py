@@ -217,3 +217,24 @@ def absent_note(motion) -> str | None:
     if skipped:
         note += "; not edited: " + ", ".join(skipped)
     return note
+
+
+def without_write_back(data):
+    """A capture (Motion) or truth (GroundTruth) without what only writing it back needs.
+
+    For commands that write no capture (``inspect``, ``eval``): the other channels
+    (accelerations, the truth's extra orientations and joints) and the reader's format
+    details (which may keep the file's own text, to write unchanged lines back as they were)
+    are let go, so they do not sit in memory through the command (on a ten-minute
+    TotalCapture-format capture: the accelerations 11 MiB, the truth's extra orientations and
+    joints 15 MiB, the file's text 34 MiB).  The orientations, positions and frame rate are
+    the same arrays.
+    """
+    from dataclasses import replace
+
+    from ..motion import GroundTruth
+
+    if isinstance(data, GroundTruth):
+        return replace(data, motion=without_write_back(data.motion), extra_joints={})
+    return replace(data, channels={},
+                   meta={k: v for k, v in data.meta.items() if isinstance(v, str)})

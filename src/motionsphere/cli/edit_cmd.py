@@ -227,7 +227,6 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     motion, constraints, hinges = fit_capture(motion, args, constraints, input_path)
     result = edit_capture(motion, args, constraints, progress=progress, hinges=hinges)
     written = io.write(result.motion, output)
-    io.totalcapture.forget_parses()  # kept for that write only; the summary needs memory
     return {"input": str(input_path), "written": [str(p) for p in written],
             "frames": motion.n_frames, **edit_summary(motion, result),
             "hinge_fit": hinges["fit"]}

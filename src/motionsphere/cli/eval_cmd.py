@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ._batch import add_batch_arguments, is_batch
-from ._common import expand_inputs, fmt, load_capture, stderr_console
+from ._common import expand_inputs, fmt, load_capture, stderr_console, without_write_back
 from .edit_cmd import add_edit_arguments, edit_capture, edit_summary, fit_capture
 
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
@@ -61,7 +61,7 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
 
     truth = None
     if args.truth:
-        truth = _for_evaluation(io.read_truth(args.truth, skeleton=motion.skeleton))
+        truth = without_write_back(io.read_truth(args.truth, skeleton=motion.skeleton))
     elif args.plot:
         raise InputError(None, "--plot needs --truth (it compares with the true trajectory)")
     # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
@@ -121,32 +121,8 @@ def evaluate_file(path: Path, args: argparse.Namespace) -> dict:
     if args.truth == TRUTH_BESIDE:
         args = argparse.Namespace(**{**vars(args), "truth": str(path.parent)})
     motion, constraints = load_capture(path, args.profile, args.fps)
-    motion = _for_evaluation(motion)  # the reader's copy is freed here, before the truth is read
-    from ..io.totalcapture import forget_parses
-
-    forget_parses()  # eval writes no capture: the parse kept for writing it back goes too
+    motion = without_write_back(motion)  # the reader's copy is freed here, before the truth is read
     return evaluate(motion, args, constraints, path)
-
-
-def _for_evaluation(data):
-    """A capture (Motion) or truth (GroundTruth) without what only writing it back needs.
-
-    ``eval`` writes no capture: the other channels (accelerations, the truth's extra
-    orientations and joints) and the reader's format details (which may keep the file's
-    own text, to write unchanged lines back as they were) are let go, so they do not sit
-    in memory through the evaluation (on a ten-minute TotalCapture-format capture: the
-    accelerations 11 MiB, the truth's extra orientations and joints 15 MiB, the file's text
-    34 MiB).  The orientations, positions and frame rate the evaluation uses are the same
-    arrays.
-    """
-    from dataclasses import replace
-
-    from ..motion import GroundTruth
-
-    if isinstance(data, GroundTruth):
-        return replace(data, motion=_for_evaluation(data.motion), extra_joints={})
-    return replace(data, channels={},
-                   meta={k: v for k, v in data.meta.items() if isinstance(v, str)})
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,6 +15,7 @@ from ._common import (
     fmt,
     load_capture,
     misfit_advice,
+    without_write_back,
 )
 
 
@@ -47,6 +48,7 @@ def inspect_file(path: Path, args: argparse.Namespace) -> dict:
     from ..metrics import inspect_report
 
     motion, constraints = load_capture(path, args.profile, args.fps)
+    motion = without_write_back(motion)  # inspect writes nothing: the file's text goes now
     motion, constraints, findings, hinges = fit_hinges_for(
         motion, constraints, estimate=args.estimate_axes)
     report = inspect_report(motion, constraints)

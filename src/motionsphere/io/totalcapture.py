@@ -467,35 +467,6 @@ def _parse_sensors_tokens(
     return sf, tok
 
 
-# The last parses of capture bytes, so writing a capture just read does not parse it again.
-# Keyed by object identity (the bytes object kept in ``meta``); only used internally, the
-# arrays are never handed to callers.  The write takes its entry (a second write of the same
-# capture parses again), so the parsed arrays are not carried through the rest of a command.
-_PARSE_CACHE: list[tuple[bytes, SensorsFile, TextTokens | None]] = []
-
-
-def _parse_sensors_cached(data: bytes) -> tuple[SensorsFile, TextTokens | None]:
-    for k, (cached_data, sf, tok) in enumerate(_PARSE_CACHE):
-        if cached_data is data:
-            del _PARSE_CACHE[k]
-            return sf, tok
-    return _parse_sensors("<source>", data)
-
-
-def _remember_parse(data: bytes, sf: SensorsFile, tok: TextTokens | None) -> None:
-    _PARSE_CACHE.insert(0, (data, sf, tok))
-    del _PARSE_CACHE[2:]
-
-
-def forget_parses() -> None:
-    """Drop the parses :func:`read_capture` keeps for writing the capture back unparsed.
-
-    A command that has written its output (or will write no ``.sensors`` file) calls it, so
-    the rest of it does not carry the parsed arrays (about as large as the capture's own).
-    """
-    _PARSE_CACHE.clear()
-
-
 def _header_int(tok: TextTokens, i: int, what: str) -> int:
     text = tok.text(i)
     if not re.fullmatch(r"\+?\d{1,9}", text):
@@ -1005,6 +976,7 @@ def read_capture(
         # so imu_to_bone's temporaries stay small beside the capture
         place(imu_to_bone(sf.quaternions[a : a + WRITE_FRAMES], ref, bone),
               orientations[a : a + WRITE_FRAMES])
+    sf.quaternions = None  # calibrated: freed before the channels are copied (peak memory)
     kinds = {"acc": sf.acc, "gyro": sf.gyro, "mag": sf.mag} if sf.auxfields else {"acc": sf.acc}
     channels = {kind: np.take(values, order, axis=1) if every else place(values, blank(3))
                 for kind, values in kinds.items()}
@@ -1024,7 +996,6 @@ def read_capture(
         meta["totalcapture"]["unmapped_sensors"] = unmapped
         meta["notes"] = [f"sensors without a segment in the skeleton kept only for writing: "
                          f"{', '.join(unmapped)}"]
-    _remember_parse(data, sf, tok)  # read_capture copies out of sf; the cache stays pristine
     return Motion(orientations, fps=fps, skeleton=skeleton, channels=channels, meta=meta)
 
 
@@ -1063,7 +1034,8 @@ def capture_bytes(
     old = old_tok = None
     if source_text is not None:
         try:
-            old, old_tok = _parse_sensors_cached(source_text)
+            # parsed again (one compiled pass): no parse is carried from the read to here
+            old, old_tok = _parse_sensors("<source>", source_text)
         except InputError:
             old = None
         if old is not None and old.n_frames != motion.n_frames:

@@ -191,18 +191,12 @@ def read_ground_truth(
     for p in (ori_path, pos_path):
         if not p.is_file():
             raise InputError(p, "ground-truth file not found")
+    # The orientations are read, checked and normalized before the positions are read, and
+    # each file's text is let go once its checks are done: the two texts and their arrays
+    # are never all held at once (peak memory).
     ori_names, ori, ori_tok = _parse_gt(ori_path, 4)
-    pos_names, pos, pos_tok = _parse_gt(pos_path, 3)
-    if ori.shape[0] != pos.shape[0]:
-        raise InputError(pos_path, f"{pos.shape[0]} frames but {GT_ORI} has {ori.shape[0]}",
-                         line=int(pos_tok.line_of[-1]) + 1 if len(pos_tok) else 1)
-    with np.errstate(invalid="ignore"):
-        huge = np.isinf(pos) | (np.abs(pos) > MAX_CHANNEL)
-    if huge.any():
-        k = int(np.argmax(huge.reshape(-1)))
-        raise InputError(pos_path, "infinite or implausibly large position",
-                         line=pos_tok.line(len(pos_names) + k))
     quats = qt.from_xyzw(ori)  # (T, 21, 4) in file joint order
+    del ori
     if np.isinf(quats).any():
         frame = int(np.argmax(np.isinf(quats).any(axis=(1, 2))))
         raise InputError(ori_path, "infinite quaternion",
@@ -225,9 +219,22 @@ def read_ground_truth(
 
     if not isinstance(ori_tok, _LazyTokens):  # the fast path has checked them already
         check_quaternion_norms(quats, decimals_of, raise_norm)
+    ori_tok = None  # checked: its text is let go (the closures above are done with it)
     missing = qt.is_missing(quats)
     quats = qt.normalize(quats)
     quats[missing] = np.nan
+    del missing
+    pos_names, pos, pos_tok = _parse_gt(pos_path, 3)
+    if quats.shape[0] != pos.shape[0]:
+        raise InputError(pos_path, f"{pos.shape[0]} frames but {GT_ORI} has {quats.shape[0]}",
+                         line=int(pos_tok.line_of[-1]) + 1 if len(pos_tok) else 1)
+    with np.errstate(invalid="ignore"):
+        huge = np.isinf(pos) | (np.abs(pos) > MAX_CHANNEL)
+    if huge.any():
+        k = int(np.argmax(huge.reshape(-1)))
+        raise InputError(pos_path, "infinite or implausibly large position",
+                         line=pos_tok.line(len(pos_names) + k))
+    del pos_tok, huge
     quats = _reorder(ori_names, quats)
     pos = _reorder(pos_names, pos) * INCH
     j = {name: k for k, name in enumerate(VICON_JOINTS)}
