@@ -226,10 +226,12 @@ def edit_file(input_path: Path, output: Path, args: argparse.Namespace,
     motion, constraints = load_capture(input_path, args.profile, args.fps)
     motion, constraints, hinges = fit_capture(motion, args, constraints, input_path)
     result = edit_capture(motion, args, constraints, progress=progress, hinges=hinges)
-    written = io.write(result.motion, output)
-    return {"input": str(input_path), "written": [str(p) for p in written],
-            "frames": motion.n_frames, **edit_summary(motion, result),
-            "hinge_fit": hinges["fit"]}
+    report = {"frames": motion.n_frames, **edit_summary(motion, result),
+              "hinge_fit": hinges["fit"]}
+    edited = result.motion
+    del motion, result  # summarized: only the edited capture is held while it is written
+    written = io.write(edited, output)
+    return {"input": str(input_path), "written": [str(p) for p in written], **report}
 
 
 def edit_summary(motion, result) -> dict:
