@@ -592,14 +592,14 @@ def _field_spans(
     return tok.starts[which], tok.ends[which]
 
 
-def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | memoryview]:
+def _canonical_pieces(sf: SensorsFile, changed: np.ndarray, data: bytes
+                      ) -> Iterator[bytes | memoryview]:
     """The new text of a file in the fast path's layout, :data:`WRITE_FRAMES` frames at a
     time: each span of frames has its tabs found and its changed fields written
     (:func:`~.text.splice_numbers`) only when the writer gets to it, so neither the file's
     tabs nor the new text of all its changed fields is ever held at once.  A changed field is
-    the text from the tab before it to the tab (or line end) after it.
+    the text from the tab before it to the tab (or line end) after it.  ``data``: the text.
     """
-    data = sf.source_text
     width = _sensor_line_width(sf)
     n_frames, n_sensors = changed.shape[:2]
     per_frame = 1 + n_sensors
@@ -630,6 +630,8 @@ def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | 
 def _splice(
     sf: SensorsFile, old: SensorsFile, tok: TextTokens | None
 ) -> Iterator[bytes | memoryview]:
+    """The text of ``sf``: the source text of ``old`` (its parse; ``tok`` its tokens when the
+    general parser read it) with every field whose value differs rewritten."""
     parts = [(sf.quaternions, old.quaternions, 0), (sf.acc, old.acc, 4)]
     if sf.auxfields:
         parts += [(sf.gyro, old.gyro, 7), (sf.mag, old.mag, 10)]
@@ -642,12 +644,22 @@ def _splice(
     # the four columns: numpy's any over a last axis of four is several times slower).
     changed[..., :4] |= (changed[..., 0] | changed[..., 1] | changed[..., 2]
                          | changed[..., 3])[..., None]
+    return _rewritten(sf, changed, tok, old.source_text)
+
+
+def _rewritten(
+    sf: SensorsFile, changed: np.ndarray, tok: TextTokens | None, text: bytes | None = None,
+) -> Iterator[bytes | memoryview]:
+    """The source text (``text``, else ``sf.source_text``) with the fields flagged in
+    ``changed`` (T, n, F) rewritten from ``sf``'s values; ``tok``: the text's tokens when the
+    general parser read it."""
+    text = sf.source_text if text is None else text
     if not changed.any():
-        return iter([sf.source_text])
+        return iter([text])
     if tok is None:
-        return _canonical_pieces(sf, changed)
+        return _canonical_pieces(sf, changed, text)
     starts, ends = _field_spans(sf, tok, changed)
-    return splice_numbers(sf.source_text, starts, ends, sf.fields()[changed], SENSORS_DECIMALS)
+    return splice_numbers(text, starts, ends, sf.fields()[changed], SENSORS_DECIMALS)
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:
@@ -1047,56 +1059,26 @@ def capture_bytes(
         sensors = tuple(s for s in sensors if s in seg_of)
     calibration = motion.meta.get("calibration") or {}
     ref, bone = _calibration_arrays(calibration, sensors)
-    n_frames, n = motion.n_frames, len(sensors)
-
-    quats = np.full((n_frames, n, 4), np.nan) if old is None else old.quaternions.copy()
-    acc = np.zeros((n_frames, n, 3)) if old is None else old.acc.copy()
     aux = path.name.endswith("_AuxFields.sensors") or (
         "gyro" in motion.channels and "mag" in motion.channels
     )
-    if old is not None and old.auxfields:
-        aux = True
-    gyro = np.zeros((n_frames, n, 3)) if aux else None
-    mag = np.zeros((n_frames, n, 3)) if aux else None
-    if old is not None:
-        if aux and old.auxfields:
-            gyro[:] = old.gyro
-            mag[:] = old.mag
-        read_cal = tc.get("calibration_read") or {}
-        old_ref, old_bone = _calibration_arrays(read_cal, sensors)
+    if old is not None and (old.auxfields or not aux):
+        sf = old  # the source's parse becomes the new content in place: no second copy
+    else:  # a new text: from scratch, or the source's values in the AuxFields layout
+        n_frames, n = motion.n_frames, len(sensors)
+        sf = SensorsFile(
+            sensors=tuple(sensors),
+            quaternions=np.full((n_frames, n, 4), np.nan) if old is None
+            else old.quaternions.copy(),
+            acc=np.zeros((n_frames, n, 3)) if old is None else old.acc.copy(),
+            gyro=np.zeros((n_frames, n, 3)) if aux else None,
+            mag=np.zeros((n_frames, n, 3)) if aux else None,
+            frame_numbers=old.frame_numbers if old is not None else None,
+        )
     chans = {name: _channel(motion, name) for name in ("acc", "gyro", "mag")}
-    for k, imu in enumerate(sensors):
-        if imu not in seg_of:
-            continue  # kept from the original text
-        j = seg_of[imu]
-        new_q = motion.orientations[:, j]
-        redo: slice | np.ndarray = slice(None)  # the frames whose raw quaternion is new
-        if old is not None and bool(np.all(same_bits(ref[k], old_ref[k]))
-                                    and np.all(same_bits(bone[k], old_bone[k]))):
-            # One sensor at a time: no second (T, n, 4) array of the whole capture.  A frame
-            # whose orientation is bitwise the one read keeps its raw quaternion (and text).
-            same = same_bits(new_q, imu_to_bone(old.quaternions[:, k], old_ref[k], old_bone[k]))
-            redo = np.flatnonzero(~(same[:, 0] & same[:, 1] & same[:, 2] & same[:, 3]))
-        if isinstance(redo, slice) or redo.size:
-            quats[redo, k] = bone_to_imu(new_q[redo], ref[k], bone[k])
-        for name, target in (("acc", acc), ("gyro", gyro), ("mag", mag)):
-            ch = chans[name]
-            if ch is not None and target is not None:
-                target[:, k] = ch[:, j]
-    sf = SensorsFile(
-        sensors=tuple(sensors),
-        quaternions=quats,
-        acc=acc,
-        gyro=gyro,
-        mag=mag,
-        frame_numbers=old.frame_numbers if old is not None else None,
-        source_text=source_text if old is not None else None,
-    )
-    if old is not None and old.auxfields == sf.auxfields:
-        out = {path: _splice(sf, old, old_tok)}  # source already parsed
-    else:
-        sf.source_text = None
-        out = {path: sensors_bytes(sf)}
+    read_cal = None if old is None else (tc.get("calibration_read") or {})
+    changed = _update_in_place(sf, motion, seg_of, ref, bone, chans, read_cal)
+    out = {path: _rewritten(sf, changed, old_tok) if sf is old else sensors_bytes(sf)}
     ref_path, bone_path = calibration_paths(path)
     read_cal = tc.get("calibration_read")
     texts = tc.get("calibration_text") or {}
@@ -1118,6 +1100,46 @@ def capture_bytes(
     if motion.fps != TOTALCAPTURE_FPS or rate.exists():  # no stale rate left beside it
         out[rate] = rate_bytes(motion.fps)
     return out
+
+
+def _update_in_place(
+    sf: SensorsFile, motion: Motion, seg_of: Mapping[str, int], ref: np.ndarray,
+    bone: np.ndarray, chans: Mapping[str, np.ndarray | None], read_cal: Mapping | None,
+) -> np.ndarray:
+    """Write ``motion``'s orientations (back to raw IMU quaternions with the calibration
+    ``ref``, ``bone``) and channels into ``sf``, in place, and return which fields changed
+    (T, n, F).
+
+    ``read_cal``: the calibration the values in ``sf`` were read with, or ``None`` if they
+    were not read (every quaternion is then computed).  A frame whose orientation is bitwise
+    the one read, with that same calibration, keeps its raw quaternion, hence its text; a
+    rewritten quaternion counts as changed whole.  One sensor at a time: no second (T, n, 4)
+    array of the capture.
+    """
+    if read_cal is not None:
+        old_ref, old_bone = _calibration_arrays(read_cal, sf.sensors)
+    changed = np.zeros((sf.n_frames, len(sf.sensors), _sensor_line_width(sf) - 1), dtype=bool)
+    for k, imu in enumerate(sf.sensors):
+        if imu not in seg_of:
+            continue  # kept from the original text
+        j = seg_of[imu]
+        new_q = motion.orientations[:, j]
+        redo = np.arange(sf.n_frames)  # the frames whose raw quaternion is new
+        if read_cal is not None and bool(np.all(same_bits(ref[k], old_ref[k]))
+                                         and np.all(same_bits(bone[k], old_bone[k]))):
+            same = same_bits(new_q, imu_to_bone(sf.quaternions[:, k], old_ref[k], old_bone[k]))
+            redo = np.flatnonzero(~(same[:, 0] & same[:, 1] & same[:, 2] & same[:, 3]))
+        if redo.size:
+            raw = bone_to_imu(new_q[redo], ref[k], bone[k])
+            kept = same_bits(raw, sf.quaternions[redo, k])
+            changed[redo, k, :4] = ~(kept[:, 0] & kept[:, 1] & kept[:, 2] & kept[:, 3])[:, None]
+            sf.quaternions[redo, k] = raw
+        for name, at in (("acc", 4), ("gyro", 7), ("mag", 10)):
+            target = getattr(sf, name)
+            if chans[name] is not None and target is not None:
+                changed[:, k, at : at + 3] = ~same_bits(chans[name][:, j], target[:, k])
+                target[:, k] = chans[name][:, j]
+    return changed
 
 
 def _same_calibration(a, b) -> bool:
