@@ -1,15 +1,17 @@
 /* The inner loops of motionsphere's text readers and writer, compiled.
  *
  *   find(data, limit, start, stop, values)  offsets of bytes below `limit` (or in `values`)
- *   decimals(data, starts, ends, out)       [-]digits[.digits] tokens -> doubles, float()'s bits
+ *   decimals(data, starts, ends, out)       decimal tokens -> doubles, with float()'s bits
  *   table(data, at, columns, seps, out)     rows of plain decimals -> doubles
  *   sensors(data, at, frames, names, ...)   a .sensors body in TotalCapture's layout -> doubles
  *   splice(src, starts, stops, values, d)   src with each span replaced by a value, d decimals
  *
  * Everything around them (which layout a file has, what its fields mean, every error message)
  * stays in Python; these functions only scan, parse and format, and report what they cannot do
- * so that the Python path decides.  No numpy C API: arrays cross as buffers (int64 offsets,
- * float64 values, C-contiguous), so the module builds with nothing but Python's headers.
+ * so that the Python path decides.  No numpy C API: arrays cross as buffers (int32 or int64
+ * offsets, float64 values, C-contiguous), so the module builds with nothing but Python's
+ * headers.  Each function holds the GIL throughout (they are short and allocate Python
+ * objects as they go).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -284,6 +286,12 @@ static PyObject *ctext_table(PyObject *Py_UNUSED(self), PyObject *args) {
     if (!PyArg_ParseTuple(args, "y*niy#w*", &data, &at, &columns, &separators, &n_separators,
                           &out))
         return NULL;
+    if (out.len % 8) {
+        PyErr_SetString(PyExc_TypeError, "out must hold float64 values");
+        PyBuffer_Release(&out);
+        PyBuffer_Release(&data);
+        return NULL;
+    }
     unsigned char is_separator[256];
     memset(is_separator, 0, sizeof is_separator);
     for (Py_ssize_t j = 0; j < n_separators; j++) is_separator[(unsigned char)separators[j]] = 1;
