@@ -22,7 +22,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from motionsphere.benchmarking import bench_commands
+from motionsphere.benchmarking import bench_commands, memory_text
 
 
 def main() -> None:
@@ -57,8 +57,7 @@ def _print(f: dict) -> None:
           f".sensors {f['sensors_mib']:.1f} MiB")
     for name, c in f["commands"].items():
         print(f"  {name:13s} {c['wall_s']:7.2f} s {c['frames_per_s']:>10,.0f} frames/s  "
-              f"peak {c['peak_rss_mib']:6.0f} MiB (bound {c['memory_bound_mib']:4.0f})  "
-              f"load {c['load_average']:.2f}")
+              f"{memory_text(c)}  load {c['load_average']:.2f}")
     ratio = f["read_vs_tokenizer"]
     print(f"  read {f['read_s']:.2f} s" + ("" if ratio is None else
           f", C tokenizer {f['tokenizer_s']:.2f} s, ratio {ratio:.2f}") +

@@ -224,3 +224,31 @@ def test_bench_commands_runs_the_real_commands(tmp_path):
     else:
         assert figures["read_vs_tokenizer"] == pytest.approx(
             figures["read_s"] / figures["tokenizer_s"])
+
+
+def test_run_process_counts_a_forked_second_process_once(tmp_path):
+    """A command that forks: each process then fills 60 MiB of its own. The command's own
+    ru_maxrss sees one of them; the summed PSS of the process tree sees both (and the pages
+    they share once), and the memory judged is the larger figure."""
+    import sys
+
+    from motionsphere.benchmarking import run_process
+
+    script = tmp_path / "two.py"
+    script.write_text(
+        "import os, time\n"
+        "pid = os.fork()\n"
+        "own = bytearray(60 * 2**20)\n"
+        "own[::4096] = b'x' * len(own[::4096])  # touch every page\n"
+        "time.sleep(0.6)\n"
+        "if pid == 0:\n"
+        "    os._exit(0)\n"
+        "os.waitpid(pid, 0)\n")
+    r = run_process([sys.executable, str(script)])
+    assert r["exit_code"] == 0
+    if r["peak_tree_pss_mib"] is None:
+        pytest.skip("no /proc/<pid>/smaps_rollup here")
+    assert r["processes"] == 2
+    assert r["peak_tree_pss_mib"] >= 120
+    assert r["peak_rss_mib"] < r["peak_tree_pss_mib"] - 40
+    assert r["peak_memory_mib"] == max(r["peak_rss_mib"], r["peak_tree_pss_mib"])

@@ -309,9 +309,35 @@ def _load() -> float | None:
 
 #: Runs one command and reports it (see :func:`run_process`): a small process forks it, so
 #: the command's peak-memory count starts from that small process, not from ours (Linux carries
-#: a forked process's high-water mark across ``exec``).
+#: a forked process's high-water mark across ``exec``).  While it runs, the launcher samples the
+#: proportional set size (PSS) of the command and every process it forks, summed, every
+#: 20 ms: a command that does part of its work in a forked second process shares most of its
+#: pages with it copy-on-write, so the sum of their RSS would count those twice, and the
+#: command's own ``ru_maxrss`` would not count the second process's own pages at all.
 _LAUNCHER = """
 import json, os, sys, time
+
+def tree(pid):
+    pids = [pid]
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                for child in f.read().split():
+                    pids += tree(int(child))
+    except OSError:
+        pass
+    return pids
+
+def pss_kib(pid):
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            for line in f:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
 t0 = time.perf_counter()
 pid = os.fork()
 if pid == 0:
@@ -319,19 +345,34 @@ if pid == 0:
     os.dup2(null, 1)
     os.dup2(null, 2)
     os.execv(sys.argv[1], sys.argv[1:])
-_, status, usage = os.wait4(pid, 0)
+sampled = os.path.exists(f"/proc/{os.getpid()}/smaps_rollup")
+peak_pss, processes = 0, 1
+while True:
+    done, status, usage = os.wait4(pid, os.WNOHANG)
+    if done:
+        break
+    if sampled:
+        pids = tree(pid)
+        processes = max(processes, len(pids))
+        peak_pss = max(peak_pss, sum(pss_kib(p) for p in pids))
+    time.sleep(0.02)
 print(json.dumps({"wall_s": time.perf_counter() - t0, "maxrss_kib": usage.ru_maxrss,
+                  "tree_pss_kib": peak_pss if sampled else None, "processes": processes,
                   "exit_code": os.waitstatus_to_exitcode(status)}))
 """
 
 
 def run_process(argv: list[str], env: dict[str, str] | None = None) -> dict[str, Any]:
-    """Run one command to its end: wall seconds, peak RSS (MiB) and exit code of that process.
+    """Run one command to its end: wall seconds, peak memory (MiB) and exit code.
 
-    Peak RSS is ``ru_maxrss`` from :func:`os.wait4` of the command (Linux: KiB), its own
-    high-water mark, start-up included; the command runs with Python's bytecode cache on (as a
-    user's does, whatever ``PYTHONDONTWRITEBYTECODE`` says here); it is forked by a small
-    launcher process so that the mark does not start from this (large) process's.
+    ``peak_rss_mib`` is ``ru_maxrss`` from :func:`os.wait4` of the command (Linux: KiB): its
+    own high-water mark, start-up included (of a process it forked and waited for, the larger
+    of the two).  ``peak_tree_pss_mib`` is the largest summed PSS of the command and the
+    processes it forked, sampled every 20 ms (Linux; ``None`` elsewhere), with ``processes``
+    the most seen at once; ``peak_memory_mib`` is the larger of the two figures, the one the
+    memory bound is judged by.  The command runs with Python's bytecode cache on (as a user's
+    does, whatever ``PYTHONDONTWRITEBYTECODE`` says here); it is forked by a small launcher
+    process so that the mark does not start from this (large) process's.
     """
     load = _load()
     # With the bytecode cache off every command would recompile its ~30 modules (0.2-0.5 s):
@@ -341,8 +382,20 @@ def run_process(argv: list[str], env: dict[str, str] | None = None) -> dict[str,
     done = subprocess.run([sys.executable, "-c", _LAUNCHER, *argv], env=env, check=True,
                           capture_output=True, text=True)
     r = json.loads(done.stdout)
-    return {"wall_s": r["wall_s"], "peak_rss_mib": r["maxrss_kib"] / 1024.0,
+    rss = r["maxrss_kib"] / 1024.0
+    pss = None if r["tree_pss_kib"] is None else r["tree_pss_kib"] / 1024.0
+    return {"wall_s": r["wall_s"], "peak_rss_mib": rss, "peak_tree_pss_mib": pss,
+            "processes": r["processes"], "peak_memory_mib": max(rss, pss or 0.0),
             "exit_code": r["exit_code"], "load_average": load}
+
+
+def memory_text(c: dict[str, Any]) -> str:
+    """A command's memory figures: its peak RSS, the summed PSS of its processes, the bound."""
+    pss = c.get("peak_tree_pss_mib")
+    tree = "" if pss is None else (f", {c['processes']} process"
+                                   f"{'es' if c['processes'] > 1 else ''} {pss:.0f} MiB PSS")
+    return (f"peak {c['peak_rss_mib']:.0f} MiB RSS{tree} (judged {c['peak_memory_mib']:.0f}, "
+            f"bound {c['memory_bound_mib']:.0f})")
 
 
 def command_lines(sensors: Path, truth: Path, out: Path) -> dict[str, list[str]]:

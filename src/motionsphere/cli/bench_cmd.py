@@ -45,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
 def _print_table(f: dict) -> None:
     from rich.table import Table
 
+    from ..benchmarking import memory_text
+
     table = Table(title="motionsphere bench" + (" --quick" if f["quick"] else ""),
                   title_justify="left")
     table.add_column("measure")
@@ -68,8 +70,8 @@ def _print_table(f: dict) -> None:
     minutes = f["commands_seconds"] / 60
     for name, c in f["commands"].items():
         rows.append((f"{name.replace('_', ' → .')} ({minutes:g} min)", f"{c['wall_s']:.2f} s",
-                     f"{c['frames_per_s']:,.0f} frames/s, peak {c['peak_rss_mib']:.0f} MiB "
-                     f"(bound {c['memory_bound_mib']:.0f}), load {c['load_average']:.2f}"))
+                     f"{c['frames_per_s']:,.0f} frames/s, {memory_text(c)}, "
+                     f"load {c['load_average']:.2f}"))
     ratio = f.get("read_vs_tokenizer")
     rows.append((".sensors read / C tokenizer",
                  "–" if ratio is None else f"{ratio:.2f}×",
