@@ -164,54 +164,67 @@ static int exact_strtod(const unsigned char *p, Py_ssize_t len, double *out) {
 }
 #endif
 
+/* Eight ASCII digits p[0:8] as their value (Lemire's three multiply-shifts), or -1 if one of
+ * the eight bytes is not a digit. */
+static inline int64_t eight_digits(const unsigned char *p) {
+    uint64_t w;
+    memcpy(&w, p, 8);
+    if (((w & 0xF0F0F0F0F0F0F0F0ULL) |
+         (((w + 0x0606060606060606ULL) & 0xF0F0F0F0F0F0F0F0ULL) >> 4)) != 0x3333333333333333ULL)
+        return -1;
+    w = ((w & 0x0F0F0F0F0F0F0F0FULL) * 2561) >> 8;
+    w = ((w & 0x00FF00FF00FF00FFULL) * 6553601) >> 16;
+    return (int64_t)(((w & 0x0000FFFF0000FFFFULL) * 42949672960001ULL) >> 32);
+}
+
 /* The value of the decimal p[0:len] — [-]digits[.digits][(e|E)[+|-]digits], at least one
  * mantissa digit — correctly rounded (float()'s bits), in *out; 0 if the token has another
- * form (nan, inf, a plus sign, a name: the caller parses those).  Up to 19 significant digits
- * times 10**±22 are decided here exactly; any other such decimal by exact_strtod. */
+ * form (nan, inf, a plus sign, a name: the caller parses those).  Up to 19 mantissa digits
+ * times 10**±22 are decided here exactly (eight fraction digits at a time where there are
+ * eight); any other such decimal by exact_strtod. */
 static int plain_decimal(const unsigned char *p, Py_ssize_t len, double *out) {
     Py_ssize_t i = 0;
-    int negative = 0;
-    if (len > 0 && p[0] == '-') { negative = 1; i = 1; }
+    const int negative = len > 0 && p[0] == '-';
+    i += negative;
     uint64_t m = 0;
-    int digits = 0, significant = 0, frac = 0, point = 0;
-    for (; i < len; i++) {
-        unsigned d = (unsigned)p[i] - '0';
-        if (d <= 9) {
-            digits++;
-            if (point) frac++;
-            if (m == 0 && d == 0) continue;  /* a leading zero: no significant digit */
-            if (++significant <= 19) m = m * 10 + d;
-        } else if (p[i] == '.' && !point) {
-            point = 1;
-        } else {
-            break;
+    int digits = 0, frac = 0;
+    unsigned d;
+    for (; i < len && (d = (unsigned)p[i] - '0') <= 9; i++, digits++) m = m * 10 + d;
+    if (i < len && p[i] == '.') {
+        i++;
+        int64_t eight;
+        while (len - i >= 8 && digits <= 11 && (eight = eight_digits(p + i)) >= 0) {
+            m = m * 100000000 + (uint64_t)eight;
+            i += 8, digits += 8, frac += 8;
         }
+        for (; i < len && (d = (unsigned)p[i] - '0') <= 9; i++, digits++, frac++) m = m * 10 + d;
     }
     if (digits == 0) return 0;
     int exponent = 0;
     if (i < len) {  /* only an exponent may follow: e, a sign, digits */
         if ((p[i] | 0x20) != 'e' || ++i == len) return 0;
-        int minus = p[i] == '-';
+        const int minus = p[i] == '-';
         if (p[i] == '-' || p[i] == '+') i++;
-        Py_ssize_t first = i;
+        const Py_ssize_t first = i;
         for (; i < len; i++) {
-            unsigned d = (unsigned)p[i] - '0';
+            d = (unsigned)p[i] - '0';
             if (d > 9) return 0;
             if (exponent < 100000) exponent = exponent * 10 + (int)d;
         }
         if (i == first) return 0;
         if (minus) exponent = -exponent;
     }
-    const int scale = exponent - frac;  /* the value is m · 10**scale */
+    /* The value is m · 10**scale; with more than 19 digits m has wrapped: exact_strtod. */
+    const int scale = exponent - frac;
     double v;
-    if (m == 0) {
+    if (digits > 19) {
+        return exact_strtod(p, len, out);
+    } else if (m == 0) {
         v = 0.0;
-    } else if (significant <= 19 && scale >= -22 && scale <= 22 && m < ((uint64_t)1 << 53)) {
+    } else if (scale >= -22 && scale <= 22 && m < ((uint64_t)1 << 53)) {
         /* exact operands: one IEEE operation rounds once (Clinger's fast path) */
         v = scale < 0 ? (double)m / POW10[-scale] : (double)m * POW10[scale];
-    } else if (significant <= 19 && scale >= -22 && scale <= 0 && divide_exactly(m, -scale, &v)) {
-        /* decided by the exact residual */
-    } else {
+    } else if (!(scale >= -22 && scale <= 0 && divide_exactly(m, -scale, &v))) {
         return exact_strtod(p, len, out);
     }
     *out = negative ? -v : v;
