@@ -505,10 +505,19 @@ def test_stance_fast_paths_equal_the_anchor_array_semantics(settle_frames):
             if stop > start:
                 assert np.array(s.own_at(start)).tobytes() == want[0].tobytes()
                 assert s.root(start, stop).tobytes() == want.tobytes()  # no blend yet
-    # a step: cross-fade over 4 frames; one frame at a time equals the range
+    # a step: the new anchor is the mean of r_old(τ) + c_b(τ) over the double-support
+    # frames, as numpy's reduce over the rows gives it (summed on floats by step_over)
+    old = [s.root_at_tuple(t) for t in range(45, 49)]
+    want = np.add.reduce(np.array(old) + pts[45:49, 3], axis=0) / 4
     s.step_over(45, 3, 4)
+    assert np.array(s.A).tobytes() == want.tobytes()
+    # cross-fade over those 4 frames; one frame at a time equals the range
     whole = s.root(44, 52)
     assert np.array([s.root_at(t) for t in range(44, 52)]).tobytes() == whole.tobytes()
+    assert np.array(s.roots_at(44, 52)).tobytes() == whole.tobytes()
+    # a step inside the last one's cross-fade blends three stances
+    s.step_over(47, 0, 3)
+    assert np.array(s.roots_at(46, 53)).tobytes() == s.root(46, 53).tobytes()
     if settle_frames is not None:
         assert s.height(np.array([44]))[0] == s._height_at(44)
 

@@ -959,6 +959,24 @@ class _Stance(_Anchor):
                  (1.0 - w) * p[2] + w * r[2])
         return r
 
+    def roots_at(self, start: int, stop: int) -> list[tuple[float, float, float]]:
+        """``[root_at_tuple(t) for t in range(start, stop)]``, the pivot's rows read at once."""
+        a0, a2 = self.A[0], self.A[2]
+        out = [(a0 - cx, self._height_at(t) - cy, a2 - cz) for t, (cx, cy, cz) in zip(
+            range(start, stop), self.points[start:stop, self.pivot].tolist(), strict=True)]
+        prev = self.prev
+        if prev is not None:
+            lo = max(start, self.blend_start)
+            hi = min(stop, self.blend_start + self.blend_len)
+            for t, p in zip(range(lo, hi), prev.roots_at(lo, hi) if lo < hi else (),
+                            strict=True):
+                x = (t - self.blend_start) / self.blend_len
+                w = x * x * (3.0 - 2.0 * x)
+                r = out[t - start]
+                out[t - start] = ((1.0 - w) * p[0] + w * r[0], (1.0 - w) * p[1] + w * r[1],
+                                  (1.0 - w) * p[2] + w * r[2])
+        return out
+
     def root(self, start: int, stop: int) -> np.ndarray:
         """Root over [start, stop), cross-faded from the previous stance after a step."""
         if stop - start == 1:
@@ -1001,12 +1019,17 @@ class _Stance(_Anchor):
             old.prev = None
             old.sid = None
         n_frames = max(int(n_frames), 1)
-        # old.root(t, t + n_frames) + c_b, a frame at a time on floats (a few frames: numpy's
-        # per-call overhead would dominate); summed as before, by numpy over the rows
-        est = [(r[0] + c[0], r[1] + c[1], r[2] + c[2]) for r, c in zip(
-            map(old.root_at_tuple, range(t, t + n_frames)),
-            self.points[t:t + n_frames, pivot].tolist(), strict=False)]
-        self.place(t, pivot, np.add.reduce(np.array(est), axis=0) / n_frames)  # = mean
+        # Σ_τ old.root(τ) + c_b(τ) on floats (a few frames: numpy's per-call overhead would
+        # dominate), summed row after row from the first as numpy's reduce over rows does
+        sx = sy = sz = 0.0
+        for k, ((rx, ry, rz), (cx, cy, cz)) in enumerate(zip(
+                old.roots_at(t, t + n_frames), self.points[t:t + n_frames, pivot].tolist(),
+                strict=True)):
+            if k:
+                sx, sy, sz = sx + (rx + cx), sy + (ry + cy), sz + (rz + cz)
+            else:
+                sx, sy, sz = rx + cx, ry + cy, rz + cz
+        self.place(t, pivot, (sx / n_frames, sy / n_frames, sz / n_frames))  # the mean
         self.prev, self.blend_start, self.blend_len = old, t, n_frames
 
 
@@ -1253,9 +1276,11 @@ def estimate_positions(
     max_flight_frames = max(int(round(max_flight * fps)), 2)
     next_takeoff = 0
     n_flights = 0
+    # per-frame flags as lists: the loop reads single entries (numpy scalars cost more)
+    valid_l, anchor_l, foot_l = valid.tolist(), anchor.tolist(), foot.tolist()
 
     while t < n_frames:
-        if not valid[t]:  # 5. a gap: carry the pelvis on at its last horizontal velocity
+        if not valid_l[t]:  # 5. a gap: carry the pelvis on at its last horizontal velocity
             k = np.searchsorted(valid_frames, t)
             if k >= valid_frames.size:
                 break
@@ -1305,15 +1330,15 @@ def estimate_positions(
         fill.add(state, t, stop)  # root[t:stop] = state.root(t, stop), filled in bulk
         if t_lift is None:
             t = run_end
-            if t < n_frames and valid[t]:
-                b, a_old = int(anchor[t]), state.pivot
-                if foot[b] == foot[a_old]:
+            if t < n_frames and valid_l[t]:
+                b, a_old = anchor_l[t], state.pivot
+                if foot_l[b] == foot_l[a_old]:
                     state.pivot_over(t, b)
                 else:
                     # double support: until the old foot lifts off or slides (the feet
                     # move relative to each other: a shuffle), a gap, or `blend` s
                     end = min(n_frames, t + max(blend_frames, 1))
-                    lifted = min(_next(lift_frames[int(foot[a_old])], t, end), end)
+                    lifted = min(_next(lift_frames[foot_l[a_old]], t, end), end)
                     state.step_over(t, b, lifted - t)
             continue
 
