@@ -8,6 +8,7 @@ facts (a rotation injected into one segment is that angle), so they hold in any 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -215,6 +216,39 @@ def test_position_report_ideal_anchor_and_sweep(walk):
     assert sweep["pelvis_drift_cm"]["1"] == drift["ehmd"]  # same edit, same estimate
     means = {float(a): d["mean"] for a, d in sweep["pelvis_drift_cm"].items()}
     assert sweep["best_alpha"] == min(means, key=means.get)
+    # a drift measured elsewhere (eval's second process) is taken as it is, the rest measured
+    from motionsphere.metrics import estimated_drift
+
+    calls.clear()
+    elsewhere = estimated_drift(edit_motion(walk.sensors, alpha=0.25).motion, positions.fitted,
+                                walk.truth.motion.root_positions)
+    assert elsewhere == sweep["pelvis_drift_cm"]["0.25"]
+    again = alpha_sweep(positions, edit_at, measured={0.25: {"mean": -1.0}})
+    assert calls == [a for a in SWEEP_ALPHAS if a != 0.25]
+    assert again["pelvis_drift_cm"]["0.25"] == {"mean": -1.0} and again["best_alpha"] == 0.25
+
+
+def test_eval_sweep_in_a_second_process_gives_the_same_report(tmp_path, capsys, monkeypatch):
+    from motionsphere.cli import _background
+
+    write_capture(synthesize("walk", seconds=6.0, seed=2), tmp_path)
+    capture = str(tmp_path / "s1_walk_Xsens.sensors")
+    started = []
+    start = _background.start
+
+    def recording(fn, *, parallel=True):
+        bg = start(fn, parallel=parallel)
+        started.append(bg._pid is not None)
+        return bg
+
+    monkeypatch.setattr(_background, "start", recording)
+    outputs = []
+    for jobs in ("1", "2"):  # one job: the sweep may fork; several: it runs in this process
+        assert main(["eval", capture, "--truth", str(tmp_path), "--json", "--jobs", jobs]) == 0
+        outputs.append(capsys.readouterr().out)
+    assert started[1] is False
+    assert started[0] is (hasattr(os, "fork") and _background.second_cpu())
+    assert outputs[0] == outputs[1] and "alpha_sweep" in json.loads(outputs[0])
 
 
 def test_a_walk_is_not_a_rom_truth(walk):

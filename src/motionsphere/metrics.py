@@ -6,7 +6,7 @@ over the frames where the sample is present (missing samples are counted, not su
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -370,10 +370,12 @@ class PositionComparison:
     foot-anchored estimate on this take, :func:`~motionsphere.kinematics.ideal_anchor_root`),
     ``pelvis_drift_3d_cm`` (the same in 3-D) and ``foot_position_rmse_cm`` (ankles, 3-D).
     ``roots`` keeps the estimated pelvis trajectories for the Fig. 9 plot; ``fitted`` is the
-    truth's fitted skeleton.
+    truth's fitted skeleton (:func:`~motionsphere.kinematics.skeleton_from_truth` of the
+    truth and ``shmd``'s skeleton; a caller that has it already may pass it).
     """
 
-    def __init__(self, shmd: Motion, ehmd: Motion, truth: GroundTruth) -> None:
+    def __init__(self, shmd: Motion, ehmd: Motion, truth: GroundTruth,
+                 fitted: Skeleton | None = None) -> None:
         from .kinematics import (
             ideal_anchor_root,
             joint_position_errors,
@@ -382,7 +384,9 @@ class PositionComparison:
             skeleton_from_truth,
         )
 
-        self.fitted = fitted = skeleton_from_truth(truth, shmd.skeleton)
+        if fitted is None:
+            fitted = skeleton_from_truth(truth, shmd.skeleton)
+        self.fitted = fitted
         self.truth = truth
         self._sources = sources = {"shmd": shmd, "ehmd": ehmd,
                                    "truth_orientations": truth.motion}
@@ -422,13 +426,9 @@ class PositionComparison:
             )
 
     def estimate(self, motion: Motion):
-        """The vector-based estimate (:func:`~motionsphere.kinematics.estimate_positions`) of
-        ``motion``'s orientations with the fitted skeleton, started at the true root."""
-        from .kinematics import estimate_positions
-
-        initial = None if self.truth_root is None else self.truth_root[0]
-        return estimate_positions(motion.orientations, self.fitted, motion.fps,
-                                  initial_root=initial)
+        """The vector-based estimate of ``motion``'s orientations with the fitted skeleton,
+        started at the true root (:func:`estimate_from_truth_start`)."""
+        return estimate_from_truth_start(motion, self.fitted, self.truth_root)
 
     def drift(self, motion: Motion) -> dict[str, float | None]:
         """Horizontal pelvis drift D of ``motion``'s estimate (as ``pelvis_drift_cm``).
@@ -441,13 +441,38 @@ class PositionComparison:
         if self.truth_root is None:
             raise ValueError("the ground truth has no root positions")
         known = [key for key, m in self._sources.items() if m is motion]
-        root = self.roots[known[0]] if known else self.estimate(motion).root
-        return pelvis_drift(root, self.truth_root, motion.fps)["horizontal"]
+        if not known:
+            return estimated_drift(motion, self.fitted, self.truth_root)
+        return pelvis_drift(self.roots[known[0]], self.truth_root, motion.fps)["horizontal"]
 
 
-def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth) -> PositionComparison:
-    """Joint position error and pelvis drift for SHMD, EHMD and the truth's orientations."""
-    return PositionComparison(shmd, ehmd, truth)
+def estimate_from_truth_start(motion: Motion, fitted: Skeleton,
+                              truth_root: np.ndarray | None):
+    """The vector-based estimate (:func:`~motionsphere.kinematics.estimate_positions`) of
+    ``motion``'s orientations with the skeleton ``fitted`` to the truth, started at the true
+    root ``truth_root[0]`` (above the origin without one)."""
+    from .kinematics import estimate_positions
+
+    initial = None if truth_root is None else truth_root[0]
+    return estimate_positions(motion.orientations, fitted, motion.fps, initial_root=initial)
+
+
+def estimated_drift(motion: Motion, fitted: Skeleton,
+                    truth_root: np.ndarray) -> dict[str, float | None]:
+    """Horizontal pelvis drift D (as ``pelvis_drift_cm``) of :func:`estimate_from_truth_start`
+    against the true root path: what :meth:`PositionComparison.drift` gives for a capture it
+    has not estimated, without the comparison itself (so it can run beside it)."""
+    from .kinematics import pelvis_drift
+
+    root = estimate_from_truth_start(motion, fitted, truth_root).root
+    return pelvis_drift(root, truth_root, motion.fps)["horizontal"]
+
+
+def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth,
+                    fitted: Skeleton | None = None) -> PositionComparison:
+    """Joint position error and pelvis drift for SHMD, EHMD and the truth's orientations
+    (``fitted``: the truth's fitted skeleton, if the caller has it)."""
+    return PositionComparison(shmd, ehmd, truth, fitted)
 
 
 #: α values of ``eval``'s sweep: pure negation (0) to pose preserving (1), paper §IV.
@@ -458,15 +483,20 @@ def alpha_sweep(
     positions: PositionComparison,
     edit: Callable[[float], Motion],
     alphas: Sequence[float] = SWEEP_ALPHAS,
+    measured: Mapping[float, dict[str, float | None]] | None = None,
 ) -> dict[str, Any]:
     """EHMD pelvis drift at every α, and the α of the smallest mean drift.
 
     ``edit(α)`` returns the edited capture at that α (same options otherwise).  Returns
     ``{"pelvis_drift_cm": {"<α>": D}, "best_alpha": α}`` with the α keys written by ``:g``
     (``"0"``, ``"0.25"``, …) and D as :func:`~motionsphere.kinematics.pelvis_drift`'s
-    horizontal drift; ``best_alpha`` is None when no drift could be measured.
+    horizontal drift; ``best_alpha`` is None when no drift could be measured.  ``measured``
+    holds D for some α already (:func:`estimated_drift` of ``edit(α)``, e.g. computed in
+    another process); the others are measured here.
     """
-    drifts = {f"{a:g}": positions.drift(edit(float(a))) for a in alphas}
+    measured = measured or {}
+    drifts = {f"{a:g}": measured[a] if a in measured else positions.drift(edit(float(a)))
+              for a in alphas}
     means = {a: d["mean"] for a, d in zip(alphas, drifts.values(), strict=True)
              if d["mean"] is not None and np.isfinite(d["mean"])}
     best = min(means, key=means.__getitem__) if means else None

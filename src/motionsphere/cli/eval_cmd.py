@@ -55,9 +55,20 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     ``keyframes`` (the selection and its interpolation ``artifacts``); with a truth that has
     root positions ``alpha_sweep`` (EHMD pelvis drift at every α of
     :data:`~motionsphere.metrics.SWEEP_ALPHAS`, per-frame edit, otherwise the same options).
+    The sweep's edits and position estimates need nothing else of the report: with one job
+    (``--jobs 1``) and a second CPU they run in a second process while this one computes the
+    rest (:mod:`._background`), with the same results.
     """
     from .. import io
-    from ..metrics import alpha_sweep, compare_report, position_report
+    from ..kinematics import skeleton_from_truth
+    from ..metrics import (
+        SWEEP_ALPHAS,
+        alpha_sweep,
+        compare_report,
+        estimated_drift,
+        position_report,
+    )
+    from . import _background
 
     truth = None
     if args.truth:
@@ -67,7 +78,27 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
     motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
     result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
-    positions = position_report(motion, result.motion, truth) if truth is not None else None
+    fitted = skeleton_from_truth(truth, motion.skeleton) if truth is not None else None
+    sweep = None
+    if truth is not None and truth.motion.root_positions is not None:
+        # Each α costs one per-frame edit and one position estimate; the EHMD's own α (without
+        # --keyframes: the same edit) reuses the EHMD's estimate and is measured below.
+        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
+        truth_root = truth.motion.root_positions
+
+        def edit_at(alpha: float):
+            if alpha == result.report.alpha and result.full_edit is None:
+                return result.motion
+            per_frame.alpha = alpha
+            return edit_capture(motion, per_frame, constraints, progress=False).motion
+
+        def sweep_drifts() -> dict:
+            return {a: estimated_drift(edit_at(a), fitted, truth_root) for a in SWEEP_ALPHAS
+                    if not (a == result.report.alpha and result.full_edit is None)}
+
+        sweep = _background.start(sweep_drifts, parallel=getattr(args, "jobs", 1) == 1)
+    positions = (position_report(motion, result.motion, truth, fitted)
+                 if truth is not None else None)
     report = compare_report(motion, result.motion, truth, constraints, positions=positions)
     if report.get("truth_mismatch"):
         stderr_console().print(
@@ -85,17 +116,8 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         artifacts = keyframe_artifacts(result.motion, result.full_edit, truth)
         artifacts.pop("keyframes", None)  # not recorded there; the selection holds them
         report["keyframes"] = {**result.report.keyframes, "artifacts": artifacts}
-    if positions is not None and positions.truth_root is not None:
-        # Each α costs one per-frame edit and one position estimate (a few % of eval's time).
-        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
-
-        def edit_at(alpha: float):
-            if alpha == result.report.alpha and result.full_edit is None:
-                return result.motion
-            per_frame.alpha = alpha
-            return edit_capture(motion, per_frame, constraints, progress=False).motion
-
-        report["alpha_sweep"] = alpha_sweep(positions, edit_at)
+    if sweep is not None:
+        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=sweep.result())
     if args.plot and positions is not None:
         plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
         stderr_console().print(f"wrote the pelvis trajectory figure {args.plot}",
