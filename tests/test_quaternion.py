@@ -134,3 +134,33 @@ def test_normalize_zero_is_missing():
     np.testing.assert_allclose(out[1], qt.IDENTITY)
     samples = np.array([[0.0, 0, 0, 0], [np.nan, 0, 0, 1], [1.0, 0, 0, 0]])
     assert qt.is_missing(samples).tolist() == [True, True, False]
+
+
+def _reference_angle_between(p, q):
+    """The plain formulas: angle(multiply(conjugate(p), q)), component views, linalg.norm."""
+    c = p * np.array([1.0, -1.0, -1.0, -1.0])
+    pw, px, py, pz = np.moveaxis(c, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    r = np.stack((pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                  pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw),
+                 axis=-1)
+    return 2.0 * np.arctan2(np.linalg.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([(7,), (3000, 13), (5000, 2)]))
+def test_component_rows_give_the_interleaved_values(seed, shape):
+    # large interleaved arrays are copied into component rows (speed): the same bits as the
+    # component views of small ones, NaN (missing) samples included
+    rng = np.random.default_rng(seed)
+    p = qt.normalize(rng.normal(size=(*shape, 4)))
+    q = qt.normalize(rng.normal(size=(*shape, 4)))
+    p[::97] = np.nan
+    v = rng.normal(size=3)
+    got = qt.angle_between(p, q)
+    assert got.tobytes() == _reference_angle_between(p, q).tobytes()
+    assert qt.angle_between(p[0], q).tobytes() == _reference_angle_between(p[:1], q).tobytes()
+    for big, small in ((qt.multiply(p, q), [qt.multiply(a, b) for a, b in zip(p, q, strict=True)]),
+                       (qt.rotate(q, v), [qt.rotate(a, v) for a in q]),
+                       (qt.angle(p), [qt.angle(a) for a in p])):
+        assert big.tobytes() == np.array(small).tobytes()

@@ -30,12 +30,31 @@ def asarray(q: ArrayLike) -> FloatArray:
     return q
 
 
+#: From this many elements on, :func:`_parts` copies interleaved components into rows.
+_ROWS_FROM = 4096
+
+
+def _parts(a: np.ndarray) -> np.ndarray:
+    """The components of ``a`` (..., n) along a first axis: ``(n, ...)``, each row contiguous.
+
+    Elementwise arithmetic reads a component of an interleaved (..., 4) array with a stride
+    of four values, so every step walks all of its memory; on a contiguous copy of the rows
+    (one pass) each step reads only its own component, several times faster on large
+    arrays.  The values are the same either way; small or already component-major inputs
+    are used as they are.
+    """
+    rows = np.moveaxis(a, -1, 0)
+    if a.size >= _ROWS_FROM and a.strides[-1] == a.itemsize:
+        return np.ascontiguousarray(rows)
+    return rows
+
+
 def multiply(p: ArrayLike, q: ArrayLike) -> FloatArray:
     """Hamilton product ``p q`` (apply ``q`` first, then ``p``)."""
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    pw, px, py, pz = _parts(p)
+    qw, qx, qy, qz = _parts(q)
     return np.stack(
         (
             pw * qw - px * qx - py * qy - pz * qz,
@@ -115,8 +134,8 @@ def rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     """
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    w, x, y, z = _parts(q)
+    vx, vy, vz = _parts(v)
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
@@ -151,14 +170,33 @@ def to_axis_angle(q: ArrayLike) -> tuple[FloatArray, FloatArray]:
 
 
 def angle(q: ArrayLike) -> FloatArray:
-    """Rotation angle in ``[0, π]`` (sign of ``q`` does not matter)."""
-    q = asarray(q)
-    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+    """Rotation angle in ``[0, π]`` (sign of ``q`` does not matter):
+    ``2 atan2(|(x, y, z)|, |w|)``."""
+    w, x, y, z = _parts(asarray(q))
+    return _angle(w, x, y, z)
+
+
+def _angle(w: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> FloatArray:
+    # |(x, y, z)| summed as np.linalg.norm sums a last axis of three: (x² + y²) + z²
+    return 2.0 * np.arctan2(np.sqrt((x * x + y * y) + z * z), np.abs(w))
 
 
 def angle_between(p: ArrayLike, q: ArrayLike) -> FloatArray:
-    """Geodesic angle in ``[0, π]`` of the rotation taking ``p`` to ``q``."""
-    return angle(multiply(conjugate(p), q))
+    """Geodesic angle in ``[0, π]`` of the rotation taking ``p`` to ``q``: :func:`angle` of
+    ``p⁻¹ q`` (p unit).
+
+    The product :func:`multiply` ``(conjugate(p), q)`` with the conjugate's signs folded into
+    its sums (exact: the same bits), on component rows.
+    """
+    p, q = np.broadcast_arrays(asarray(p), asarray(q))
+    pw, px, py, pz = _parts(p)
+    qw, qx, qy, qz = _parts(q)
+    return _angle(
+        ((pw * qw + px * qx) + py * qy) + pz * qz,
+        ((pw * qx - px * qw) - py * qz) + pz * qy,
+        ((pw * qy + px * qz) - py * qw) - pz * qx,
+        ((pw * qz - px * qy) + py * qx) - pz * qw,
+    )
 
 
 def log(q: ArrayLike) -> FloatArray:
