@@ -1,4 +1,4 @@
-"""cli._background: a function run in a forked child gives what it gives in this process."""
+"""cli._background: a generator run in a forked child gives what it gives in this process."""
 
 from __future__ import annotations
 
@@ -14,53 +14,81 @@ needs_fork = pytest.mark.skipif(not (hasattr(os, "fork") and _background.second_
                                 reason="needs os.fork and a second CPU")
 
 
-def _work() -> dict:
+def _work():
     rng = np.random.default_rng(3)
     x = rng.normal(size=(2000, 3))
-    return {"pid": os.getpid(), "sum": np.cumsum(x, axis=0), "label": "α"}
+    yield {"pid": os.getpid(), "sum": np.cumsum(x, axis=0), "label": "α"}
+    yield np.linalg.norm(x, axis=1).max()
 
 
 @needs_fork
-def test_forked_result_is_the_in_process_one():
+def test_forked_values_are_the_in_process_ones():
     bg = _background.start(_work)
     assert bg._pid is not None and bg._pid != os.getpid()  # really another process
-    got = bg.result()
-    want = _work()
-    assert got["pid"] != os.getpid()
-    assert got["sum"].tobytes() == want["sum"].tobytes() and got["label"] == "α"
+    first, second = bg.next(), bg.next()
+    want = list(_work())
+    assert first["pid"] != os.getpid() and first["label"] == "α"
+    assert first["sum"].tobytes() == want[0]["sum"].tobytes() and second == want[1]
+    with pytest.raises(StopIteration):
+        bg.next()
+    assert bg._pid is None  # reaped
 
 
-def test_not_parallel_runs_here_when_asked():
+def test_not_parallel_runs_here_value_by_value():
     calls = []
 
-    def fn() -> int:
-        calls.append(os.getpid())
-        return 7
+    def fn():
+        calls.append("first")
+        yield 1
+        calls.append("second")
+        yield 2
 
     bg = _background.start(fn, parallel=False)
-    assert calls == []  # deferred until the result is asked for
-    assert bg.result() == 7 and calls == [os.getpid()]
+    assert calls == []  # nothing before the first value is asked for
+    assert bg.next() == 1 and calls == ["first"]
+    assert bg.next() == 2 and calls == ["first", "second"]
 
 
 @needs_fork
-def test_a_failing_child_raises_in_the_parent():
+def test_a_failing_child_raises_in_the_parent_after_its_values():
     parent = os.getpid()
 
-    def fn() -> None:
+    def fn():
+        yield "sent by the child" if os.getpid() != parent else "computed again here"
         raise ValueError(f"bad input in {'child' if os.getpid() != parent else 'parent'}")
 
     bg = _background.start(fn)
+    assert bg.next() == "sent by the child"
     with pytest.raises(ValueError, match="bad input in parent"):  # re-run here, raised here
-        bg.result()
+        bg.next()
 
 
 @needs_fork
 def test_a_killed_child_is_computed_again_here():
     parent = os.getpid()
 
-    def fn() -> str:
+    def fn():
+        yield "from the child" if os.getpid() != parent else "again here"
         if os.getpid() != parent:
             os.kill(os.getpid(), signal.SIGKILL)  # as the out-of-memory killer would
-        return "computed in the parent"
+        yield "computed in the parent"
 
-    assert _background.start(fn).result() == "computed in the parent"
+    bg = _background.start(fn)
+    assert bg.next() == "from the child"
+    assert bg.next() == "computed in the parent"
+
+
+@needs_fork
+def test_a_child_whose_values_are_not_wanted_is_stopped():
+    def fn():
+        yield 1
+        while True:  # would never end on its own
+            pass
+        yield 2  # pragma: no cover
+
+    bg = _background.start(fn)
+    pid = bg._pid
+    assert bg.next() == 1
+    bg.close()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # already reaped

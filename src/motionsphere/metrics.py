@@ -305,7 +305,7 @@ def compare_report(
     ehmd: Motion,
     truth: GroundTruth | None = None,
     constraints: ConstraintSet | None = None,
-    positions: PositionComparison | None = None,
+    positions: PositionComparison | Callable[[], PositionComparison] | None = None,
 ) -> dict[str, Any]:
     """SHMD and EHMD side by side: per-segment statistics, and errors against the truth.
 
@@ -314,7 +314,8 @@ def compare_report(
     {"rmse"}} (:func:`joint_angle_errors`); the position keys of
     :class:`PositionComparison`; ``truth_mismatch`` (:func:`truth_mismatch`: a reason, or
     None when the truth fits).  ``positions`` may be given when the caller needs the
-    trajectories too (it is computed from ``truth`` otherwise).
+    trajectories too (it is computed from ``truth`` otherwise), or a function that returns it,
+    called once everything else is computed (so its work may run meanwhile elsewhere).
     """
     # the relative orientations serve the segment statistics and the joint angle errors
     local = {"shmd": shmd.local(), "ehmd": ehmd.local()}
@@ -332,8 +333,6 @@ def compare_report(
     if truth is not None:
         rad_s = orientation_errors(shmd, truth.motion)
         report["truth_mismatch"] = truth_mismatch(shmd, truth.motion, errors=rad_s)
-        positions = positions if positions is not None else position_report(shmd, ehmd, truth)
-        report.update(positions.summary)
         err_s = np.rad2deg(rad_s)
         err_e = np.rad2deg(orientation_errors(ehmd, truth.motion))
         for i, name in enumerate(shmd.skeleton.names):
@@ -356,6 +355,12 @@ def compare_report(
             segments[child]["flexion_error_deg"] = {
                 key: {"rmse": rmse(np.rad2deg(joints[key][child][1]))} for key in joints
             }
+        if positions is None:
+            positions = position_report(shmd, ehmd, truth)
+        elif callable(positions):
+            positions = positions()
+        # after truth_mismatch, as before: the per-segment keys above are inside "segments"
+        report.update(positions.summary)
     return report
 
 
@@ -371,11 +376,14 @@ class PositionComparison:
     ``pelvis_drift_3d_cm`` (the same in 3-D) and ``foot_position_rmse_cm`` (ankles, 3-D).
     ``roots`` keeps the estimated pelvis trajectories for the Fig. 9 plot; ``fitted`` is the
     truth's fitted skeleton (:func:`~motionsphere.kinematics.skeleton_from_truth` of the
-    truth and ``shmd``'s skeleton; a caller that has it already may pass it).
+    truth and ``shmd``'s skeleton; a caller that has it already may pass it).  ``estimates``
+    may hold some of the sources' estimates already made (:func:`estimate_from_truth_start`
+    of that source with this ``fitted``, e.g. in another process), by source key.
     """
 
     def __init__(self, shmd: Motion, ehmd: Motion, truth: GroundTruth,
-                 fitted: Skeleton | None = None) -> None:
+                 fitted: Skeleton | None = None,
+                 estimates: Mapping[str, Any] | None = None) -> None:
         from .kinematics import (
             ideal_anchor_root,
             joint_position_errors,
@@ -395,8 +403,9 @@ class PositionComparison:
         drift: dict[str, Any] = {}
         drift_3d: dict[str, Any] = {}
         feet: dict[str, Any] = {}
+        estimates = estimates or {}
         for key, motion in sources.items():
-            est = self.estimate(motion)
+            est = estimates[key] if key in estimates else self.estimate(motion)
             self.roots[key] = est.root
             if self.truth_root is None:
                 continue
@@ -469,10 +478,11 @@ def estimated_drift(motion: Motion, fitted: Skeleton,
 
 
 def position_report(shmd: Motion, ehmd: Motion, truth: GroundTruth,
-                    fitted: Skeleton | None = None) -> PositionComparison:
+                    fitted: Skeleton | None = None,
+                    estimates: Mapping[str, Any] | None = None) -> PositionComparison:
     """Joint position error and pelvis drift for SHMD, EHMD and the truth's orientations
-    (``fitted``: the truth's fitted skeleton, if the caller has it)."""
-    return PositionComparison(shmd, ehmd, truth, fitted)
+    (``fitted``, ``estimates``: as :class:`PositionComparison` takes them)."""
+    return PositionComparison(shmd, ehmd, truth, fitted, estimates)
 
 
 #: α values of ``eval``'s sweep: pure negation (0) to pose preserving (1), paper §IV.

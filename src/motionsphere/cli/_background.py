@@ -1,27 +1,30 @@
-"""One piece of a command's work in a second process, beside the rest of it.
+"""Part of a command's work in a second process, beside the rest of it.
 
-A single-file ``eval`` spends a fixed share of its time on work that needs nothing else the
-command computes (the α sweep: four more edits and position estimates). :func:`start` runs
-such a function in a forked child while the parent goes on, and :meth:`Background.result`
-collects what it returned; the child inherits the parent's memory (copy-on-write), so the
-inputs are not copied or pickled, only the (small) result comes back through a pipe.
+A single-file ``eval`` spends a good share of its time on work that needs little of what the
+rest computes (the α sweep, four more edits and position estimates, and two of the three
+position estimates of the report). :func:`start` runs such work — a generator function, whose
+values are wanted one after the other — in a forked child while the parent goes on; each
+:meth:`Background.next` returns the next value, waiting for it if the child is not that far.
+The child inherits the parent's memory (copy-on-write), so the inputs are neither copied
+nor pickled; only the values come back, pickled, through a pipe.
 
 Where there is no second CPU, no ``os.fork`` (Windows) or the caller is itself one of
-several worker processes (``--jobs N``), the function runs in this process when its result
-is asked for: the same calls on the same inputs, so the same result either way. A child
-that fails or dies without a result (an exception, killed, out of memory) sends none, and
-the function is run again in the parent, which then raises the exception (with its own
-traceback) or returns the result.
+several worker processes (``--jobs N``), the generator runs in this process, each value
+computed when it is asked for: the same calls on the same inputs, so the same values either
+way. A child that fails or dies (an exception, killed, out of memory) sends nothing more,
+and the generator is run again in the parent from the start (the values already received
+are skipped), which then raises the exception with its own traceback, or goes on.
 """
 
 from __future__ import annotations
 
 import os
 import pickle
-from collections.abc import Callable
-from typing import Any, Generic, TypeVar
+import struct
+from collections.abc import Callable, Iterator
+from typing import Any
 
-T = TypeVar("T")
+_LENGTH = struct.Struct("<Q")  # each value's pickle is preceded by its length
 
 
 def second_cpu() -> bool:
@@ -31,46 +34,89 @@ def second_cpu() -> bool:
     return (os.cpu_count() or 1) > 1
 
 
-class Background(Generic[T]):
-    """A function running in a forked child (or deferred: see the module docstring)."""
+class Background:
+    """The values of a generator function computed in a forked child (or here, see the
+    module docstring)."""
 
-    def __init__(self, fn: Callable[[], T], fork: bool) -> None:
+    def __init__(self, fn: Callable[[], Iterator[Any]], fork: bool) -> None:
         self._fn = fn
+        self._local: Iterator[Any] | None = None
+        self._received = 0
         self._pid: int | None = None
-        self._read: int | None = None
+        self._pipe = None
         if fork:
             read, write = os.pipe()
             pid = os.fork()
-            if pid == 0:  # the child: compute, send, and leave without the parent's exit code
+            if pid == 0:  # the child: compute, send, and never return into the caller
                 os.close(read)
                 _child(fn, write)
             os.close(write)
-            self._pid, self._read = pid, read
+            self._pid, self._pipe = pid, os.fdopen(read, "rb")
 
-    def result(self) -> T:
-        """The function's return value (waits for the child); its exception is raised here."""
-        if self._read is None:
-            return self._fn()
-        chunks = []
-        with os.fdopen(self._read, "rb") as pipe:
-            while chunk := pipe.read(1 << 16):
-                chunks.append(chunk)
-        os.waitpid(self._pid, 0)
-        self._read = self._pid = None
+    def next(self) -> Any:
+        """The generator's next value; its exception is raised here."""
+        if self._pipe is not None:
+            value = self._receive()
+            if value is not _NOTHING and value is not _END:
+                self._received += 1
+                return value
+            if self._close() == 0 and value is _END:  # every value sent, ended well
+                raise StopIteration
+            self._local = self._fn()  # run it here, skipping what the child did send
+            for _ in range(self._received):
+                next(self._local)
+        if self._local is None:
+            self._local = self._fn()
+        return next(self._local)
+
+    def _receive(self) -> Any:
+        head = self._pipe.read(_LENGTH.size)
+        if not head:
+            return _END
+        if len(head) == _LENGTH.size:
+            (size,) = _LENGTH.unpack(head)
+            data = self._pipe.read(size)
+            if len(data) == size:
+                try:
+                    return pickle.loads(data)
+                except Exception:  # noqa: S110 - a cut or corrupt value: computed here instead
+                    pass
+        return _NOTHING
+
+    def _close(self) -> int:
+        """Close the pipe and reap the child; its exit code (negative: killed by a signal)."""
+        self._pipe.close()
+        _pid, status = os.waitpid(self._pid, 0)
+        self._pipe = self._pid = None
+        return os.waitstatus_to_exitcode(status)
+
+    def close(self) -> None:
+        """Stop the child (if still running) and reap it; values not asked for are dropped."""
+        if self._pipe is not None:
+            import signal
+
+            os.kill(self._pid, signal.SIGKILL)
+            self._close()
+
+    def __del__(self) -> None:
         try:
-            return pickle.loads(b"".join(chunks))
-        except Exception:  # no result, or a cut one (see the module docstring): run it here
-            return self._fn()
+            self.close()
+        except Exception:  # noqa: S110 - at interpreter exit os may be half torn down
+            pass
 
 
-def _child(fn: Callable[[], Any], write: int) -> None:
-    """Run ``fn`` in the forked child, write its pickled result (nothing if it fails) and
-    ``_exit``."""
+_NOTHING, _END = object(), object()  # no (whole) value; the child's end of the pipe
+
+
+def _child(fn: Callable[[], Iterator[Any]], write: int) -> None:
+    """Run ``fn``'s generator in the forked child, sending each value, then ``_exit``."""
     code = 1
     try:
-        data = pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL)
         with os.fdopen(write, "wb") as pipe:
-            pipe.write(data)
+            for value in fn():
+                data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+                pipe.write(_LENGTH.pack(len(data)) + data)
+                pipe.flush()
         code = 0
     except BaseException:  # noqa: S110 - the parent runs fn again and raises it itself
         pass
@@ -79,7 +125,8 @@ def _child(fn: Callable[[], Any], write: int) -> None:
         os._exit(code)
 
 
-def start(fn: Callable[[], T], *, parallel: bool = True) -> Background[T]:
-    """Start ``fn()`` in a forked child when ``parallel`` and the machine allows it (see
-    the module docstring); otherwise it runs when :meth:`Background.result` is called."""
+def start(fn: Callable[[], Iterator[Any]], *, parallel: bool = True) -> Background:
+    """Start the generator ``fn()`` in a forked child when ``parallel`` and the machine
+    allows it (see the module docstring); otherwise it runs here, value by value, as
+    :meth:`Background.next` asks."""
     return Background(fn, fork=parallel and hasattr(os, "fork") and second_cpu())

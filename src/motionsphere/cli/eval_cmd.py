@@ -55,9 +55,10 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     ``keyframes`` (the selection and its interpolation ``artifacts``); with a truth that has
     root positions ``alpha_sweep`` (EHMD pelvis drift at every α of
     :data:`~motionsphere.metrics.SWEEP_ALPHAS`, per-frame edit, otherwise the same options).
-    The sweep's edits and position estimates need nothing else of the report: with one job
-    (``--jobs 1``) and a second CPU they run in a second process while this one computes the
-    rest (:mod:`._background`), with the same results.
+    With a truth that has root positions and one job (``--jobs 1``), a second process
+    (:mod:`._background`, where there is a second CPU) fits the skeleton to the truth and
+    makes the SHMD and truth-orientation position estimates, then the α sweep, while this one
+    computes the segment statistics and errors; the same results either way.
     """
     from .. import io
     from ..kinematics import skeleton_from_truth
@@ -65,6 +66,7 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         SWEEP_ALPHAS,
         alpha_sweep,
         compare_report,
+        estimate_from_truth_start,
         estimated_drift,
         position_report,
     )
@@ -78,28 +80,43 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
     motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
     result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
-    fitted = skeleton_from_truth(truth, motion.skeleton) if truth is not None else None
-    sweep = None
+    fitted_once: dict = {}
+
+    def fitted():  # computed once per process (a forked child makes its own, meanwhile)
+        if "skeleton" not in fitted_once:
+            fitted_once["skeleton"] = skeleton_from_truth(truth, motion.skeleton)
+        return fitted_once["skeleton"]
+
+    background = None
     if truth is not None and truth.motion.root_positions is not None:
-        # Each α costs one per-frame edit and one position estimate; the EHMD's own α (without
-        # --keyframes: the same edit) reuses the EHMD's estimate and is measured below.
-        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
         truth_root = truth.motion.root_positions
+        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
 
         def edit_at(alpha: float):
+            # the EHMD's own α (without --keyframes: the same edit) reuses the EHMD estimate
             if alpha == result.report.alpha and result.full_edit is None:
                 return result.motion
             per_frame.alpha = alpha
             return edit_capture(motion, per_frame, constraints, progress=False).motion
 
-        def sweep_drifts() -> dict:
-            return {a: estimated_drift(edit_at(a), fitted, truth_root) for a in SWEEP_ALPHAS
-                    if not (a == result.report.alpha and result.full_edit is None)}
+        def work():
+            yield {key: estimate_from_truth_start(m, fitted(), truth_root)
+                   for key, m in (("shmd", motion), ("truth_orientations", truth.motion))}
+            # each other α: one per-frame edit and one position estimate
+            yield {a: estimated_drift(edit_at(a), fitted(), truth_root) for a in SWEEP_ALPHAS
+                   if not (a == result.report.alpha and result.full_edit is None)}
 
-        sweep = _background.start(sweep_drifts, parallel=getattr(args, "jobs", 1) == 1)
-    positions = (position_report(motion, result.motion, truth, fitted)
-                 if truth is not None else None)
-    report = compare_report(motion, result.motion, truth, constraints, positions=positions)
+        background = _background.start(work, parallel=getattr(args, "jobs", 1) == 1)
+    positions = None
+
+    def position_comparison():
+        nonlocal positions
+        estimates = background.next() if background is not None else None
+        positions = position_report(motion, result.motion, truth, fitted(), estimates)
+        return positions
+
+    report = compare_report(motion, result.motion, truth, constraints,
+                            positions=position_comparison if truth is not None else None)
     if report.get("truth_mismatch"):
         stderr_console().print(
             f"warning: --truth {args.truth} does not look like this capture's ground truth: "
@@ -116,8 +133,8 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         artifacts = keyframe_artifacts(result.motion, result.full_edit, truth)
         artifacts.pop("keyframes", None)  # not recorded there; the selection holds them
         report["keyframes"] = {**result.report.keyframes, "artifacts": artifacts}
-    if sweep is not None:
-        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=sweep.result())
+    if background is not None:
+        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=background.next())
     if args.plot and positions is not None:
         plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
         stderr_console().print(f"wrote the pelvis trajectory figure {args.plot}",
