@@ -546,3 +546,23 @@ def test_bulk_stance_fill_equals_per_run_roots(motion_kind, monkeypatch):
     assert np.isfinite(bulk.root).sum() > 0.9 * bulk.root.size
     assert np.array_equal(bulk.root, per_run.root, equal_nan=True)
     assert np.array_equal(bulk.anchor, per_run.anchor) and bulk.notes == per_run.notes
+
+
+def test_the_estimate_reads_only_the_support_segments():
+    # eval's α sweep edits only the pairs on these chains: every other column may be anything
+    from motionsphere import synth
+
+    cap = synth.synthesize("walk", 6.0, seed=4)
+    sk = cap.sensors.skeleton
+    legs = k.support_segments(sk)
+    assert {sk.names[i] for i in legs} == {"pelvis", "right_upper_leg", "right_lower_leg",
+                                           "right_foot", "left_upper_leg", "left_lower_leg",
+                                           "left_foot"}
+    ori = cap.sensors.orientations
+    other = ori.copy()
+    rng = np.random.default_rng(0)
+    for i in set(range(len(sk))) - legs:
+        other[:, i] = qt.normalize(rng.normal(size=(ori.shape[0], 4)))
+    a = k.estimate_positions(ori, sk, cap.sensors.fps)
+    b = k.estimate_positions(other, sk, cap.sensors.fps)
+    assert a.root.tobytes() == b.root.tobytes() and np.array_equal(a.anchor, b.anchor)

@@ -61,6 +61,7 @@ __all__ = [
     "position_rmse_cm",
     "skeleton_for_height",
     "skeleton_from_truth",
+    "support_segments",
 ]
 
 #: Standard gravity, m/s² (ballistic flight, take-off test).
@@ -418,6 +419,15 @@ def _foot_chains(skeleton: Skeleton) -> tuple[_FootChain, ...]:
             chain.append(int(skeleton.parents[chain[-1]]))
         out.append(_FootChain(f, side, tuple(reversed(chain)), i, tuple(pts), tuple(names)))
     return tuple(out)
+
+
+def support_segments(skeleton: Skeleton) -> frozenset[int]:
+    """The segments whose orientations :func:`estimate_positions` reads (by index).
+
+    The chains from the root down to each foot (or lower leg) of :func:`_foot_chains`: the
+    estimate of two captures that agree on these columns is the same, whatever the others.
+    """
+    return frozenset(i for c in _foot_chains(skeleton) for i in c.chain)
 
 
 def _foot_points(

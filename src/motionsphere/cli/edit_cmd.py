@@ -137,11 +137,12 @@ def fit_capture(motion, args: argparse.Namespace, constraints, path, *, written:
 
 
 def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: bool = True,
-                 hinges: dict | None = None):
+                 hinges: dict | None = None, pairs=None):
     """Run the edit as the command-line options ask; returns an EditResult.
 
     ``motion`` has been through :func:`fit_capture` (its skeleton holds the hinges to edit
-    about; ``hinges`` is what that reported).
+    about; ``hinges`` is what that reported).  ``pairs``: edit only these limb pairs
+    (parent, child) (default all; the other segments are returned as they are).
     """
     from dataclasses import replace
 
@@ -151,7 +152,7 @@ def edit_capture(motion, args: argparse.Namespace, constraints=None, progress: b
 
     alpha = checked_alpha(args.alpha)
     kwargs = dict(alpha=alpha, constraints=constraints, clamp_rom=args.clamp_rom,
-                  check_fit=False)  # fit_capture checked the whole capture
+                  check_fit=False, pairs=pairs)  # fit_capture checked the whole capture
     if not progress or motion.n_frames <= CHUNK:
         result = edit_motion(motion, **kwargs)
     else:

@@ -61,7 +61,7 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     computes the segment statistics and errors; the same results either way.
     """
     from .. import io
-    from ..kinematics import skeleton_from_truth
+    from ..kinematics import skeleton_from_truth, support_segments
     from ..metrics import (
         SWEEP_ALPHAS,
         alpha_sweep,
@@ -91,13 +91,18 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     if truth is not None and truth.motion.root_positions is not None:
         truth_root = truth.motion.root_positions
         per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
+        # the sweep's estimates read the legs only: the arm pairs' edits would change nothing
+        legs = support_segments(motion.skeleton)
+        leg_pairs = [(p, c) for p, c in motion.skeleton.limb_pairs
+                     if {motion.skeleton.index(p), motion.skeleton.index(c)} & legs]
 
         def edit_at(alpha: float):
             # the EHMD's own α (without --keyframes: the same edit) reuses the EHMD estimate
             if alpha == result.report.alpha and result.full_edit is None:
                 return result.motion
             per_frame.alpha = alpha
-            return edit_capture(motion, per_frame, constraints, progress=False).motion
+            return edit_capture(motion, per_frame, constraints, progress=False,
+                                pairs=leg_pairs).motion
 
         def work():
             yield {key: estimate_from_truth_start(m, fitted(), truth_root)
