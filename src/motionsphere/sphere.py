@@ -107,34 +107,62 @@ def twist_about_rest(
     # one of the ~40 elementwise steps below would walk it
     qw, qx, qy, qz = np.ascontiguousarray(np.moveaxis(q, -1, 0))
     wx, wy, wz = np.ascontiguousarray(np.moveaxis(w, -1, 0))
-    # swing(d0 → ŵ) ∝ (1 + d0·ŵ, d0 × ŵ), normalized (between_vectors)
+    # Each sum is accumulated in place, term after term in the order written in the comments
+    # (IEEE products and sums commute, so ``acc += c * x`` is ``acc + c * x``): the same bits
+    # with a handful of arrays instead of a fresh temporary for every step.
+    tmp = np.empty_like(wx)
+
+    def dot(out, *terms):  # out = ((t0 ± t1) ± t2) ± …, each term (sign, constant, row)
+        sign, c, x = terms[0]
+        np.multiply(x, c, out=out)
+        if sign < 0:
+            np.negative(out, out=out)
+        for sign, c, x in terms[1:]:
+            np.multiply(x, c, out=tmp)
+            (np.add if sign > 0 else np.subtract)(out, tmp, out=out)
+        return out
+
+    # swing(d0 → ŵ) ∝ (1 + d0·ŵ, d0 × ŵ), normalized (between_vectors):
+    # s0 = 1 + ((a0 wx + a1 wy) + a2 wz), s1 = a1 wz − a2 wy, s2 = a2 wx − a0 wz,
+    # s3 = a0 wy − a1 wx
     a0, a1, a2 = (float(c) for c in d0)
-    s0 = 1.0 + ((a0 * wx + a1 * wy) + a2 * wz)
-    s1 = a1 * wz - a2 * wy
-    s2 = a2 * wx - a0 * wz
-    s3 = a0 * wy - a1 * wx
-    n = np.sqrt(((s0 * s0 + s1 * s1) + s2 * s2) + s3 * s3)
+    s0 = dot(np.empty_like(wx), (1, a0, wx), (1, a1, wy), (1, a2, wz))
+    s0 += 1.0
+    s1 = dot(np.empty_like(wx), (1, a1, wz), (-1, a2, wy))
+    s2 = dot(np.empty_like(wx), (1, a2, wx), (-1, a0, wz))
+    s3 = dot(np.empty_like(wx), (1, a0, wy), (-1, a1, wx))
+    # n = sqrt(((s0² + s1²) + s2²) + s3²)
+    n = np.multiply(s0, s0)
+    for sk in (s1, s2, s3):
+        np.multiply(sk, sk, out=tmp)
+        n += tmp
+    np.sqrt(n, out=n)
     anti = n < 1e-9
     with np.errstate(invalid="ignore", divide="ignore"):
-        s0, s1, s2, s3 = s0 / n, s1 / n, s2 / n, s3 / n
+        for sk in (s0, s1, s2, s3):
+            sk /= n
     if np.any(anti):  # ŵ = −d0: between_vectors picks the 180° axis
         swing = qt.between_vectors(d0, w[anti])
         for comp, k in ((s0, 0), (s1, 1), (s2, 2), (s3, 3)):
             comp[anti] = swing[:, k]
-    # inner = swing⁻¹ · q_rel
-    iw = ((s0 * qw + s1 * qx) + s2 * qy) + s3 * qz
-    ix = ((s0 * qx - s1 * qw) - s2 * qz) + s3 * qy
-    iy = ((s0 * qy + s1 * qz) - s2 * qw) - s3 * qx
-    iz = ((s0 * qz - s1 * qy) + s2 * qx) - s3 * qw
-    # residual = Q_rest⁻¹ · inner
+    # inner = swing⁻¹ · q_rel:
+    # iw = ((s0 qw + s1 qx) + s2 qy) + s3 qz,  ix = ((s0 qx − s1 qw) − s2 qz) + s3 qy,
+    # iy = ((s0 qy + s1 qz) − s2 qw) − s3 qx,  iz = ((s0 qz − s1 qy) + s2 qx) − s3 qw
+    iw = dot(np.empty_like(wx), (1, s0, qw), (1, s1, qx), (1, s2, qy), (1, s3, qz))
+    ix = dot(np.empty_like(wx), (1, s0, qx), (-1, s1, qw), (-1, s2, qz), (1, s3, qy))
+    iy = dot(np.empty_like(wx), (1, s0, qy), (1, s1, qz), (-1, s2, qw), (-1, s3, qx))
+    iz = dot(s0, (1, s0, qz), (-1, s1, qy), (1, s2, qx), (-1, s3, qw))  # s0 read first
+    # residual = Q_rest⁻¹ · inner (only ow and the projection on v̂ are needed):
+    # ow = ((rw iw − rx ix) − ry iy) − rz iz,  ox = ((rw ix + rx iw) + ry iz) − rz iy,
+    # oy = ((rw iy − rx iz) + ry iw) + rz ix,  oz = ((rw iz + rx iy) − ry ix) + rz iw
     rw, rx, ry, rz = (float(c) for c in qt.conjugate(skeleton.rest_relative(name)))
-    ow = ((rw * iw - rx * ix) - ry * iy) - rz * iz
-    ox = ((rw * ix + rx * iw) + ry * iz) - rz * iy
-    oy = ((rw * iy - rx * iz) + ry * iw) + rz * ix
-    oz = ((rw * iz + rx * iy) - ry * ix) + rz * iw
-    # twist_angle(residual, v̂)
+    ow = dot(s1, (1, rw, iw), (-1, rx, ix), (-1, ry, iy), (-1, rz, iz))
+    ox = dot(s2, (1, rw, ix), (1, rx, iw), (1, ry, iz), (-1, rz, iy))
+    oy = dot(s3, (1, rw, iy), (-1, rx, iz), (1, ry, iw), (1, rz, ix))
+    oz = dot(n, (1, rw, iz), (1, rx, iy), (-1, ry, ix), (1, rz, iw))
+    # twist_angle(residual, v̂): proj = (ox v0 + oy v1) + oz v2
     v = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    proj = (ox * float(v[0]) + oy * float(v[1])) + oz * float(v[2])
+    proj = dot(iw, (1, float(v[0]), ox), (1, float(v[1]), oy), (1, float(v[2]), oz))
     return np.angle(np.exp(1j * (2.0 * np.arctan2(proj, ow))))
 
 
