@@ -58,7 +58,8 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     With a truth that has root positions and one job (``--jobs 1``), a second process
     (:mod:`._background`, where there is a second CPU) fits the skeleton to the truth and
     makes the SHMD and truth-orientation position estimates, then the α sweep, while this one
-    computes the segment statistics and errors; the same results either way.
+    computes the segment statistics and errors, then the EHMD estimate and the joint position
+    errors; the same results either way.
     """
     from .. import io
     from ..kinematics import skeleton_from_truth, support_segments
@@ -80,13 +81,6 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
     motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
     result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
-    fitted_once: dict = {}
-
-    def fitted():  # computed once per process (a forked child makes its own, meanwhile)
-        if "skeleton" not in fitted_once:
-            fitted_once["skeleton"] = skeleton_from_truth(truth, motion.skeleton)
-        return fitted_once["skeleton"]
-
     background = None
     if truth is not None and truth.motion.root_positions is not None:
         truth_root = truth.motion.root_positions
@@ -105,10 +99,11 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
                                 pairs=leg_pairs).motion
 
         def work():
-            yield {key: estimate_from_truth_start(m, fitted(), truth_root)
-                   for key, m in (("shmd", motion), ("truth_orientations", truth.motion))}
+            fitted = skeleton_from_truth(truth, motion.skeleton)
+            yield fitted, {key: estimate_from_truth_start(m, fitted, truth_root)
+                           for key, m in (("shmd", motion), ("truth_orientations", truth.motion))}
             # each other α: one per-frame edit and one position estimate
-            yield {a: estimated_drift(edit_at(a), fitted(), truth_root) for a in SWEEP_ALPHAS
+            yield {a: estimated_drift(edit_at(a), fitted, truth_root) for a in SWEEP_ALPHAS
                    if not (a == result.report.alpha and result.full_edit is None)}
 
         background = _background.start(work, parallel=getattr(args, "jobs", 1) == 1)
@@ -116,8 +111,11 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
 
     def position_comparison():
         nonlocal positions
-        estimates = background.next() if background is not None else None
-        positions = position_report(motion, result.motion, truth, fitted(), estimates)
+        if background is not None:
+            fitted, estimates = background.next()
+        else:
+            fitted, estimates = skeleton_from_truth(truth, motion.skeleton), None
+        positions = position_report(motion, result.motion, truth, fitted, estimates)
         return positions
 
     report = compare_report(motion, result.motion, truth, constraints,
