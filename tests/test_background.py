@@ -24,7 +24,7 @@ def _work():
 @needs_fork
 def test_forked_values_are_the_in_process_ones():
     bg = _background.start(_work)
-    assert bg._pid is not None and bg._pid != os.getpid()  # really another process
+    assert bg.forked and bg._pid != os.getpid()  # really another process
     first, second = bg.next(), bg.next()
     want = list(_work())
     assert first["pid"] != os.getpid() and first["label"] == "α"
@@ -92,3 +92,19 @@ def test_a_child_whose_values_are_not_wanted_is_stopped():
     bg.close()
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, os.WNOHANG)  # already reaped
+
+
+@needs_fork
+def test_no_child_without_the_memory_for_it(monkeypatch):
+    monkeypatch.setattr(_background, "memory_for_a_child", lambda: False)
+    bg = _background.start(_work)
+    assert not bg.forked and bg._pid is None
+    assert bg.next()["pid"] == os.getpid()  # computed here
+
+
+def test_memory_for_a_child_compares_free_memory_with_this_process():
+    import resource
+
+    free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    assert _background.memory_for_a_child() is (free > peak)

@@ -238,7 +238,7 @@ def test_eval_sweep_in_a_second_process_gives_the_same_report(tmp_path, capsys, 
 
     def recording(fn, *, parallel=True):
         bg = start(fn, parallel=parallel)
-        started.append(bg._pid is not None)
+        started.append(bg.forked)
         return bg
 
     monkeypatch.setattr(_background, "start", recording)
@@ -247,7 +247,8 @@ def test_eval_sweep_in_a_second_process_gives_the_same_report(tmp_path, capsys, 
         assert main(["eval", capture, "--truth", str(tmp_path), "--json", "--jobs", jobs]) == 0
         outputs.append(capsys.readouterr().out)
     assert started[1] is False
-    assert started[0] is (hasattr(os, "fork") and _background.second_cpu())
+    assert started[0] is (hasattr(os, "fork") and _background.second_cpu()
+                          and _background.memory_for_a_child())
     assert outputs[0] == outputs[1] and "alpha_sweep" in json.loads(outputs[0])
 
 

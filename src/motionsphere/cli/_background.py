@@ -8,12 +8,14 @@ values are wanted one after the other — in a forked child while the parent goe
 The child inherits the parent's memory (copy-on-write), so the inputs are neither copied
 nor pickled; only the values come back, pickled, through a pipe.
 
-Where there is no second CPU, no ``os.fork`` (Windows) or the caller is itself one of
-several worker processes (``--jobs N``), the generator runs in this process, each value
-computed when it is asked for: the same calls on the same inputs, so the same values either
-way. A child that fails or dies (an exception, killed, out of memory) sends nothing more,
-and the generator is run again in the parent from the start (the values already received
-are skipped), which then raises the exception with its own traceback, or goes on.
+Where there is no second CPU, no ``os.fork`` (Windows), less free memory than this process
+already uses (the child's own arrays come on top of the memory it shares) or the caller is
+itself one of several worker processes (``--jobs N``), the generator runs in this process,
+each value computed when it is asked for: the same calls on the same inputs, so the same
+values either way. A child that fails or dies (an exception, killed, out of memory) sends
+nothing more, and the generator is run again in the parent from the start (the values
+already received are skipped), which then raises the exception with its own traceback, or
+goes on.
 """
 
 from __future__ import annotations
@@ -34,11 +36,25 @@ def second_cpu() -> bool:
     return (os.cpu_count() or 1) > 1
 
 
+def memory_for_a_child() -> bool:
+    """The free physical memory exceeds this process's peak resident size so far (Linux;
+    True where it cannot be told)."""
+    try:
+        import resource
+
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+    except (ImportError, AttributeError, ValueError, OSError):
+        return True
+    return free > peak
+
+
 class Background:
     """The values of a generator function computed in a forked child (or here, see the
-    module docstring)."""
+    module docstring); ``forked`` says which."""
 
     def __init__(self, fn: Callable[[], Iterator[Any]], fork: bool) -> None:
+        self.forked = fork
         self._fn = fn
         self._local: Iterator[Any] | None = None
         self._received = 0
@@ -129,4 +145,5 @@ def start(fn: Callable[[], Iterator[Any]], *, parallel: bool = True) -> Backgrou
     """Start the generator ``fn()`` in a forked child when ``parallel`` and the machine
     allows it (see the module docstring); otherwise it runs here, value by value, as
     :meth:`Background.next` asks."""
-    return Background(fn, fork=parallel and hasattr(os, "fork") and second_cpu())
+    return Background(fn, fork=parallel and hasattr(os, "fork") and second_cpu()
+                      and memory_for_a_child())

@@ -118,8 +118,16 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         positions = position_report(motion, result.motion, truth, fitted, estimates)
         return positions
 
-    report = compare_report(motion, result.motion, truth, constraints,
-                            positions=position_comparison if truth is not None else None)
+    # with a second process the positions are asked for last (it makes them meanwhile);
+    # without one, first (as compare_report would: their temporaries are freed before the
+    # report's own arrays are made, which keeps the peak memory lower)
+    if truth is None:
+        wanted = None
+    elif background is not None and background.forked:
+        wanted = position_comparison
+    else:
+        wanted = position_comparison()
+    report = compare_report(motion, result.motion, truth, constraints, positions=wanted)
     if report.get("truth_mismatch"):
         stderr_console().print(
             f"warning: --truth {args.truth} does not look like this capture's ground truth: "
