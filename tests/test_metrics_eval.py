@@ -216,8 +216,15 @@ def test_position_report_ideal_anchor_and_sweep(walk):
     assert sweep["pelvis_drift_cm"]["1"] == drift["ehmd"]  # same edit, same estimate
     means = {float(a): d["mean"] for a, d in sweep["pelvis_drift_cm"].items()}
     assert sweep["best_alpha"] == min(means, key=means.get)
-    # a drift measured elsewhere (eval's second process) is taken as it is, the rest measured
-    from motionsphere.metrics import estimated_drift
+    # estimates made elsewhere (eval's second process), cut to what the comparison reads
+    from motionsphere.metrics import compared_part, estimated_drift
+
+    given = {key: compared_part(positions.estimate(m))
+             for key, m in (("shmd", walk.sensors), ("truth_orientations", walk.truth.motion))}
+    assert set(given["shmd"].feet) == {"right_ankle", "left_ankle"}
+    again = position_report(walk.sensors, edited, walk.truth, positions.fitted, given)
+    assert again.summary == positions.summary
+    # a drift measured elsewhere is taken as it is, the rest measured
 
     calls.clear()
     elsewhere = estimated_drift(edit_motion(walk.sensors, alpha=0.25).motion, positions.fitted,
@@ -242,14 +249,20 @@ def test_eval_sweep_in_a_second_process_gives_the_same_report(tmp_path, capsys, 
         return bg
 
     monkeypatch.setattr(_background, "start", recording)
+    from motionsphere.cli import eval_cmd
+
     outputs = []
     for jobs in ("1", "2"):  # one job: the sweep may fork; several: it runs in this process
         assert main(["eval", capture, "--truth", str(tmp_path), "--json", "--jobs", jobs]) == 0
         outputs.append(capsys.readouterr().out)
-    assert started[1] is False
+    # a capture longer than the second process is for: this process again
+    monkeypatch.setattr(eval_cmd, "SECOND_PROCESS_MAX_FRAMES", 100)
+    assert main(["eval", capture, "--truth", str(tmp_path), "--json"]) == 0
+    outputs.append(capsys.readouterr().out)
+    assert started[1] is False and started[2] is False
     assert started[0] is (hasattr(os, "fork") and _background.second_cpu()
                           and _background.memory_for_a_child())
-    assert outputs[0] == outputs[1] and "alpha_sweep" in json.loads(outputs[0])
+    assert outputs[0] == outputs[1] == outputs[2] and "alpha_sweep" in json.loads(outputs[0])
 
 
 def test_a_walk_is_not_a_rom_truth(walk):

@@ -466,6 +466,16 @@ def estimate_from_truth_start(motion: Motion, fitted: Skeleton,
     return estimate_positions(motion.orientations, fitted, motion.fps, initial_root=initial)
 
 
+def compared_part(estimate):
+    """What :class:`PositionComparison` reads of an estimate it is given: the root and the
+    ankles (the other contact points dropped, so an estimate kept or sent for it is smaller)."""
+    from dataclasses import replace
+
+    return replace(estimate, feet={name: estimate.feet[name]
+                                   for name in ("right_ankle", "left_ankle")
+                                   if name in estimate.feet})
+
+
 def estimated_drift(motion: Motion, fitted: Skeleton,
                     truth_root: np.ndarray) -> dict[str, float | None]:
     """Horizontal pelvis drift D (as ``pelvis_drift_cm``) of :func:`estimate_from_truth_start`

@@ -13,6 +13,12 @@ from .edit_cmd import add_edit_arguments, edit_capture, edit_summary, fit_captur
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
 TRUTH_BESIDE = "beside"
 
+#: Longest capture (frames) whose α sweep and position estimates run in a second process.
+#: That process's own arrays and the pages the two stop sharing add about 2.4 KB a frame to
+#: the memory of the two together (measured: 87 MiB on a 10-minute 60 Hz walk, 457 MiB on a
+#: 60-minute one), which a longer capture would carry past 150 MiB + 2x its input files.
+SECOND_PROCESS_MAX_FRAMES = 40_000
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -67,6 +73,7 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         SWEEP_ALPHAS,
         alpha_sweep,
         compare_report,
+        compared_part,
         estimate_from_truth_start,
         estimated_drift,
         position_report,
@@ -100,13 +107,15 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
 
         def work():
             fitted = skeleton_from_truth(truth, motion.skeleton)
-            yield fitted, {key: estimate_from_truth_start(m, fitted, truth_root)
+            yield fitted, {key: compared_part(estimate_from_truth_start(m, fitted, truth_root))
                            for key, m in (("shmd", motion), ("truth_orientations", truth.motion))}
             # each other α: one per-frame edit and one position estimate
             yield {a: estimated_drift(edit_at(a), fitted, truth_root) for a in SWEEP_ALPHAS
                    if not (a == result.report.alpha and result.full_edit is None)}
 
-        background = _background.start(work, parallel=getattr(args, "jobs", 1) == 1)
+        background = _background.start(
+            work, parallel=getattr(args, "jobs", 1) == 1
+            and motion.n_frames <= SECOND_PROCESS_MAX_FRAMES)
     positions = None
 
     def position_comparison():
