@@ -61,11 +61,12 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     ``keyframes`` (the selection and its interpolation ``artifacts``); with a truth that has
     root positions ``alpha_sweep`` (EHMD pelvis drift at every α of
     :data:`~motionsphere.metrics.SWEEP_ALPHAS`, per-frame edit, otherwise the same options).
-    With a truth that has root positions and one job (``--jobs 1``), a second process
-    (:mod:`._background`, where there is a second CPU) fits the skeleton to the truth and
-    makes the SHMD and truth-orientation position estimates, then the α sweep, while this one
-    computes the segment statistics and errors, then the EHMD estimate and the joint position
-    errors; the same results either way.
+    With a truth that has root positions, one job (``--jobs 1``) and at most
+    :data:`SECOND_PROCESS_MAX_FRAMES` frames, a second process (:mod:`._background`, where
+    there is a second CPU and the memory for it) fits the skeleton to the truth and makes the
+    SHMD and truth-orientation position estimates, then the α sweep, while this one computes
+    the segment statistics and errors, then the EHMD estimate and the joint position errors;
+    the same results either way.
     """
     from .. import io
     from ..kinematics import skeleton_from_truth, support_segments
@@ -116,26 +117,24 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         background = _background.start(
             work, parallel=getattr(args, "jobs", 1) == 1
             and motion.n_frames <= SECOND_PROCESS_MAX_FRAMES)
+        if not background.forked:
+            background = None  # no second process: everything here, in the plain order
     positions = None
 
     def position_comparison():
+        # with a second process: asked for last, after the rest of the report (it has made
+        # the fitted skeleton and two of the estimates meanwhile)
         nonlocal positions
-        if background is not None:
-            fitted, estimates = background.next()
-        else:
-            fitted, estimates = skeleton_from_truth(truth, motion.skeleton), None
+        fitted, estimates = background.next()
         positions = position_report(motion, result.motion, truth, fitted, estimates)
         return positions
 
-    # with a second process the positions are asked for last (it makes them meanwhile);
-    # without one, first (as compare_report would: their temporaries are freed before the
-    # report's own arrays are made, which keeps the peak memory lower)
-    if truth is None:
-        wanted = None
-    elif background is not None and background.forked:
+    if background is not None:
         wanted = position_comparison
+    elif truth is not None:  # first, so its temporaries are gone before the report's are made
+        wanted = positions = position_report(motion, result.motion, truth)
     else:
-        wanted = position_comparison()
+        wanted = None
     report = compare_report(motion, result.motion, truth, constraints, positions=wanted)
     if report.get("truth_mismatch"):
         stderr_console().print(
@@ -153,8 +152,9 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         artifacts = keyframe_artifacts(result.motion, result.full_edit, truth)
         artifacts.pop("keyframes", None)  # not recorded there; the selection holds them
         report["keyframes"] = {**result.report.keyframes, "artifacts": artifacts}
-    if background is not None:
-        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=background.next())
+    if truth is not None and truth.motion.root_positions is not None:
+        measured = background.next() if background is not None else None
+        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=measured)
     if args.plot and positions is not None:
         plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
         stderr_console().print(f"wrote the pelvis trajectory figure {args.plot}",
