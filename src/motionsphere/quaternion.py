@@ -189,6 +189,18 @@ def angle_between(p: ArrayLike, q: ArrayLike) -> FloatArray:
     its sums (exact: the same bits), on component rows.
     """
     p, q = np.broadcast_arrays(asarray(p), asarray(q))
+    if p.ndim < 2 or p.size <= _ROWS_FROM * 16:
+        return _angle_between(p, q)
+    # a block of rows at a time: the component copies and products stay a few MB (in cache)
+    # instead of several times a large input; the values are elementwise, so the same
+    out = np.empty(p.shape[:-1])
+    step = max(1, (_ROWS_FROM * 16) // (p.size // p.shape[0]))
+    for a in range(0, p.shape[0], step):
+        out[a:a + step] = _angle_between(p[a:a + step], q[a:a + step])
+    return out
+
+
+def _angle_between(p: np.ndarray, q: np.ndarray) -> FloatArray:
     pw, px, py, pz = _parts(p)
     qw, qx, qy, qz = _parts(q)
     return _angle(
