@@ -333,6 +333,8 @@ def compare_report(
     if truth is not None:
         rad_s = orientation_errors(shmd, truth.motion)
         report["truth_mismatch"] = truth_mismatch(shmd, truth.motion, errors=rad_s)
+        if positions is None:  # here, so its temporaries are gone before the arrays below
+            positions = position_report(shmd, ehmd, truth)
         err_s = np.rad2deg(rad_s)
         err_e = np.rad2deg(orientation_errors(ehmd, truth.motion))
         for i, name in enumerate(shmd.skeleton.names):
@@ -355,11 +357,9 @@ def compare_report(
             segments[child]["flexion_error_deg"] = {
                 key: {"rmse": rmse(np.rad2deg(joints[key][child][1]))} for key in joints
             }
-        if positions is None:
-            positions = position_report(shmd, ehmd, truth)
-        elif callable(positions):
+        if callable(positions):
             positions = positions()
-        # after truth_mismatch, as before: the per-segment keys above are inside "segments"
+        # the top-level keys after truth_mismatch, as always (the ones above are per segment)
         report.update(positions.summary)
     return report
 
