@@ -505,10 +505,19 @@ def test_stance_fast_paths_equal_the_anchor_array_semantics(settle_frames):
             if stop > start:
                 assert np.array(s.own_at(start)).tobytes() == want[0].tobytes()
                 assert s.root(start, stop).tobytes() == want.tobytes()  # no blend yet
-    # a step: cross-fade over 4 frames; one frame at a time equals the range
+    # a step: the new anchor is the mean of r_old(τ) + c_b(τ) over the double-support
+    # frames, as numpy's reduce over the rows gives it (summed on floats by step_over)
+    old = [s.root_at_tuple(t) for t in range(45, 49)]
+    want = np.add.reduce(np.array(old) + pts[45:49, 3], axis=0) / 4
     s.step_over(45, 3, 4)
+    assert np.array(s.A).tobytes() == want.tobytes()
+    # cross-fade over those 4 frames; one frame at a time equals the range
     whole = s.root(44, 52)
     assert np.array([s.root_at(t) for t in range(44, 52)]).tobytes() == whole.tobytes()
+    assert np.array(s.roots_at(44, 52)).tobytes() == whole.tobytes()
+    # a step inside the last one's cross-fade blends three stances
+    s.step_over(47, 0, 3)
+    assert np.array(s.roots_at(46, 53)).tobytes() == s.root(46, 53).tobytes()
     if settle_frames is not None:
         assert s.height(np.array([44]))[0] == s._height_at(44)
 
@@ -537,3 +546,23 @@ def test_bulk_stance_fill_equals_per_run_roots(motion_kind, monkeypatch):
     assert np.isfinite(bulk.root).sum() > 0.9 * bulk.root.size
     assert np.array_equal(bulk.root, per_run.root, equal_nan=True)
     assert np.array_equal(bulk.anchor, per_run.anchor) and bulk.notes == per_run.notes
+
+
+def test_the_estimate_reads_only_the_support_segments():
+    # eval's α sweep edits only the pairs on these chains: every other column may be anything
+    from motionsphere import synth
+
+    cap = synth.synthesize("walk", 6.0, seed=4)
+    sk = cap.sensors.skeleton
+    legs = k.support_segments(sk)
+    assert {sk.names[i] for i in legs} == {"pelvis", "right_upper_leg", "right_lower_leg",
+                                           "right_foot", "left_upper_leg", "left_lower_leg",
+                                           "left_foot"}
+    ori = cap.sensors.orientations
+    other = ori.copy()
+    rng = np.random.default_rng(0)
+    for i in set(range(len(sk))) - legs:
+        other[:, i] = qt.normalize(rng.normal(size=(ori.shape[0], 4)))
+    a = k.estimate_positions(ori, sk, cap.sensors.fps)
+    b = k.estimate_positions(other, sk, cap.sensors.fps)
+    assert a.root.tobytes() == b.root.tobytes() and np.array_equal(a.anchor, b.anchor)

@@ -13,6 +13,12 @@ from .edit_cmd import add_edit_arguments, edit_capture, edit_summary, fit_captur
 #: ``--truth`` value meaning "each capture's ground truth is in the capture's own folder".
 TRUTH_BESIDE = "beside"
 
+#: Longest capture (frames) whose α sweep and position estimates run in a second process.
+#: That process's own arrays and the pages the two stop sharing add about 2.4 KB a frame to
+#: the memory of the two together (measured: 87 MiB on a 10-minute 60 Hz walk, 457 MiB on a
+#: 60-minute one), which a longer capture would carry past 150 MiB + 2x its input files.
+SECOND_PROCESS_MAX_FRAMES = 40_000
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -55,9 +61,25 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     ``keyframes`` (the selection and its interpolation ``artifacts``); with a truth that has
     root positions ``alpha_sweep`` (EHMD pelvis drift at every α of
     :data:`~motionsphere.metrics.SWEEP_ALPHAS`, per-frame edit, otherwise the same options).
+    With a truth that has root positions, one job (``--jobs 1``) and at most
+    :data:`SECOND_PROCESS_MAX_FRAMES` frames, a second process (:mod:`._background`, where
+    there is a second CPU and the memory for it) fits the skeleton to the truth and makes the
+    SHMD and truth-orientation position estimates, then the α sweep, while this one computes
+    the segment statistics and errors, then the EHMD estimate and the joint position errors;
+    the same results either way.
     """
     from .. import io
-    from ..metrics import alpha_sweep, compare_report, position_report
+    from ..kinematics import skeleton_from_truth, support_segments
+    from ..metrics import (
+        SWEEP_ALPHAS,
+        alpha_sweep,
+        compare_report,
+        compared_part,
+        estimate_from_truth_start,
+        estimated_drift,
+        position_report,
+    )
+    from . import _background
 
     truth = None
     if args.truth:
@@ -67,8 +89,53 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
     # SHMD and EHMD are both judged in the hinges the edit uses (--estimate-axes: the data's)
     motion, constraints, hinges = fit_capture(motion, args, constraints, path, written=False)
     result = edit_capture(motion, args, constraints, progress=False, hinges=hinges)
-    positions = position_report(motion, result.motion, truth) if truth is not None else None
-    report = compare_report(motion, result.motion, truth, constraints, positions=positions)
+    background = None
+    if truth is not None and truth.motion.root_positions is not None:
+        truth_root = truth.motion.root_positions
+        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
+        # the sweep's estimates read the legs only: the arm pairs' edits would change nothing
+        legs = support_segments(motion.skeleton)
+        leg_pairs = [(p, c) for p, c in motion.skeleton.limb_pairs
+                     if {motion.skeleton.index(p), motion.skeleton.index(c)} & legs]
+
+        def edit_at(alpha: float):
+            # the EHMD's own α (without --keyframes: the same edit) reuses the EHMD estimate
+            if alpha == result.report.alpha and result.full_edit is None:
+                return result.motion
+            per_frame.alpha = alpha
+            return edit_capture(motion, per_frame, constraints, progress=False,
+                                pairs=leg_pairs).motion
+
+        def work():
+            fitted = skeleton_from_truth(truth, motion.skeleton)
+            yield fitted, {key: compared_part(estimate_from_truth_start(m, fitted, truth_root))
+                           for key, m in (("shmd", motion), ("truth_orientations", truth.motion))}
+            # each other α: one per-frame edit and one position estimate
+            yield {a: estimated_drift(edit_at(a), fitted, truth_root) for a in SWEEP_ALPHAS
+                   if not (a == result.report.alpha and result.full_edit is None)}
+
+        background = _background.start(
+            work, parallel=getattr(args, "jobs", 1) == 1
+            and motion.n_frames <= SECOND_PROCESS_MAX_FRAMES)
+        if not background.forked:
+            background = None  # no second process: everything here, in the plain order
+    positions = None
+
+    def position_comparison():
+        # with a second process: asked for last, after the rest of the report (it has made
+        # the fitted skeleton and two of the estimates meanwhile)
+        nonlocal positions
+        fitted, estimates = background.next()
+        positions = position_report(motion, result.motion, truth, fitted, estimates)
+        return positions
+
+    if background is not None:
+        wanted = position_comparison
+    elif truth is not None:  # first, so its temporaries are gone before the report's are made
+        wanted = positions = position_report(motion, result.motion, truth)
+    else:
+        wanted = None
+    report = compare_report(motion, result.motion, truth, constraints, positions=wanted)
     if report.get("truth_mismatch"):
         stderr_console().print(
             f"warning: --truth {args.truth} does not look like this capture's ground truth: "
@@ -85,17 +152,9 @@ def evaluate(motion, args: argparse.Namespace, constraints=None, path=None) -> d
         artifacts = keyframe_artifacts(result.motion, result.full_edit, truth)
         artifacts.pop("keyframes", None)  # not recorded there; the selection holds them
         report["keyframes"] = {**result.report.keyframes, "artifacts": artifacts}
-    if positions is not None and positions.truth_root is not None:
-        # Each α costs one per-frame edit and one position estimate (a few % of eval's time).
-        per_frame = argparse.Namespace(**{**vars(args), "keyframes": None})
-
-        def edit_at(alpha: float):
-            if alpha == result.report.alpha and result.full_edit is None:
-                return result.motion
-            per_frame.alpha = alpha
-            return edit_capture(motion, per_frame, constraints, progress=False).motion
-
-        report["alpha_sweep"] = alpha_sweep(positions, edit_at)
+    if truth is not None and truth.motion.root_positions is not None:
+        measured = background.next() if background is not None else None
+        report["alpha_sweep"] = alpha_sweep(positions, edit_at, measured=measured)
     if args.plot and positions is not None:
         plot_trajectories(positions, result.report.alpha, motion.fps, args.plot)
         stderr_console().print(f"wrote the pelvis trajectory figure {args.plot}",
