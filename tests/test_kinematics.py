@@ -316,7 +316,7 @@ def test_support_detection_does_not_chatter_with_noise():
 def test_hysteretic_argmin_switches_only_past_margin():
     v = np.array([[0.0, 0.005], [0.004, 0.0], [0.02, 0.0], [0.0, 0.0], [np.nan, 0.0],
                   [0.0, 0.1]])
-    assert k._hysteretic_argmin(v, 0.01).tolist() == [0, 0, 1, 1, -1, 0]
+    assert k.support._hysteretic_argmin(v, 0.01).tolist() == [0, 0, 1, 1, -1, 0]
 
 
 # ----------------------------------------------------------------------------- estimation
@@ -490,8 +490,8 @@ def test_stance_fast_paths_equal_the_anchor_array_semantics(settle_frames):
     # values must be exactly those of _Anchor.height/implied_root on frame arrays
     rng = np.random.default_rng(7)
     pts = rng.normal(size=(60, 4, 3))
-    s = k._Stance(pts, 0.0, settle_frames)
-    ref = k._Anchor(0.0, settle_frames)
+    s = k.estimate._Stance(pts, 0.0, settle_frames)
+    ref = k.estimate._Anchor(0.0, settle_frames)
     for t0, pivot, anchor in ((3, 1, (0.2, 0.05, -0.3)), (20, 2, (1.0, -0.02, 0.4)),
                               (41, 0, (0.5, 0.0, 0.1))):
         s.place(t0, pivot, anchor)
@@ -541,7 +541,7 @@ def test_bulk_stance_fill_equals_per_run_roots(motion_kind, monkeypatch):
     def at_once(self, stance, begin, stop):
         self.root[begin:stop] = stance.root(begin, stop)
 
-    monkeypatch.setattr(kin._StanceFill, "add", at_once)
+    monkeypatch.setattr(kin.estimate._StanceFill, "add", at_once)
     per_run = kin.estimate_positions(ori, fitted, cap.sensors.fps, initial_root=start)
     assert np.isfinite(bulk.root).sum() > 0.9 * bulk.root.size
     assert np.array_equal(bulk.root, per_run.root, equal_nan=True)

@@ -51,9 +51,9 @@ from .edit import (
     skeleton_lateral_zero,
     zero_share,
 )
-from .kinematics import (
+from .kinematics.estimate import _Anchor
+from .kinematics.support import (
     _DEFAULT,
-    _Anchor,
     _below,
     _dragged,
     _first_support,
@@ -357,7 +357,7 @@ class LivePositionEstimator:
 
     The per-frame rules of the batch estimator
     :func:`motionsphere.kinematics.estimate_positions` (same parameters and defaults,
-    ``kinematics._DEFAULT``), in their causal form, calling the same definitions in
+    ``kinematics.support._DEFAULT``), in their causal form, calling the same definitions in
     :mod:`motionsphere.kinematics`.  With the pelvis joint at the origin, forward kinematics of
     each leg (``p_s = p_parent + R_parent o_s``) gives the contact points ``c_j(t)`` of each
     foot — its ``contacts`` (heel, toe) and its ankle, laid out by ``_foot_chains`` — relative
@@ -377,7 +377,7 @@ class LivePositionEstimator:
        ``b`` (heel → toe, or a step) takes ``A' = r(t) + c_b(t)``, so the root is continuous;
        with ``level_ground`` the new anchor's height above the floor (the first pivot's
        height) fades to zero over ``settle`` s (cosine, ``_settle``).  The anchor is the
-       batch's own (``kinematics._Anchor``).
+       batch's own (``kinematics.estimate._Anchor``).
     4. **Missing** pelvis/leg/foot orientations: no position (NaN), support ``"none"``;
        afterwards the pivots restart at the lowest points, the support at the lower foot,
        and the last pivot is assumed to have stayed planted.
@@ -444,7 +444,7 @@ class LivePositionEstimator:
         self.settle_frames = settle * fps if level_ground else None
         self._offsets = [tuple(float(x) for x in o) for o in skeleton.offsets()]
         # per foot: the chain root → foot segment, its contact points (segment frame), and
-        # the ankle: the layout the batch estimator uses (kinematics._foot_chains)
+        # the ankle: the layout the batch estimator uses (kinematics.support._foot_chains)
         layout = _foot_chains(skeleton)
         self.chains: list[tuple[int, ...]] = [c.chain for c in layout]
         self.locals: list[list[Vec]] = [list(c.locals) for c in layout]
