@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench images clean
 
-$(STAMP): pyproject.toml
+# the C extension is built by the install: a change to its source reinstalls too
+$(STAMP): pyproject.toml setup.py src/motionsphere/io/_ctext.c
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[viewer,test]'
