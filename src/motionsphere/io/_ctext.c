@@ -389,7 +389,9 @@ static PyObject *ctext_sensors(PyObject *Py_UNUSED(self), PyObject *args) {
             i += n;
             for (int c = 0; c < fields; c++) {
                 /* \t[-]digits.dddd: the integer part (1-9 digits) and the k decimals read
-                 * as one integer m < 10**17, then m / 10**k (exact below 2**53: one rounding) */
+                 * as one integer m < 10**17, then m / 10**k (exact below 2**53: one rounding).
+                 * Its own loop, not plain_decimal after a token scan: that took 0.093 s on
+                 * the 10-minute capture against this loop's 0.062 s. */
                 if (i >= len || p[i] != '\t') goto done;
                 i++;
                 int negative = i < len && p[i] == '-';

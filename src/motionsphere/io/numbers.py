@@ -1,9 +1,9 @@
 """Numbers of text files parsed on the whole buffer: any plain decimal, with ``float()``'s bits.
 
 :func:`decimals_to_float` parses every number token of a file at once — ``[-]digits[.digits]``
-read as integer mantissas by a compiled loop (:func:`plain_decimals`) and divided by a power
-of ten, correctly rounded (Clinger's fast path below 2**53, an exact residual above) — and
-leaves tokens of other forms (exponents, names, near ties) to one ``np.fromstring``.
+and ``[-]digits[.digits]e[±]digits`` read by a compiled loop (:func:`plain_decimals`),
+correctly rounded — and leaves the tokens of other forms (``nan``, ``inf``, a leading ``+``,
+names) to one ``np.fromstring``.
 :func:`separators_below` finds the blanks, commas and line ends between tokens in one pass,
 :func:`plain_rows` checks that rows follow a writer's separator pattern and returns their cell
 spans, :func:`plain_head` reads only the head lines of a plain file.  Readers use these on the
@@ -39,13 +39,13 @@ def separators_below(data: bytes, limit: int, start: int = 0, stop: int | None =
 def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
     """Values of the number tokens ``data[starts[i]:ends[i]]``, as ``float()`` gives them.
 
-    Tokens hold no byte below 33 (as :func:`separators_below` finds them).  Tokens of the
-    form ``[-]digits[.digits]`` with up to 19 significant digits (every number ``repr`` or
-    ``%.17g`` prints without an exponent) are parsed by the compiled loop
-    :func:`plain_decimals`; the tokens of every other form (an exponent, ``nan``, ``+1``, a
-    near tie) are parsed together by :func:`_parse_others`.  ``None`` when any token is not a
-    number (the caller's general path then names it).  Either way the result has the bits of
-    a correctly rounded parse: those of Python's ``float()`` and numpy's parsers.
+    Tokens hold no byte below 33 (as :func:`separators_below` finds them).  Decimals
+    ``[-]digits[.digits][e[±]digits]`` (everything ``repr`` and ``%g`` print for finite
+    numbers) are parsed by the compiled loop :func:`plain_decimals`; the tokens of every
+    other form (``nan``, ``inf``, ``+1``) are parsed together by :func:`_parse_others`.
+    ``None`` when any token is not a number (the caller's general path then names it).
+    Either way the result has the bits of a correctly rounded parse: those of Python's
+    ``float()`` and numpy's parsers.
     """
     values, others = plain_decimals(data, starts, ends)
     if others.size:
@@ -58,16 +58,17 @@ def decimals_to_float(data: bytes, starts: np.ndarray, ends: np.ndarray) -> np.n
 
 def plain_decimals(data: bytes, starts: np.ndarray, ends: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """(values, others): the tokens ``[-]digits[.digits]`` parsed, and the indices of the
-    tokens of any other form (their values are NaN), by one compiled pass.
+    """(values, others): the decimals ``[-]digits[.digits][e[±]digits]`` parsed, and the
+    indices of the tokens of any other form (their values are NaN), by one compiled pass.
 
-    A token's digits are read as an integer mantissa ``M`` (up to 19 significant digits) and
-    divided by ``10**k``, k its decimals (at most 22): ``M < 2**53`` and ``10**k`` are exact
-    doubles, so one IEEE division rounds once (Clinger's fast path).  A larger ``M`` gets
-    ``q = fl(fl(M) / 10**k)`` corrected by its exact residual ``M − q·10**k`` (a fused
-    multiply-add gives ``q·10**k`` exactly, Sterbenz's lemma the difference), which decides
-    the nearest double unless the decimal is within 10⁻⁶ ulp of a tie: such near ties are
-    listed in ``others``, like every token of another form, for a slower exact parser.
+    A token's digits are read as an integer mantissa ``M`` (up to 19 digits) times ``10**e``:
+    within ``10**±22`` and below 2**53 both are exact doubles, so one IEEE multiplication or
+    division rounds once (Clinger's fast path).  A larger ``M`` gets ``q = fl(fl(M) / 10**k)``
+    corrected by its exact residual ``M − q·10**k`` (a fused multiply-add gives ``q·10**k``
+    exactly, Sterbenz's lemma the difference), which decides the nearest double unless the
+    decimal is within 10⁻⁶ ulp of a tie.  Near ties, longer mantissas and larger exponents
+    go to the C library's ``strtod`` in the C locale, which rounds correctly too (where that
+    is not available they are listed in ``others``).
     """
     values = np.empty(np.size(starts))
     others = _ctext.decimals(data, np.ascontiguousarray(starts), np.ascontiguousarray(ends),

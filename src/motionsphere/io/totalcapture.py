@@ -592,14 +592,14 @@ def _field_spans(
     return tok.starts[which], tok.ends[which]
 
 
-def _canonical_pieces(sf: SensorsFile, changed: np.ndarray, data: bytes
-                      ) -> Iterator[bytes | memoryview]:
+def _canonical_pieces(sf: SensorsFile, changed: np.ndarray) -> Iterator[bytes | memoryview]:
     """The new text of a file in the fast path's layout, :data:`WRITE_FRAMES` frames at a
     time: each span of frames has its tabs found and its changed fields written
     (:func:`~.text.splice_numbers`) only when the writer gets to it, so neither the file's
     tabs nor the new text of all its changed fields is ever held at once.  A changed field is
-    the text from the tab before it to the tab (or line end) after it.  ``data``: the text.
+    the text from the tab before it to the tab (or line end) after it.
     """
+    data = sf.source_text
     width = _sensor_line_width(sf)
     n_frames, n_sensors = changed.shape[:2]
     per_frame = 1 + n_sensors
@@ -630,8 +630,8 @@ def _canonical_pieces(sf: SensorsFile, changed: np.ndarray, data: bytes
 def _splice(
     sf: SensorsFile, old: SensorsFile, tok: TextTokens | None
 ) -> Iterator[bytes | memoryview]:
-    """The text of ``sf``: the source text of ``old`` (its parse; ``tok`` its tokens when the
-    general parser read it) with every field whose value differs rewritten."""
+    """The text of ``sf``: its source text, which ``old`` is the parse of (``tok`` its tokens
+    when the general parser read it), with every field whose value differs rewritten."""
     parts = [(sf.quaternions, old.quaternions, 0), (sf.acc, old.acc, 4)]
     if sf.auxfields:
         parts += [(sf.gyro, old.gyro, 7), (sf.mag, old.mag, 10)]
@@ -644,22 +644,21 @@ def _splice(
     # the four columns: numpy's any over a last axis of four is several times slower).
     changed[..., :4] |= (changed[..., 0] | changed[..., 1] | changed[..., 2]
                          | changed[..., 3])[..., None]
-    return _rewritten(sf, changed, tok, old.source_text)
+    return _rewritten(sf, changed, tok)
 
 
 def _rewritten(
-    sf: SensorsFile, changed: np.ndarray, tok: TextTokens | None, text: bytes | None = None,
+    sf: SensorsFile, changed: np.ndarray, tok: TextTokens | None
 ) -> Iterator[bytes | memoryview]:
-    """The source text (``text``, else ``sf.source_text``) with the fields flagged in
-    ``changed`` (T, n, F) rewritten from ``sf``'s values; ``tok``: the text's tokens when the
-    general parser read it."""
-    text = sf.source_text if text is None else text
+    """``sf.source_text`` with the fields flagged in ``changed`` (T, n, F) rewritten from
+    ``sf``'s values; ``tok``: the text's tokens when the general parser read it."""
     if not changed.any():
-        return iter([text])
+        return iter([sf.source_text])
     if tok is None:
-        return _canonical_pieces(sf, changed, text)
+        return _canonical_pieces(sf, changed)
     starts, ends = _field_spans(sf, tok, changed)
-    return splice_numbers(text, starts, ends, sf.fields()[changed], SENSORS_DECIMALS)
+    return splice_numbers(sf.source_text, starts, ends, sf.fields()[changed],
+                          SENSORS_DECIMALS)
 
 
 def _canonical_sensors(sf: SensorsFile, fields: np.ndarray) -> bytes:

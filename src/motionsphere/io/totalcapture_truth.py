@@ -83,6 +83,12 @@ class _LazyTokens:
         return getattr(self._get(), name)
 
 
+def _wxyz_tokens(idx: np.ndarray | int) -> np.ndarray:
+    """(..., 4) the numbers (w, x, y, z) of quaternions ``idx`` among an orientation file's
+    numbers (frame-major, file joint order; each written ``x y z w``)."""
+    return 4 * np.asarray(idx)[..., None] + np.array([3, 0, 1, 2])
+
+
 def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | None:
     """The layout the dataset and :func:`write_ground_truth` write, parsed fast, or ``None``.
 
@@ -117,7 +123,7 @@ def _parse_gt_fast(data: bytes, group: int) -> tuple[list[str], np.ndarray] | No
             if seps.size < values.size:
                 seps = np.append(seps, np.array([len(data)], dtype=seps.dtype))
             starts = np.concatenate([np.array([head_end + 1], dtype=seps.dtype), seps[:-1] + 1])
-            order = (4 * np.asarray(idx)[:, None] + [3, 0, 1, 2]).ravel()  # as (w, x, y, z)
+            order = _wxyz_tokens(idx).ravel()
             return token_decimals(data, starts[order], seps[order]).reshape(-1, 4)
 
         def fail(*_args) -> None:
@@ -204,7 +210,7 @@ def read_ground_truth(
 
     def qtok(idx: np.ndarray | int) -> np.ndarray:
         """The tokens (w, x, y, z) of quaternions ``idx`` (frame-major, file joint order)."""
-        return len(ori_names) + 4 * np.asarray(idx)[..., None] + np.array([3, 0, 1, 2])
+        return len(ori_names) + _wxyz_tokens(idx)  # after the header's names
 
     def decimals_of(idx: np.ndarray) -> np.ndarray:
         return ori_tok.decimals(qtok(idx).ravel()).reshape(-1, 4)
